@@ -1,0 +1,49 @@
+# barn-eval. Every target sets up what it needs (a local .venv with the CPU build of torch).
+PY      ?= python3
+VENV    ?= .venv
+BIN     := $(VENV)/bin
+STAMP   := $(VENV)/.installed
+export MPLBACKEND := Agg
+
+.PHONY: install test test-fast lint bench worlds benchmark results train clean-venv
+
+$(STAMP): pyproject.toml
+	test -x $(BIN)/python || $(PY) -m venv $(VENV)
+	$(BIN)/pip install -q --upgrade pip
+	# torch first and pinned: the CPU build on disk; never a multi-GB CUDA build.
+	$(BIN)/pip install -q torch==2.13.0
+	$(BIN)/pip install -q -e '.[dev]'
+	touch $(STAMP)
+
+install: $(STAMP)
+
+test: $(STAMP)
+	$(BIN)/python -m pytest -q
+
+test-fast: $(STAMP)
+	$(BIN)/python -m pytest -q -m "not slow"
+
+lint: $(STAMP)
+	$(BIN)/ruff check barn_eval planners tests
+
+bench: $(STAMP)
+	$(BIN)/barn-eval bench sim --json | tee results/bench_sim.json
+	$(BIN)/barn-eval bench planners --json | tee results/bench_planners.json
+
+worlds: $(STAMP)
+	$(BIN)/barn-eval worlds generate --seed 0 --out worlds/barn300 --force
+	$(BIN)/barn-eval worlds generate --seed 1 --out worlds/train --force
+
+benchmark: $(STAMP)
+	$(BIN)/barn-eval benchmark --protocol paper --out results/paper --resume
+	$(BIN)/barn-eval report results/paper --out results
+
+results: $(STAMP)
+	$(BIN)/barn-eval report results/paper --out results
+
+train: $(STAMP)
+	$(BIN)/barn-eval train drl_nsuo
+	$(BIN)/barn-eval train ipaprec
+
+clean-venv:
+	rm -rf $(VENV)
