@@ -1,0 +1,220 @@
+"""``barn-eval worlds generate|import|export|show|stats``."""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+from barn_eval.world import WorldError, parse_world_ref, resolve_world_set, write_world_set
+
+
+def add_commands(subparsers) -> None:
+    p = subparsers.add_parser(
+        "worlds",
+        help="generate, import, export, draw and summarise BARN world sets",
+        description="BARN world sets: generate (cellular automaton), import real BARN worlds, "
+        "export to Gazebo .world / mesh, draw to PNG, print difficulty metrics.",
+    )
+    sub = p.add_subparsers(dest="worlds_command", metavar="ACTION")
+    sub.required = True
+
+    g = sub.add_parser(
+        "generate",
+        help="generate a BARN-style world set (12 parameter sets x 25 = 300 worlds)",
+        description="Generate worlds 0..COUNT-1 with the BARN cellular-automaton rules, "
+        "deterministically from --seed (world i uses SeedSequence([seed, i])).",
+    )
+    g.add_argument(
+        "--seed", type=int, default=0, help="generator seed (default 0; 0 is a real seed)"
+    )
+    g.add_argument("--count", type=int, default=None, help="number of worlds (default 300)")
+    g.add_argument("--out", required=True, help="output folder of the set, e.g. worlds/barn300")
+    g.add_argument("--force", action="store_true", help="replace --out if it exists")
+    g.set_defaults(func=_cmd_generate)
+
+    i = sub.add_parser(
+        "import",
+        help="import real BARN worlds (world_N.world + path_files/path_N.npy)",
+        description="Import a directory of real BARN worlds: DIR/world_N.world (or DIR/worlds/, or the "
+        "challenge layout DIR/jackal_helper/worlds/BARN/) and path_files/path_N.npy.",
+    )
+    i.add_argument("dir", help="directory holding the BARN worlds")
+    i.add_argument("--out", required=True, help="output folder of the set, e.g. worlds/barn_real")
+    i.add_argument("--force", action="store_true", help="replace --out if it exists")
+    i.set_defaults(func=_cmd_import)
+
+    e = sub.add_parser(
+        "export",
+        help="export a world to a Gazebo .world (BARN layout) or a mesh (STL/GLB)",
+        description="Export worlds of a set. REF is SET, SET:ID or SET:A-B,C (SET = a folder or a "
+        "set name under worlds/). Writes world_N.world (+ path_files/path_N.npy) or world_N.stl/.glb.",
+    )
+    e.add_argument("ref", help="world reference, e.g. barn300:17")
+    e.add_argument("--out", required=True, help="output folder")
+    e.add_argument(
+        "--format", choices=("world", "stl", "glb"), default="world", help="output format"
+    )
+    e.add_argument("--force", action="store_true", help="overwrite existing files")
+    e.set_defaults(func=_cmd_export)
+
+    s = sub.add_parser(
+        "show",
+        help="draw a world with its path, start and goal to PNG",
+        description="Draw worlds to PNG files (obstacles, reference path, start, goal).",
+    )
+    s.add_argument("ref", help="world reference, e.g. barn300:17 or barn300:0-5")
+    s.add_argument("--out", required=True, help="PNG file (one world) or folder (several)")
+    s.set_defaults(func=_cmd_show)
+
+    t = sub.add_parser(
+        "stats",
+        help="print the difficulty metrics of a set as a table",
+        description="Print per-world difficulty metrics (raw; --normalised for z-scores over the set) "
+        "and a summary.",
+    )
+    t.add_argument("ref", help="set or world reference, e.g. barn300 or barn300:0-24")
+    t.add_argument("--normalised", action="store_true", help="print the normalised metrics")
+    t.add_argument("--csv", action="store_true", help="CSV instead of an aligned table")
+    t.set_defaults(func=_cmd_stats)
+
+
+# ----------------------------------------------------------------------------
+def _cmd_generate(args) -> int:
+    from barn_eval import generator as G
+
+    count = G.DEFAULT_COUNT if args.count is None else args.count
+    out = Path(args.out)
+    if out.exists() and not args.force:
+        raise WorldError(
+            f"{out}: output directory exists; use --force to replace it or choose another --out"
+        )
+    t0 = time.perf_counter()
+    worlds = G.generate_set(args.seed, count, set_name=out.name)
+    meta = {
+        "name": out.name,
+        "source": "generated",
+        "generator": G.GENERATOR_VERSION,
+        "seed": int(args.seed),
+        "count": int(count),
+    }
+    ws = write_world_set(out, worlds, meta, overwrite=args.force)
+    dt = time.perf_counter() - t0
+    print(
+        f"wrote {len(ws)} worlds to {out} in {dt:.1f} s (seed {args.seed}, set hash {ws.set_hash[:16]})"
+    )
+    return 0
+
+
+def _cmd_import(args) -> int:
+    from barn_eval import barn_io
+
+    out = Path(args.out)
+    if out.exists() and not args.force:
+        raise WorldError(
+            f"{out}: output directory exists; use --force to replace it or choose another --out"
+        )
+    worlds = barn_io.import_barn_dir(args.dir, set_name=out.name)
+    meta = {"name": out.name, "source": "barn", "imported_from": str(Path(args.dir).resolve().name)}
+    ws = write_world_set(out, worlds, meta, overwrite=args.force)
+    print(f"imported {len(ws)} worlds from {args.dir} to {out} (set hash {ws.set_hash[:16]})")
+    return 0
+
+
+def _load_ref(ref: str):
+    """(set, [ids]) for a reference; all ids when none given; unknown ids raise WorldError."""
+    name, ids = parse_world_ref(ref)
+    ws = resolve_world_set(name)
+    if ids is None:
+        ids = ws.ids
+    known = set(ws.ids)
+    for i in ids:
+        if i not in known:
+            ws.load(i)  # raises the WorldError naming the set and its ids
+    return ws, ids
+
+
+def _cmd_export(args) -> int:
+    from barn_eval import barn_io
+
+    ws, ids = _load_ref(args.ref)
+    out = Path(args.out)
+    written = []
+    for i in ids:
+        w = ws.load(i)
+        if args.format == "world":
+            written += barn_io.export_world(w, out, i, overwrite=args.force)
+        else:
+            written.append(
+                barn_io.export_mesh(w, out / f"world_{i}.{args.format}", overwrite=args.force)
+            )
+    print(f"wrote {len(written)} files to {out}")
+    return 0
+
+
+def _cmd_show(args) -> int:
+    from barn_eval import render
+
+    ws, ids = _load_ref(args.ref)
+    out = Path(args.out)
+    if len(ids) == 1 and out.suffix.lower() == ".png":
+        files = [out]
+    else:
+        if out.suffix.lower() == ".png":
+            raise WorldError(f"{out}: {len(ids)} worlds need an output folder, not a .png file")
+        files = [out / f"{ws.name}_{i:03d}.png" for i in ids]
+    for i, f in zip(ids, files):
+        render.save_world_png(ws.load(i), f)
+    print(f"wrote {len(files)} PNG file(s): {files[0]}" + (" ..." if len(files) > 1 else ""))
+    return 0
+
+
+def _cmd_stats(args) -> int:
+    import csv
+
+    from barn_eval import metrics as M
+
+    ws, ids = _load_ref(args.ref)
+    keys = [M.NORM_PREFIX + k for k in M.METRIC_NAMES] if args.normalised else list(M.METRIC_NAMES)
+    short = ["dist", "vis", "disp", "chardim", "tort"]
+    header = ["id", "fill", "smooth", "cyl", "path_m"] + [
+        ("n_" if args.normalised else "") + s for s in short
+    ]
+    rows = []
+    for i in ids:
+        w = ws.load(i)
+        rows.append(
+            [
+                i,
+                w.params.get("fill", ""),
+                w.params.get("smooth", ""),
+                len(w.cylinders),
+                round(w.path_length, 3),
+            ]
+            + [_fmt(w.metrics.get(k)) for k in keys]
+        )
+    if args.csv:
+        wr = csv.writer(sys.stdout, lineterminator="\n")
+        wr.writerow(header)
+        wr.writerows(rows)
+        return 0
+    widths = [max(len(str(h)), *(len(str(r[j])) for r in rows)) for j, h in enumerate(header)]
+    print("  ".join(str(h).rjust(wd) for h, wd in zip(header, widths)))
+    for r in rows:
+        print("  ".join(str(v).rjust(wd) for v, wd in zip(r, widths)))
+    import numpy as np
+
+    print(f"\n{ws.name}: {len(rows)} worlds, set hash {ws.set_hash[:16]}")
+    for j, h in enumerate(header[4:], start=4):
+        vals = np.array([float(r[j]) for r in rows if r[j] != ""], dtype=float)
+        if len(vals):
+            print(
+                f"  {h:>9}: min {vals.min():8.3f}  mean {vals.mean():8.3f}  max {vals.max():8.3f}"
+            )
+    return 0
+
+
+def _fmt(v):
+    if v is None:
+        return ""
+    return f"{float(v):.3f}"
