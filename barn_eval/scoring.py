@@ -1,0 +1,352 @@
+"""The scorer: per-episode scores, rates with Wilson intervals, mean scores with bootstrap
+intervals, per-world breakdowns and paired comparisons between planners.
+
+The score formula itself lives in :mod:`barn_eval.protocol` (``paper_score`` and
+``challenge_score``); this module only applies it. Results of different metric
+versions are never mixed: loading refuses them.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from collections import defaultdict
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from itertools import combinations
+from pathlib import Path
+
+import numpy as np
+
+from barn_eval import protocol as P
+from barn_eval.runner import (  # BenchmarkError: results that cannot be scored as asked
+    EPISODES_NAME,
+    RUN_JSON_NAME,
+    WORLDS_NAME,
+    BenchmarkError,
+    read_episode_file,
+    row_key,
+)
+
+Z95 = 1.959963984540054  # two-sided 95 % normal quantile
+BOOTSTRAP_SEED = 0  # the fixed random state of every bootstrap interval
+N_BOOTSTRAP = 10_000  # resamples per interval
+STATUSES = tuple(s.value for s in P.Status)
+
+
+
+
+# ----------------------------------------------------------------------------
+# Per episode
+# ----------------------------------------------------------------------------
+def episode_scores(status: str, time_s: float, ref_path_m: float, speed: float) -> tuple[float, float]:
+    """(paper score, challenge score) of one episode, via barn_eval.protocol."""
+    success = P.Status(status) == P.Status.SUCCESS
+    if not success:
+        return 0.0, 0.0
+    if not (math.isfinite(time_s) and math.isfinite(ref_path_m) and ref_path_m > 0):
+        raise BenchmarkError(f"a successful episode needs a finite time and a positive path length, "
+                           f"got time {time_s!r}, path {ref_path_m!r}")
+    return (P.paper_score(True, time_s, ref_path_m, speed), P.challenge_score(True, time_s, ref_path_m))
+
+
+# ----------------------------------------------------------------------------
+# Intervals
+# ----------------------------------------------------------------------------
+def wilson(k: int, n: int, z: float = Z95) -> tuple[float, float]:
+    """Wilson score interval of a proportion k/n (nan, nan when n == 0)."""
+    if n <= 0:
+        return float("nan"), float("nan")
+    if not 0 <= k <= n:
+        raise ValueError(f"wilson: need 0 <= k <= n, got k={k}, n={n}")
+    p = k / n
+    z2 = z * z
+    denom = 1.0 + z2 / n
+    center = (p + z2 / (2 * n)) / denom
+    half = z / denom * math.sqrt(p * (1 - p) / n + z2 / (4 * n * n))
+    lo, hi = center - half, center + half
+    # exact at the edges (avoid -1e-17)
+    return (0.0 if k == 0 else max(0.0, lo)), (1.0 if k == n else min(1.0, hi))
+
+
+def bootstrap_ci(matrix, *, n_boot: int = N_BOOTSTRAP, level: float = 0.95,
+                 seed: int = BOOTSTRAP_SEED) -> tuple[float, float]:
+    """Percentile bootstrap interval of the mean of a (runs x worlds) score matrix.
+
+    Worlds (columns) are resampled with replacement, all runs of a drawn world kept
+    (the rliable way: the worlds are the random sample). A 1-D input is one run.
+    The random state is fixed, so the interval is reproducible.
+    """
+    m = np.asarray(matrix, dtype=float)
+    if m.ndim == 1:
+        m = m[None, :]
+    if m.size == 0:
+        return float("nan"), float("nan")
+    rng = np.random.default_rng(np.random.SeedSequence(seed))
+    col_means = m.mean(axis=0)  # equal runs per world: mean of the matrix = mean of column means
+    idx = rng.integers(0, m.shape[1], size=(n_boot, m.shape[1]))
+    boot = col_means[idx].mean(axis=1)
+    a = (1.0 - level) / 2
+    lo, hi = np.quantile(boot, [a, 1.0 - a])
+    return float(lo), float(hi)
+
+
+def mcnemar_exact(b: int, c: int) -> float:
+    """Two-sided exact McNemar p-value from the discordant counts b and c."""
+    n = b + c
+    if n == 0:
+        return 1.0
+    tail = sum(math.comb(n, i) for i in range(min(b, c) + 1)) / 2.0**n
+    return min(1.0, 2.0 * tail)
+
+
+# ----------------------------------------------------------------------------
+# Loading
+# ----------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Episode:
+    planner: str
+    speed: float
+    world_set: str
+    world: int
+    run: int
+    seed: int
+    status: str
+    time_s: float
+    ref_path_m: float
+    ot_s: float
+    score: float
+    score_challenge: float
+    distance_m: float
+    min_clearance_m: float
+    mean_change_rate: float
+    planner_ms_mean: float
+    error: str
+
+
+_INT = {"world", "run", "seed"}
+_STR = {"planner", "world_set", "status", "error"}
+
+
+def _parse_row(row: dict[str, str], where: str) -> Episode:
+    vals = {}
+    for k, v in row.items():
+        try:
+            vals[k] = v if k in _STR else int(v) if k in _INT else float(v)
+        except ValueError:
+            raise BenchmarkError(f"{where}: column {k} holds {v!r}, not a number") from None
+    if vals["status"] not in STATUSES:
+        raise BenchmarkError(f"{where}: unknown status {vals['status']!r}; valid: {', '.join(STATUSES)}")
+    ep = Episode(**vals)
+    score, score_ch = episode_scores(ep.status, ep.time_s, ep.ref_path_m, ep.speed)
+    if not (math.isclose(score, ep.score, abs_tol=1e-12) and math.isclose(score_ch, ep.score_challenge, abs_tol=1e-12)):
+        raise BenchmarkError(
+            f"{where}: stored score {ep.score!r} / {ep.score_challenge!r} differs from the formula of "
+            f"{P.METRIC_VERSION} ({score!r} / {score_ch!r}); the formula changed without a new METRIC_VERSION"
+        )
+    return ep
+
+
+@dataclass
+class Results:
+    """Episodes of one or more benchmark folders, with their run.json and world metrics."""
+
+    episodes: list[Episode]
+    runs: list[dict]  # run.json of each folder
+    planners: dict[str, dict]  # planner metadata (learned, uses_global_path, ...)
+    world_metrics: dict[tuple[str, int], dict[str, float]] = field(default_factory=dict)
+    dirs: list[Path] = field(default_factory=list)
+
+    @property
+    def speeds(self) -> list[float]:
+        return sorted({e.speed for e in self.episodes})
+
+    @property
+    def planner_names(self) -> list[str]:
+        return sorted({e.planner for e in self.episodes})
+
+
+def load_results(dirs: Sequence[str | Path]) -> Results:
+    """Read DIR/episodes.csv, DIR/run.json and DIR/worlds.csv of each folder; refuse mixing."""
+    episodes, runs, planners, wm = [], [], {}, {}
+    seen: dict = {}
+    versions: dict[str, str] = {}
+    for d in map(Path, dirs):
+        ep_path, run_path = d / EPISODES_NAME, d / RUN_JSON_NAME
+        if not ep_path.is_file():
+            raise BenchmarkError(f"{d}: no {EPISODES_NAME}; run 'barn-eval benchmark --out {d}' first")
+        if not run_path.is_file():
+            raise BenchmarkError(f"{d}: no {RUN_JSON_NAME} beside {EPISODES_NAME}; cannot tell its metric version")
+        meta = json.loads(run_path.read_text())
+        mv = meta.get("metric_version")
+        versions[str(d)] = mv
+        if mv != P.METRIC_VERSION:
+            raise BenchmarkError(
+                f"{d} was scored with metric version {mv!r}, this barn-eval scores with "
+                f"{P.METRIC_VERSION!r}; re-run the benchmark instead of mixing versions"
+            )
+        if len(set(versions.values())) > 1:
+            raise BenchmarkError(f"refusing to mix metric versions: {versions}")
+        runs.append(meta)
+        for name, pm in meta.get("planners", {}).items():
+            planners.setdefault(name, pm)
+        for n, row in enumerate(read_episode_file(ep_path), start=2):
+            k = row_key(row)
+            if k in seen:
+                raise BenchmarkError(f"episode {k.as_tuple()} is in both {seen[k]} and {d}; "
+                                   f"report each planner's episodes once")
+            seen[k] = d
+            episodes.append(_parse_row(row, f"{ep_path}:{n}"))
+        wpath = d / WORLDS_NAME
+        if wpath.is_file():
+            with open(wpath, newline="") as f:
+                for r in csv.DictReader(f):
+                    m = {k: float(v) for k, v in r.items() if k not in ("world_set", "world", "content_hash")}
+                    wm[(r["world_set"], int(r["world"]))] = m
+    episodes.sort(key=lambda e: (e.planner, e.speed, e.world_set, e.world, e.run))
+    return Results(episodes, runs, planners, wm, [Path(d) for d in dirs])
+
+
+# ----------------------------------------------------------------------------
+# Summaries
+# ----------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Rate:
+    k: int
+    n: int
+
+    @property
+    def value(self) -> float:
+        return self.k / self.n if self.n else float("nan")
+
+    @property
+    def ci(self) -> tuple[float, float]:
+        return wilson(self.k, self.n)
+
+
+@dataclass(frozen=True)
+class Summary:
+    planner: str
+    speed: float
+    n: int  # episodes
+    n_worlds: int
+    runs_per_world: int
+    rates: dict[str, Rate]  # success, collision, timeout, error
+    score: float  # mean paper score
+    score_ci: tuple[float, float]
+    score_challenge: float
+    score_challenge_ci: tuple[float, float]
+    mean_time_success_s: float  # mean time of the successful episodes
+    planner_ms_mean: float  # mean act() wall time over episodes that report one
+    error_examples: tuple[str, ...]  # distinct error reasons (first few)
+
+
+def _matrix(eps: list[Episode], attr: str) -> np.ndarray:
+    """(runs x worlds) matrix of ``attr``; a ragged set falls back to one row of episodes."""
+    by_world: dict[tuple, list[float]] = defaultdict(list)
+    for e in sorted(eps, key=lambda e: (e.world_set, e.world, e.run)):
+        by_world[(e.world_set, e.world)].append(getattr(e, attr))
+    lens = {len(v) for v in by_world.values()}
+    if len(lens) == 1:
+        return np.array(list(by_world.values()), dtype=float).T
+    return np.array([getattr(e, attr) for e in eps], dtype=float)[None, :]
+
+
+def group(results: Results) -> dict[tuple[str, float], list[Episode]]:
+    g: dict[tuple[str, float], list[Episode]] = defaultdict(list)
+    for e in results.episodes:
+        g[(e.planner, e.speed)].append(e)
+    return dict(sorted(g.items()))
+
+
+def summarize(results: Results) -> list[Summary]:
+    out = []
+    for (planner, speed), eps in group(results).items():
+        n = len(eps)
+        counts = {s: sum(e.status == s for e in eps) for s in STATUSES}
+        sm, cm = _matrix(eps, "score"), _matrix(eps, "score_challenge")
+        succ_t = [e.time_s for e in eps if e.status == "success"]
+        ms = [e.planner_ms_mean for e in eps if math.isfinite(e.planner_ms_mean)]
+        errs = tuple(dict.fromkeys(e.error for e in eps if e.status == "error" and e.error))[:3]
+        out.append(Summary(
+            planner=planner, speed=speed, n=n,
+            n_worlds=len({(e.world_set, e.world) for e in eps}),
+            runs_per_world=sm.shape[0],
+            rates={s: Rate(counts[s], n) for s in STATUSES},
+            score=float(sm.mean()), score_ci=bootstrap_ci(sm),
+            score_challenge=float(cm.mean()), score_challenge_ci=bootstrap_ci(cm),
+            mean_time_success_s=float(np.mean(succ_t)) if succ_t else float("nan"),
+            planner_ms_mean=float(np.mean(ms)) if ms else float("nan"),
+            error_examples=errs,
+        ))
+    return out
+
+
+@dataclass(frozen=True)
+class WorldRow:
+    planner: str
+    speed: float
+    world_set: str
+    world: int
+    runs: int
+    successes: int
+    collisions: int
+    timeouts: int
+    errors: int
+    mean_score: float
+
+
+def per_world(results: Results) -> list[WorldRow]:
+    g: dict[tuple, list[Episode]] = defaultdict(list)
+    for e in results.episodes:
+        g[(e.planner, e.speed, e.world_set, e.world)].append(e)
+    rows = []
+    for (p, s, ws, w), eps in sorted(g.items()):
+        c = {st: sum(e.status == st for e in eps) for st in STATUSES}
+        rows.append(WorldRow(p, s, ws, w, len(eps), c["success"], c["collision"], c["timeout"], c["error"],
+                             float(np.mean([e.score for e in eps]))))
+    return rows
+
+
+@dataclass(frozen=True)
+class Paired:
+    """Planner a against planner b on the episodes both ran (same world, run and speed)."""
+
+    a: str
+    b: str
+    speed: float
+    n: int  # common episodes
+    mean_diff: float  # mean score of a minus b
+    diff_ci: tuple[float, float]  # bootstrap over worlds
+    a_only_success: int  # a succeeded where b did not
+    b_only_success: int
+    p_mcnemar: float  # exact two-sided, on the discordant successes
+
+
+def paired(results: Results) -> list[Paired]:
+    g = group(results)
+    out = []
+    for speed in results.speeds:
+        names = sorted(p for p, s in g if s == speed)
+        for a, b in combinations(names, 2):
+            ea = {(e.world_set, e.world, e.run): e for e in g[(a, speed)]}
+            eb = {(e.world_set, e.world, e.run): e for e in g[(b, speed)]}
+            common = sorted(set(ea) & set(eb))
+            if not common:
+                continue
+            diff = [_Diff(k[0], k[1], k[2], ea[k].score - eb[k].score) for k in common]
+            dm = _matrix(diff, "d")
+            a_only = sum(ea[k].status == "success" and eb[k].status != "success" for k in common)
+            b_only = sum(eb[k].status == "success" and ea[k].status != "success" for k in common)
+            out.append(Paired(a, b, speed, len(common), float(dm.mean()), bootstrap_ci(dm),
+                              a_only, b_only, mcnemar_exact(a_only, b_only)))
+    return out
+
+
+@dataclass(frozen=True)
+class _Diff:
+    world_set: str
+    world: int
+    run: int
+    d: float

@@ -1,0 +1,160 @@
+"""Test doubles for the runner tests: tiny planners and a fast, seeded fake episode function.
+
+Importable by the runner's spawned workers (the runner passes its sys.path on).
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from barn_eval.api import EpisodeContext, Observation, Planner, PlannerConfig
+from barn_eval.records import EpisodeResult, Trajectory
+from barn_eval.specs import RobotSpec, lidar_preset
+from barn_eval.world import World, write_world_set
+
+
+@dataclass(frozen=True)
+class FakeConfig(PlannerConfig):
+    skill: float = 0.5  # probability-ish of success in the fake episode
+
+
+class GoodPlanner(Planner):
+    name = "fake_good"
+    Config = FakeConfig
+    learned = False
+    uses_global_path = True
+
+    def act(self, obs):
+        return (1.0, 0.0)
+
+
+class BadPlanner(GoodPlanner):
+    name = "fake_bad"
+    learned = True
+    uses_global_path = False
+
+    def __init__(self, config=None):
+        super().__init__(config or FakeConfig(skill=0.2))
+
+
+class RaisingPlanner(GoodPlanner):
+    name = "fake_raising"
+
+    def act(self, obs):
+        raise RuntimeError("boom in act")
+
+
+class NaNPlanner(GoodPlanner):
+    name = "fake_nan"
+
+    def act(self, obs):
+        return (float("nan"), 0.0)
+
+
+class SleepyPlanner(GoodPlanner):
+    """Hangs in act() (interruptible: the episode loop's budget must catch it)."""
+
+    name = "fake_sleepy"
+
+    def act(self, obs):
+        time.sleep(60)
+        return (0.0, 0.0)
+
+
+class StuckPlanner(GoodPlanner):
+    """Hangs with SIGALRM blocked: only the runner's wall-clock guard can end it."""
+
+    name = "fake_stuck"
+
+    def act(self, obs):
+        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGALRM})
+        while True:
+            time.sleep(1)
+
+
+class DyingPlanner(GoodPlanner):
+    """Kills its own worker process."""
+
+    name = "fake_dying"
+
+    def act(self, obs):
+        os._exit(3)
+
+
+class BrokenImportPlanner(GoodPlanner):
+    name = "fake_broken"
+
+    def __init__(self, config=None):
+        raise ImportError("fake_broken needs a module that is not installed")
+
+
+FAKES = {
+    "fake_good": GoodPlanner, "fake_bad": BadPlanner, "fake_raising": RaisingPlanner,
+    "fake_nan": NaNPlanner, "fake_sleepy": SleepyPlanner, "fake_stuck": StuckPlanner,
+    "fake_dying": DyingPlanner, "fake_broken": BrokenImportPlanner,
+}
+
+
+def register_fakes() -> None:
+    from barn_eval import registry
+
+    for name, cls in FAKES.items():
+        registry.register(name, f"runner_fakes:{cls.__name__}", overwrite=True)
+
+
+def unregister_fakes() -> None:
+    from barn_eval import registry
+
+    for name in FAKES:
+        registry.unregister(name)
+
+
+def tiny_world_set(root, n: int = 4):
+    """n worlds with a reference path of 10 + world-id-dependent detour metres."""
+    worlds = {}
+    for i in range(n):
+        start = np.array([-2.25, 3.0, np.pi / 2])
+        mid = np.array([-2.25 + 0.5 * i, 8.0])
+        path = np.array([start[:2], mid, [-2.25, 13.0]])
+        worlds[i] = World(
+            name=f"tiny/{i}", cylinders=np.array([[0.0 + i, 8.0, 0.075]]), path=path,
+            metrics={"tortuosity": 1.0 + 0.1 * i, "dispersion": float(i)},
+        )
+    return write_world_set(root, worlds, {"name": "tiny"}, overwrite=True)
+
+
+def fake_episode(world, planner, *, max_speed, seed, options=None):
+    """A seeded stand-in for run_episode: calls reset/act once, draws a verdict from the seed."""
+    time.sleep(float(os.environ.get("FAKE_EPISODE_SLEEP", "0")))
+    planner.reset(EpisodeContext(seed, max_speed, RobotSpec(), lidar_preset("paper"), world.goal))
+    lid = lidar_preset("paper")
+    obs = Observation(ranges=np.full(lid.n_beams, 5.0), angles=lid.angles, pose=np.array(world.start),
+                      velocity=np.zeros(2), goal=np.array(world.goal), goal_robot=np.array([10.0, 0.0]), time=0.0)
+    v, w = planner.act(obs)
+    if not (np.isfinite(v) and np.isfinite(w)):
+        return _result("error", 0.0, f"act() returned a non-finite command (v={v}, w={w})")
+    rng = np.random.default_rng(seed)
+    u = rng.random()
+    skill = planner.config.skill
+    ot = world.path_length / max_speed
+    if u < skill:
+        return _result("success", ot * (1.0 + 9.0 * rng.random()))
+    if u < skill + (1 - skill) / 2:
+        return _result("collision", ot * rng.random())
+    return _result("timeout", 100.0)
+
+
+def _result(status, t, error=""):
+    k = 5
+    tt = np.linspace(0.0, t, k)
+    pose = np.column_stack([np.full(k, -2.25), np.linspace(3.0, 3.0 + t / 10, k), np.full(k, np.pi / 2)])
+    return EpisodeResult(
+        status=status, time_s=float(t), distance_m=float(t) * 0.4, min_clearance_m=0.1 + t / 1000,
+        trajectory=Trajectory(t=tt, pose=pose, cmd=np.ones((k, 2)), vel=np.ones((k, 2))),
+        change_rate=np.linspace(1.0, 1.0 + t / 100, k - 1), planner_ms_mean=0.5, error=error,
+    )
