@@ -1,0 +1,409 @@
+"""Real BARN worlds in and out: import ``world_N.world`` + ``path_N.npy``, export SDF and meshes.
+
+Import reads the Gazebo SDF of a BARN world (parsed with defusedxml: no
+entities, no external resources), keeps every ``unit_cylinder_K`` model once
+(the ``<state>`` copies are ignored), checks that each cylinder is either one
+of the 96 containment-box cylinders or sits on the 30 x 30 field grid, and
+recovers the occupancy grid: the visible cells plus the interior cells the
+file leaves out (filled cells whose 8 neighbours are all filled). The
+reference path is the challenge's: path-file cells mapped with
+``protocol.reference_path_world`` (start prepended, goal appended), its length
+``protocol.path_length``.
+
+Layouts found by :func:`find_barn_files`: ``DIR/world_N.world``,
+``DIR/worlds/world_N.world`` (the project's sample) and the challenge
+repository's ``DIR/jackal_helper/worlds/BARN/world_N.world``; path files in
+``path_files/`` next to the worlds or directly under ``DIR``.
+
+Export writes the BARN layout back: ``world_N.world`` with ``unit_cylinder_K``
+models (coordinates printed like the real files, so re-import is exact) and
+``path_files/path_N.npy``; or one mesh of all obstacles through trimesh.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import re
+from pathlib import Path
+
+import numpy as np
+
+from barn_eval import generator as G
+from barn_eval import metrics as M
+from barn_eval import protocol as P
+from barn_eval.world import World, WorldError, _atomic_write_bytes, atomic_write_text
+
+_WORLD_RE = re.compile(r"^world_(\d+)\.world$")
+_CYL_RE = re.compile(r"^unit_cylinder_\d+$")
+GRID_TOL = 1e-3  # m: a cylinder counts as on a grid point within this distance
+MAX_WORLD_BYTES = 50_000_000  # refuse absurdly large .world files before parsing
+
+
+# ----------------------------------------------------------------------------
+# Finding files
+# ----------------------------------------------------------------------------
+def find_barn_files(root: str | os.PathLike) -> tuple[Path, dict[int, Path]]:
+    """(worlds folder, {N: world_N.world}) for the first layout under ``root`` that has worlds."""
+    root = Path(root)
+    if not root.is_dir():
+        raise WorldError(f"{root}: no such directory of BARN worlds")
+    for cand in (root, root / "worlds", root / "jackal_helper" / "worlds" / "BARN", root / "BARN"):
+        if cand.is_dir():
+            found = {}
+            for f in cand.iterdir():
+                m = _WORLD_RE.match(f.name)
+                if m and f.is_file():
+                    found[int(m.group(1))] = f
+            if found:
+                return cand, dict(sorted(found.items()))
+    raise WorldError(
+        f"{root}: no world_N.world files (looked in {root}, {root}/worlds and "
+        f"{root}/jackal_helper/worlds/BARN)"
+    )
+
+
+def path_file_for(worlds_dir: Path, root: Path, n: int) -> Path:
+    """The path file of world ``n``: ``path_files/path_N.npy`` next to the worlds or under ``root``."""
+    cands = [worlds_dir / "path_files" / f"path_{n}.npy", root / "path_files" / f"path_{n}.npy"]
+    for c in cands:
+        if c.is_file():
+            return c
+    raise WorldError(
+        f"{cands[0]}: missing path file of world_{n}.world (also looked for {cands[1]})"
+    )
+
+
+# ----------------------------------------------------------------------------
+# Parsing
+# ----------------------------------------------------------------------------
+def parse_world_file(path: str | os.PathLike) -> np.ndarray:
+    """(n, 3) x, y, radius of the ``unit_cylinder_*`` models of a BARN ``.world``, in file order."""
+    import defusedxml.ElementTree as DET
+    from defusedxml import DefusedXmlException
+
+    path = Path(path)
+    try:
+        size = path.stat().st_size
+        if size > MAX_WORLD_BYTES:
+            raise WorldError(f"{path}: {size} bytes is too large for a BARN .world file")
+        data = path.read_bytes()
+    except OSError as e:
+        raise WorldError(f"{path}: cannot read ({e.strerror})") from None
+    try:
+        root = DET.fromstring(data, forbid_dtd=False, forbid_entities=True, forbid_external=True)
+    except DefusedXmlException as e:
+        raise WorldError(
+            f"{path}: refused unsafe XML ({type(e).__name__}: entities or external references)"
+        ) from None
+    except DET.ParseError as e:
+        raise WorldError(f"{path}: not a valid XML .world file ({e})") from None
+    if root.tag != "sdf":
+        raise WorldError(f"{path}: root element <{root.tag}>, expected <sdf> (a Gazebo .world)")
+    world = root.find("world")
+    if world is None:
+        raise WorldError(f"{path}: no <world> element in the SDF")
+    out = []
+    seen = set()
+    for model in world.findall("model"):
+        name = model.get("name", "")
+        if not _CYL_RE.match(name) or name in seen:
+            continue
+        seen.add(name)
+        pose = model.find("pose")
+        radius = model.find("link/collision/geometry/cylinder/radius")
+        try:
+            vals = [float(v) for v in (pose.text or "").split()] if pose is not None else []
+            if len(vals) < 2:
+                raise ValueError("no x y in <pose>")
+            r = float(radius.text) if radius is not None and radius.text else P.CYLINDER_RADIUS
+            if not (np.isfinite(vals[:2]).all() and np.isfinite(r) and r > 0):
+                raise ValueError("non-finite pose or radius")
+        except ValueError as e:
+            raise WorldError(f"{path}: model {name}: bad pose or radius ({e})") from None
+        out.append((vals[0], vals[1], r))
+    if not out:
+        raise WorldError(f"{path}: no unit_cylinder_* models; not a BARN world")
+    return np.array(out, dtype=float)
+
+
+def grid_from_cylinders(cyl: np.ndarray, source: str = "<cylinders>") -> np.ndarray:
+    """Recover the 30 x 30 occupancy grid from BARN cylinder centres (box cylinders skipped).
+
+    Raises WorldError naming the first cylinder that is neither a containment-box
+    cylinder nor on the field grid, and if no grid reproduces the visible cells.
+    """
+    box = G.containment_box()
+    n = P.GRID_SIZE
+    visible = np.zeros((n, n), dtype=bool)
+    for k, (x, y, _r) in enumerate(np.asarray(cyl, dtype=float)):
+        if np.min(np.hypot(box[:, 0] - x, box[:, 1] - y)) <= GRID_TOL:
+            continue
+        fr = (x - P.FIELD_X0) / P.CELL_SIZE
+        fc = (y - P.FIELD_Y0) / P.CELL_SIZE
+        r, c = int(round(fr)), int(round(fc))
+        off = P.CELL_SIZE * max(abs(fr - r), abs(fc - c))
+        if not (0 <= r < n and 0 <= c < n) or off > GRID_TOL:
+            raise WorldError(
+                f"{source}: cylinder {k} at ({x:.4f}, {y:.4f}) is off the BARN grid "
+                f"(field cells at x = {P.FIELD_X0} + {P.CELL_SIZE} r, y = {P.FIELD_Y0} + {P.CELL_SIZE} c, "
+                f"r, c in 0..{n - 1}, or the containment box)"
+            )
+        visible[r, c] = True
+    return recover_hidden(visible, source)
+
+
+def recover_hidden(visible: np.ndarray, source: str = "<grid>") -> np.ndarray:
+    """The grid whose visible cells (filled, not all 8 neighbours filled) are ``visible``.
+
+    Hidden cells form 8-connected groups of non-visible interior cells; a group
+    is filled when filling it keeps every visible cell visible (an enclosed empty
+    pocket bordered by a cell that would otherwise be hidden stays empty).
+    """
+    visible = np.asarray(visible, dtype=bool)
+    n_r, n_c = visible.shape
+    labels = _label8(~visible)
+    grid = visible.copy()
+    for lab in range(1, labels.max() + 1):
+        group = labels == lab
+        cells = np.argwhere(group)
+        if cells[:, 0].min() == 0 or cells[:, 0].max() == n_r - 1:
+            continue
+        if cells[:, 1].min() == 0 or cells[:, 1].max() == n_c - 1:
+            continue
+        trial = grid | group
+        hid = G.hidden_cells(trial)
+        if hid[group].all() and not hid[visible].any():
+            grid = trial
+    if not np.array_equal(grid & ~G.hidden_cells(grid), visible):
+        raise WorldError(f"{source}: no occupancy grid reproduces these cylinders")
+    return grid
+
+
+def _label8(mask: np.ndarray) -> np.ndarray:
+    rows, cols = mask.shape
+    labels = np.zeros(mask.shape, dtype=np.int32)
+    nxt = 0
+    for r0 in range(rows):
+        for c0 in range(cols):
+            if not mask[r0, c0] or labels[r0, c0]:
+                continue
+            nxt += 1
+            labels[r0, c0] = nxt
+            stack = [(r0, c0)]
+            while stack:
+                r, c = stack.pop()
+                for rr in (r - 1, r, r + 1):
+                    for cc in (c - 1, c, c + 1):
+                        if (
+                            0 <= rr < rows
+                            and 0 <= cc < cols
+                            and mask[rr, cc]
+                            and not labels[rr, cc]
+                        ):
+                            labels[rr, cc] = nxt
+                            stack.append((rr, cc))
+    return labels
+
+
+def load_path_file(path: str | os.PathLike) -> np.ndarray:
+    """(n, 2) int64 grid cells of a BARN ``path_N.npy`` (validated: shape, integer dtype, on the grid)."""
+    path = Path(path)
+    if not path.is_file():
+        raise WorldError(f"{path}: missing path file")
+    try:
+        a = np.load(path, allow_pickle=False)
+    except (OSError, ValueError, EOFError) as e:
+        raise WorldError(f"{path}: not a readable .npy path file ({e})") from None
+    if not isinstance(a, np.ndarray):
+        raise WorldError(f"{path}: not a single .npy array")
+    if a.ndim != 2 or a.shape[1] != 2 or a.shape[0] < 2:
+        raise WorldError(f"{path}: path array of shape {a.shape}, expected (n >= 2, 2) grid cells")
+    if not np.issubdtype(a.dtype, np.integer):
+        raise WorldError(
+            f"{path}: path array of dtype {a.dtype}, expected integer (row, col) cells"
+        )
+    a = a.astype(np.int64)
+    if a.min() < 0 or a.max() >= P.GRID_SIZE:
+        raise WorldError(f"{path}: path cells outside the {P.GRID_SIZE} x {P.GRID_SIZE} grid")
+    return a
+
+
+# ----------------------------------------------------------------------------
+# Import
+# ----------------------------------------------------------------------------
+def import_world(
+    world_file: str | os.PathLike, path_file: str | os.PathLike, name: str, barn_id: int
+) -> World:
+    """One real BARN world (raw metrics only)."""
+    world_file = Path(world_file)
+    cyl = parse_world_file(world_file)
+    grid = grid_from_cylinders(cyl, str(world_file))
+    cells = load_path_file(path_file)
+    path = P.reference_path_world(cells)
+    cs = G.cspace(grid)
+    return World(
+        name=name,
+        cylinders=cyl,
+        grid=grid,
+        path=path,
+        path_cells=cells,
+        path_length=P.path_length(path),
+        params={
+            "source": "barn",
+            "barn_id": int(barn_id),
+            "file": world_file.name,
+            # the BARN dataset numbers its worlds in generator order: 25 per parameter set
+            "fill": G.params_for_index(barn_id).fill,
+            "smooth": G.params_for_index(barn_id).smooth,
+        },
+        metrics=M.path_metrics(cs, cells),
+    )
+
+
+def import_barn_dir(root: str | os.PathLike, set_name: str = "barn_real") -> dict[int, World]:
+    """All worlds of a BARN directory, keyed by their BARN number, with set-normalised metrics."""
+    root = Path(root)
+    wdir, files = find_barn_files(root)
+    worlds = {}
+    for n, f in files.items():
+        worlds[n] = import_world(f, path_file_for(wdir, root, n), f"{set_name}/{n}", n)
+    full = M.with_normalised([w.metrics for w in worlds.values()])
+    out = {}
+    for (n, w), m in zip(worlds.items(), full):
+        out[n] = World(
+            name=w.name, cylinders=w.cylinders, grid=w.grid, path=w.path, path_cells=w.path_cells,
+            path_length=w.path_length, params=w.params, metrics=m,
+        )  # fmt: skip
+    return out
+
+
+# ----------------------------------------------------------------------------
+# Export
+# ----------------------------------------------------------------------------
+_SDF_HEAD = """<?xml version="1.0" ?>
+<sdf version='1.6'>
+  <world name='default'>
+    <!-- {comment} -->
+    <light name='sun' type='directional'>
+      <cast_shadows>1</cast_shadows>
+      <pose frame=''>0 0 10 0 -0 0</pose>
+      <diffuse>0.8 0.8 0.8 1</diffuse>
+      <specular>0.1 0.1 0.1 1</specular>
+      <direction>-0.5 0.5 -1</direction>
+    </light>
+    <model name='ground_plane'>
+      <static>1</static>
+      <link name='link'>
+        <collision name='collision'>
+          <geometry><plane><normal>0 0 1</normal><size>100 100</size></plane></geometry>
+        </collision>
+        <visual name='visual'>
+          <cast_shadows>0</cast_shadows>
+          <geometry><plane><normal>0 0 1</normal><size>100 100</size></plane></geometry>
+        </visual>
+      </link>
+    </model>
+    <gravity>0 0 -9.8</gravity>
+    <physics name='default_physics' default='0' type='ode'>
+      <max_step_size>0.001</max_step_size>
+      <real_time_factor>1</real_time_factor>
+      <real_time_update_rate>1000</real_time_update_rate>
+    </physics>
+"""
+
+_SDF_CYL = """    <model name='unit_cylinder_{k}'>
+      <static>1</static>
+      <pose frame=''>{x:f} {y:f} 0.000000 0.000000 0.000000 0.000000</pose>
+      <link name='link'>
+        <collision name='collision'>
+          <geometry><cylinder><radius>{r:f}</radius><length>{h:g}</length></cylinder></geometry>
+        </collision>
+        <visual name='visual'>
+          <geometry><cylinder><radius>{r:f}</radius><length>{h:g}</length></cylinder></geometry>
+          <material><ambient>{rgb} 1</ambient><diffuse>{rgb} 1</diffuse></material>
+        </visual>
+      </link>
+    </model>
+"""
+
+_SDF_BOX = """    <model name='unit_box_{k}'>
+      <static>1</static>
+      <pose frame=''>{x:f} {y:f} {z:f} 0.000000 0.000000 {yaw:f}</pose>
+      <link name='link'>
+        <collision name='collision'>
+          <geometry><box><size>{lx:f} {ly:f} {h:g}</size></box></geometry>
+        </collision>
+        <visual name='visual'>
+          <geometry><box><size>{lx:f} {ly:f} {h:g}</size></box></geometry>
+        </visual>
+      </link>
+    </model>
+"""
+
+_WALL_RGB = "0.152 0.379 0.720"
+_OBS_RGB = "0.648 0.192 0.192"
+
+
+def world_sdf(world: World) -> str:
+    """The Gazebo SDF text of ``world`` in the BARN layout."""
+    parts = [_SDF_HEAD.format(comment=f"barn-eval export of {world.name}".replace("--", "-"))]
+    h = P.CYLINDER_HEIGHT
+    for k, (x, y, r) in enumerate(world.cylinders):
+        rgb = _WALL_RGB if y < P.FIELD_Y0 - P.CELL_SIZE / 2 else _OBS_RGB
+        parts.append(_SDF_CYL.format(k=k, x=x + 0.0, y=y + 0.0, r=r, h=h, rgb=rgb))
+    for k, (x, y, lx, ly, yaw) in enumerate(world.boxes):
+        parts.append(_SDF_BOX.format(k=k, x=x, y=y, z=h / 2, yaw=yaw, lx=lx, ly=ly, h=h))
+    parts.append("  </world>\n</sdf>\n")
+    return "".join(parts)
+
+
+def export_world(
+    world: World, out_dir: str | os.PathLike, n: int, overwrite: bool = False
+) -> list[Path]:
+    """Write ``out_dir/world_N.world`` and (if the world has grid cells) ``out_dir/path_files/path_N.npy``."""
+    out_dir = Path(out_dir)
+    wfile = out_dir / f"world_{n}.world"
+    pfile = out_dir / "path_files" / f"path_{n}.npy"
+    targets = [wfile] + ([pfile] if len(world.path_cells) else [])
+    for t in targets:
+        if t.exists() and not overwrite:
+            raise WorldError(f"{t}: file exists; use --force to overwrite or choose another --out")
+    atomic_write_text(wfile, world_sdf(world))
+    if len(world.path_cells):
+        buf = io.BytesIO()
+        np.save(buf, np.asarray(world.path_cells, dtype=np.int64), allow_pickle=False)
+        _atomic_write_bytes(pfile, buf.getvalue())
+    return targets
+
+
+def obstacle_mesh(world: World, sections: int = 24):
+    """One trimesh.Trimesh of all obstacles (cylinders and boxes, height CYLINDER_HEIGHT, on z = 0)."""
+    import trimesh
+
+    h = P.CYLINDER_HEIGHT
+    meshes = []
+    for x, y, r in world.cylinders:
+        m = trimesh.creation.cylinder(radius=r, height=h, sections=sections)
+        m.apply_translation([x, y, h / 2])
+        meshes.append(m)
+    for x, y, lx, ly, yaw in world.boxes:
+        tf = trimesh.transformations.rotation_matrix(yaw, [0, 0, 1])
+        tf[:3, 3] = [x, y, h / 2]
+        meshes.append(trimesh.creation.box(extents=[lx, ly, h], transform=tf))
+    if not meshes:
+        raise WorldError(f"{world.name}: no obstacles to export as a mesh")
+    return trimesh.util.concatenate(meshes)
+
+
+def export_mesh(world: World, path: str | os.PathLike, overwrite: bool = False) -> Path:
+    """Write the obstacle mesh to ``path`` (.stl or .glb)."""
+    path = Path(path)
+    fmt = path.suffix.lower().lstrip(".")
+    if fmt not in ("stl", "glb"):
+        raise WorldError(f"{path}: mesh format {fmt!r} not supported; use .stl or .glb")
+    if path.exists() and not overwrite:
+        raise WorldError(f"{path}: file exists; use --force to overwrite or choose another --out")
+    data = obstacle_mesh(world).export(file_type=fmt)
+    _atomic_write_bytes(path, data if isinstance(data, bytes) else data.encode())
+    return path
