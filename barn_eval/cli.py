@@ -21,7 +21,8 @@ _COMMAND_MODULES = [
 ]
 
 # Exceptions whose message is a complete, user-facing explanation.
-_USER_ERRORS = ("WorldError", "ConfigError", "KeyError", "BenchmarkError", "WeightsError", "UserError")
+_USER_ERRORS = ("WorldError", "ConfigError", "KeyError", "BenchmarkError", "WeightsError", "UserError",
+                "SimError")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,268 @@
+"""The one episode loop: a planner drives the simulated robot through a world; BARN verdict.
+
+Used by ``barn-eval run``, the benchmark, the plots and the tests. An episode
+is a pure function of (world, planner and its config, max_speed, seed,
+options) -> EpisodeResult (apart from the measured planner wall time).
+
+Timing: physics runs at protocol.PHYSICS_DT with contact checked every step;
+the planner is asked for a command every ``round(1 / (control_rate * dt))``
+physics steps (20 Hz -> every 5 steps), sees a fresh scan then, and its
+command is held in between. The verdict is checked after every physics step,
+in this order: collision (any contact), success (robot centre within
+SUCCESS_RADIUS of the goal), timeout (the episode clock reached timeout_s).
+
+Clock rule (protocol.ClockStart): ZERO counts from t = 0; MOVED (the
+challenge's) starts the clock once the robot centre is CLOCK_MOVE_THRESHOLD
+from its start. Under MOVED a robot that never moves times out when the sim
+time reaches timeout_s (the challenge would wait forever).
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+import threading
+import time as _time
+from dataclasses import dataclass
+
+import numpy as np
+
+from barn_eval import protocol as P
+from barn_eval.api import EpisodeContext, Observation, Planner
+from barn_eval.change_rate import change_rate
+from barn_eval.protocol import ClockStart, Status
+from barn_eval.records import EpisodeResult, Trajectory
+from barn_eval.sim import MovingObstacle, Simulator
+from barn_eval.specs import LidarSpec, RobotSpec, lidar_preset
+from barn_eval.world import World
+
+
+@dataclass(frozen=True)
+class EpisodeOptions:
+    """How an episode runs (everything but world, planner, speed and seed)."""
+
+    robot: RobotSpec = RobotSpec()  # body and limits of the simulated robot
+    lidar: LidarSpec = lidar_preset("paper")  # its LiDAR
+    clock_start: ClockStart = P.DEFAULT_CLOCK_START  # when the episode clock starts
+    timeout_s: float = P.TIMEOUT_S  # s, episode time limit on the clock
+    act_budget_s: float = 2.0  # s, wall-clock budget of one act() call; exceeded -> status error
+    moving: tuple[MovingObstacle, ...] = ()  # scripted moving obstacles
+    record_trajectory: bool = True  # keep per-control-step poses/commands (else empty arrays)
+
+    def __post_init__(self):
+        if not isinstance(self.robot, RobotSpec):
+            raise TypeError(f"EpisodeOptions.robot must be a RobotSpec, got {type(self.robot).__name__}")
+        if not isinstance(self.lidar, LidarSpec):
+            raise TypeError(f"EpisodeOptions.lidar must be a LidarSpec, got {type(self.lidar).__name__}")
+        object.__setattr__(self, "clock_start", ClockStart(self.clock_start))
+        for name in ("timeout_s", "act_budget_s"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"EpisodeOptions.{name} must be a positive number of seconds, got {v!r}")
+        object.__setattr__(self, "moving", tuple(self.moving))
+
+
+class _ActTimeout(BaseException):
+    """Raised by SIGALRM inside a hanging act() (BaseException: planners' `except Exception` can't eat it)."""
+
+
+def _on_alarm(signum, frame):
+    raise _ActTimeout()
+
+
+def _parse_command(out) -> tuple[float, float] | str:
+    """(v, w) floats, or a string saying what is wrong with ``out``."""
+    if isinstance(out, (tuple, list)) and len(out) == 2:
+        try:
+            v, w = float(out[0]), float(out[1])
+        except (TypeError, ValueError):
+            return f"act() must return two numbers (v, w), got {out!r}"
+    else:
+        try:
+            a = np.asarray(out, dtype=np.float64)
+        except (TypeError, ValueError):
+            return f"act() must return (v, w), got {type(out).__name__} {out!r}"
+        if a.shape != (2,):
+            return f"act() must return (v, w) of shape (2,), got shape {a.shape}"
+        v, w = float(a[0]), float(a[1])
+    if not (math.isfinite(v) and math.isfinite(w)):
+        return f"act() returned a non-finite command (v={v!r}, w={w!r})"
+    return v, w
+
+
+def _empty_traj() -> Trajectory:
+    return Trajectory(t=np.zeros(0), pose=np.zeros((0, 3)), cmd=np.zeros((0, 2)), vel=np.zeros((0, 2)))
+
+
+def run_episode(world: World, planner: Planner, *, max_speed: float, seed: int,
+                options: EpisodeOptions | None = None) -> EpisodeResult:
+    """Run one episode and return its record (see the module docstring for the rules)."""
+    opt = EpisodeOptions() if options is None else options
+    if not isinstance(opt, EpisodeOptions):
+        raise TypeError(f"options must be EpisodeOptions, got {type(opt).__name__}")
+    if isinstance(max_speed, bool) or not (isinstance(max_speed, (int, float)) and math.isfinite(max_speed)
+                                           and max_speed > 0):
+        raise ValueError(f"max_speed must be a positive finite number of m/s, got {max_speed!r}")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+    seed = int(seed)
+    max_speed = float(max_speed)
+
+    sim = Simulator(world, opt.robot, opt.lidar, opt.moving, seed=seed)
+    sim.reset()  # raises SimError if the start is inside an obstacle
+    dt = sim.dt
+    lidar = opt.lidar
+    angles = sim.lidar.angles
+    goal = np.array(world.goal, dtype=np.float64)
+    goal.setflags(write=False)
+    gx, gy = float(goal[0]), float(goal[1])
+    sx0, sy0 = float(world.start[0]), float(world.start[1])
+    timeout_steps = int(round(opt.timeout_s / dt))
+    moved_thr2 = P.CLOCK_MOVE_THRESHOLD ** 2
+    success_r2 = P.SUCCESS_RADIUS ** 2
+    clock_zero = opt.clock_start == ClockStart.ZERO
+    clock_k0 = 0 if clock_zero else None  # physics step at which the clock started
+
+    rec_t, rec_pose, rec_cmd, rec_vel = [], [], [], []
+    rates: list[float] = []
+    act_ms: list[float] = []
+    n_calls = 0
+    status: Status | None = None
+    error = ""
+    dist = 0.0
+    min_clear = sim.clearance()
+    info: dict = {"world": world.name, "seed": seed, "max_speed": max_speed,
+                  "clock_start": opt.clock_start.value, "planner": getattr(planner, "name", "")}
+
+    def finish() -> EpisodeResult:
+        k = sim.steps
+        if status == Status.TIMEOUT:
+            t_clock = opt.timeout_s
+        elif clock_k0 is None:
+            t_clock = 0.0
+        else:
+            t_clock = (k - clock_k0) * dt
+        if opt.record_trajectory and rec_t:
+            traj = Trajectory(t=np.array(rec_t), pose=np.array(rec_pose), cmd=np.array(rec_cmd),
+                              vel=np.array(rec_vel))
+        else:
+            traj = _empty_traj()
+        info["sim_time_s"] = k * dt
+        info["physics_steps"] = k
+        info["control_steps"] = n_calls  # act() calls made (a failing one included)
+        return EpisodeResult(
+            status=status, time_s=float(t_clock), distance_m=float(dist),
+            min_clearance_m=float(min_clear), trajectory=traj, change_rate=np.array(rates, dtype=np.float64),
+            planner_ms_mean=float(np.mean(act_ms)) if act_ms else float("nan"), error=error, info=info,
+        )
+
+    # --- control period
+    try:
+        rate = float(planner.control_rate)
+    except Exception as e:  # noqa: BLE001 - a broken planner must give a record, not a crash
+        status, error = Status.ERROR, f"planner control_rate failed: {type(e).__name__}: {e}"
+        return finish()
+    if not (math.isfinite(rate) and rate > 0):
+        status, error = Status.ERROR, f"planner control_rate must be a positive number of Hz, got {rate!r}"
+        return finish()
+    period = max(1, int(round(1.0 / (rate * dt))))
+    info["control_rate_hz"] = 1.0 / (period * dt)
+    info["control_period_steps"] = period
+
+    # --- planner reset
+    ctx = EpisodeContext(seed=seed, max_speed=max_speed, robot=opt.robot, lidar=lidar, goal=goal)
+    try:
+        planner.reset(ctx)
+    except Exception as e:  # noqa: BLE001
+        status, error = Status.ERROR, f"planner reset() failed: {type(e).__name__}: {e}"
+        return finish()
+
+    use_alarm = threading.current_thread() is threading.main_thread() and hasattr(signal, "setitimer")
+    old_handler = signal.signal(signal.SIGALRM, _on_alarm) if use_alarm else None
+    budget = opt.act_budget_s
+    wants_tracks = bool(getattr(planner, "wants_tracks", False))
+    base = sim._base  # the hot loop reads the state without building arrays
+    prev_scan = None
+    try:
+        while status is None:
+            # ---------------------------------------------------- control step
+            scan = sim.scan()
+            if prev_scan is not None:
+                rates.append(change_rate(prev_scan, scan, range_max=lidar.range_max))
+            prev_scan = scan
+            x, y, yaw = base.x, base.y, base.yaw
+            c, s = math.cos(yaw), math.sin(yaw)
+            dx, dy = gx - x, gy - y
+            obs = Observation(
+                ranges=scan, angles=angles, pose=np.array([x, y, yaw]),
+                velocity=np.array([base.v, base.w]), goal=goal,
+                goal_robot=np.array([c * dx + s * dy, -s * dx + c * dy]), time=sim.time,
+                tracks=sim.tracks(lidar.range_max) if wants_tracks else None,
+            )
+            n_calls += 1
+            t0 = _time.perf_counter()
+            try:
+                if use_alarm:
+                    signal.setitimer(signal.ITIMER_REAL, budget)
+                try:
+                    out = planner.act(obs)
+                finally:
+                    if use_alarm:
+                        signal.setitimer(signal.ITIMER_REAL, 0.0)
+            except _ActTimeout:
+                status, error = Status.ERROR, f"planner act() exceeded its budget of {budget:g} s and was interrupted"
+                break
+            except Exception as e:  # noqa: BLE001
+                status, error = Status.ERROR, f"planner act() raised {type(e).__name__}: {e}"
+                break
+            elapsed = _time.perf_counter() - t0
+            act_ms.append(1e3 * elapsed)
+            if elapsed > budget:
+                status, error = Status.ERROR, f"planner act() took {elapsed:.3f} s, over its budget of {budget:g} s"
+                break
+            cmd = _parse_command(out)
+            if isinstance(cmd, str):
+                status, error = Status.ERROR, cmd
+                break
+            v = min(max(cmd[0], -max_speed), max_speed)
+            w = cmd[1]
+            sim.command(v, w)
+            if opt.record_trajectory:
+                rec_t.append(sim.time)
+                rec_pose.append((x, y, yaw))
+                rec_cmd.append((v, w))
+                rec_vel.append((base.v, base.w))
+            # --------------------------------------------------- physics steps
+            for _ in range(period):
+                px, py = base.x, base.y
+                hit = sim.step()
+                x, y = base.x, base.y
+                dist += math.hypot(x - px, y - py)
+                if hit:
+                    min_clear = 0.0
+                    status = Status.COLLISION
+                    break
+                cl = sim.clearance()
+                if cl < min_clear:
+                    min_clear = cl
+                k = sim.steps
+                if clock_k0 is None and (x - sx0) ** 2 + (y - sy0) ** 2 >= moved_thr2:
+                    clock_k0 = k
+                if (x - gx) ** 2 + (y - gy) ** 2 <= success_r2:
+                    status = Status.SUCCESS
+                    break
+                if (k - clock_k0 if clock_k0 is not None else k) >= timeout_steps:
+                    status = Status.TIMEOUT
+                    break
+    except _ActTimeout:  # the alarm fired just after act() returned
+        status, error = Status.ERROR, f"planner act() exceeded its budget of {budget:g} s and was interrupted"
+    finally:
+        if use_alarm:
+            signal.setitimer(signal.ITIMER_REAL, 0.0)
+            signal.signal(signal.SIGALRM, old_handler)
+    if opt.record_trajectory:  # final state row (command: the last one held)
+        rec_t.append(sim.time)
+        rec_pose.append((base.x, base.y, base.yaw))
+        rec_cmd.append(rec_cmd[-1] if rec_cmd else (0.0, 0.0))
+        rec_vel.append((base.v, base.w))
+    return finish()

@@ -1,0 +1,186 @@
+"""Contact of the robot box with the world: python-fcl, checked every physics step.
+
+Static obstacles (cylinders and oriented boxes) go into one fcl broad-phase
+manager (a dynamic AABB tree) built once per World and shared by every
+simulator of that world in the process; moving obstacles are separate fcl
+objects tested pairwise after a bounding-circle prefilter. Everything is
+extruded to the same height at z = 0, so a 3D fcl contact is the planar contact.
+
+``clearance`` (the smallest footprint-to-obstacle distance) is exact planar
+geometry in numba: rectangle vs circle and rectangle vs rectangle distances.
+"""
+
+from __future__ import annotations
+
+import math
+import weakref
+
+import fcl
+import numpy as np
+from numba import njit
+
+from barn_eval.specs import Footprint
+from barn_eval.world import World
+
+HEIGHT = 1.0  # m, extrusion height of every shape (any positive value gives the same planar contact)
+
+
+def _rot(yaw: float) -> np.ndarray:
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _tf(x: float, y: float, yaw: float) -> fcl.Transform:
+    return fcl.Transform(_rot(yaw), np.array([x, y, 0.0]))
+
+
+class StaticScene:
+    """fcl objects and broad-phase manager of a world's static obstacles."""
+
+    def __init__(self, world: World):
+        self.objects = []
+        for x, y, r in world.cylinders:
+            self.objects.append(fcl.CollisionObject(fcl.Cylinder(float(r), HEIGHT), _tf(x, y, 0.0)))
+        for cx, cy, ln, wd, yaw in world.boxes:
+            self.objects.append(
+                fcl.CollisionObject(fcl.Box(float(ln), float(wd), HEIGHT), _tf(cx, cy, yaw))
+            )
+        self.manager = fcl.DynamicAABBTreeCollisionManager()
+        if self.objects:
+            self.manager.registerObjects(self.objects)
+        self.manager.setup()
+
+
+_SCENES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def static_scene(world: World) -> StaticScene:
+    """The (cached) static scene of ``world``: built once per World value."""
+    scene = _SCENES.get(world)
+    if scene is None:
+        scene = StaticScene(world)
+        _SCENES[world] = scene
+    return scene
+
+
+class RobotCollider:
+    """The robot's fcl box against a static scene and moving obstacles."""
+
+    def __init__(self, world: World, footprint: Footprint):
+        self.scene = static_scene(world)
+        self.has_static = bool(self.scene.objects)
+        self.box = fcl.CollisionObject(fcl.Box(footprint.length, footprint.width, HEIGHT), fcl.Transform())
+        self.bound = footprint.half_diagonal
+        self._req = fcl.CollisionRequest()
+
+    def set_pose(self, x: float, y: float, yaw: float) -> None:
+        self.box.setTransform(_tf(x, y, yaw))
+
+    def hits_static(self) -> bool:
+        if not self.has_static:
+            return False
+        cd = fcl.CollisionData(request=self._req)
+        self.scene.manager.collide(self.box, cd, fcl.defaultCollisionCallback)
+        return bool(cd.result.is_collision)
+
+    def hits_object(self, obj: fcl.CollisionObject) -> bool:
+        return fcl.collide(self.box, obj, self._req, fcl.CollisionResult()) > 0
+
+
+def moving_object(shape: str, size: tuple[float, float]) -> fcl.CollisionObject:
+    """An fcl object for a moving obstacle: 'circle' (radius, _) or 'rectangle' (length, width)."""
+    geom = fcl.Cylinder(size[0], HEIGHT) if shape == "circle" else fcl.Box(size[0], size[1], HEIGHT)
+    return fcl.CollisionObject(geom, fcl.Transform())
+
+
+def set_object_pose(obj: fcl.CollisionObject, x: float, y: float, yaw: float) -> None:
+    obj.setTransform(_tf(x, y, yaw))
+
+
+# ---------------------------------------------------------------------------
+# Exact planar clearance
+# ---------------------------------------------------------------------------
+@njit(cache=True)
+def _seg_point_dist(ax, ay, bx, by, px, py):
+    ex, ey = bx - ax, by - ay
+    l2 = ex * ex + ey * ey
+    t = 0.0
+    if l2 > 0.0:
+        t = ((px - ax) * ex + (py - ay) * ey) / l2
+        t = min(1.0, max(0.0, t))
+    qx, qy = ax + t * ex - px, ay + t * ey - py
+    return math.sqrt(qx * qx + qy * qy)
+
+
+@njit(cache=True)
+def _corners(cx, cy, hl, hw, yaw, out):
+    c, s = math.cos(yaw), math.sin(yaw)
+    sx = (1.0, -1.0, -1.0, 1.0)
+    sy = (1.0, 1.0, -1.0, -1.0)
+    for k in range(4):
+        px, py = sx[k] * hl, sy[k] * hw
+        out[k, 0] = cx + c * px - s * py
+        out[k, 1] = cy + s * px + c * py
+
+
+@njit(cache=True)
+def _rect_rect_dist(a, b, ca_, cb_):
+    """Distance between two rectangles (cx, cy, hl, hw, yaw); 0 if they overlap."""
+    _corners(a[0], a[1], a[2], a[3], a[4], ca_)
+    _corners(b[0], b[1], b[2], b[3], b[4], cb_)
+    # overlap: separating axis test over the 4 edge normals
+    sep = False
+    for r in range(2):
+        yaw = a[4] if r == 0 else b[4]
+        for ax_ in range(2):
+            ang = yaw + ax_ * 0.5 * math.pi
+            nx, ny = math.cos(ang), math.sin(ang)
+            amin, amax, bmin, bmax = 1e300, -1e300, 1e300, -1e300
+            for k in range(4):
+                pa = ca_[k, 0] * nx + ca_[k, 1] * ny
+                pb = cb_[k, 0] * nx + cb_[k, 1] * ny
+                amin, amax = min(amin, pa), max(amax, pa)
+                bmin, bmax = min(bmin, pb), max(bmax, pb)
+            if amax < bmin or bmax < amin:
+                sep = True
+    if not sep:
+        return 0.0
+    d = 1e300
+    for k in range(4):
+        k2 = (k + 1) % 4
+        for q in range(4):
+            d = min(d, _seg_point_dist(ca_[k, 0], ca_[k, 1], ca_[k2, 0], ca_[k2, 1], cb_[q, 0], cb_[q, 1]))
+            d = min(d, _seg_point_dist(cb_[k, 0], cb_[k, 1], cb_[k2, 0], cb_[k2, 1], ca_[q, 0], ca_[q, 1]))
+    return d
+
+
+@njit(cache=True)
+def clearance_kernel(x, y, yaw, hl, hw, cyl, boxes):
+    """Min distance from the robot rectangle to circles (k, 3) and rectangles (m, 5); 0 on contact."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    best = 1e300
+    for j in range(cyl.shape[0]):
+        dx, dy = cyl[j, 0] - x, cyl[j, 1] - y
+        lx = abs(c * dx + s * dy) - hl
+        ly = abs(-s * dx + c * dy) - hw
+        lx = max(lx, 0.0)
+        ly = max(ly, 0.0)
+        d = math.sqrt(lx * lx + ly * ly) - cyl[j, 2]
+        if d < best:
+            best = d
+    if boxes.shape[0]:
+        a = np.array([x, y, hl, hw, yaw])
+        b = np.empty(5)
+        ca_ = np.empty((4, 2))
+        cb_ = np.empty((4, 2))
+        for j in range(boxes.shape[0]):
+            b[0], b[1] = boxes[j, 0], boxes[j, 1]
+            b[2], b[3], b[4] = 0.5 * boxes[j, 2], 0.5 * boxes[j, 3], boxes[j, 4]
+            # a cheap lower bound first
+            lb = math.hypot(b[0] - x, b[1] - y) - math.hypot(hl, hw) - math.hypot(b[2], b[3])
+            if lb >= best:
+                continue
+            d = _rect_rect_dist(a, b, ca_, cb_)
+            if d < best:
+                best = d
+    return max(best, 0.0)

@@ -1,0 +1,190 @@
+"""Exact 2D LiDAR ranges against cylinders (circles) and oriented rectangles.
+
+One implementation (numba). For each obstacle the kernel finds the angular
+interval it subtends from the sensor, tests only the beams in that interval
+(plus one beam of margin each side) with the exact ray intersection, and keeps
+the per-beam minimum. Everything is computed in the sensor frame, so the beam
+directions (cos, sin of ``LidarSpec.angles``) are computed once per sensor.
+
+Range semantics: the distance along the beam to the first point of the closed
+obstacle set, so a beam that starts inside an obstacle reads 0; a beam with no
+obstacle within ``range_max`` reads ``range_max``; readings are then clipped to
+[range_min, range_max] (after noise, if any).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from barn_eval.specs import LidarSpec
+
+_TWO_PI = 2.0 * math.pi
+
+
+@njit(cache=True, error_model="numpy")
+def _beam_window(lo_ang, hi_ang, da, n):
+    """Beam index windows (up to 3, for the 2 pi wrap) covering [lo_ang, hi_ang] (rad from beam 0)."""
+    out = np.empty((3, 2), dtype=np.int64)
+    for k in range(3):
+        s = (k - 1) * _TWO_PI
+        lo = int(math.floor((lo_ang + s) / da)) - 1
+        hi = int(math.ceil((hi_ang + s) / da)) + 1
+        if lo < 0:
+            lo = 0
+        if hi > n - 1:
+            hi = n - 1
+        out[k, 0] = lo
+        out[k, 1] = hi
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def scan_kernel(sx, sy, syaw, cyl, boxes, ca, sa, a0, da, rmax, out):
+    """Min-update ``out`` (n,) with exact ranges from sensor (sx, sy, syaw).
+
+    cyl: (k, 3) x, y, r. boxes: (m, 5) cx, cy, length, width, yaw (world).
+    ca, sa: cos/sin of the beam angles in the sensor frame; a0, da: first beam
+    angle and spacing (used only to pick candidate beams). Hits farther than
+    rmax are ignored.
+    """
+    n = out.shape[0]
+    c0 = math.cos(syaw)
+    s0 = math.sin(syaw)
+    for j in range(cyl.shape[0]):
+        dxw = cyl[j, 0] - sx
+        dyw = cyl[j, 1] - sy
+        r = cyl[j, 2]
+        mx = c0 * dxw + s0 * dyw  # centre in the sensor frame
+        my = -s0 * dxw + c0 * dyw
+        d2 = mx * mx + my * my
+        r2 = r * r
+        if d2 <= r2:  # sensor inside: every beam starts in the obstacle
+            for i in range(n):
+                out[i] = 0.0
+            continue
+        d = math.sqrt(d2)
+        if d - r > rmax:
+            continue
+        phi = math.atan2(my, mx) - a0
+        alpha = math.asin(r / d)
+        win = _beam_window(phi - alpha, phi + alpha, da, n)
+        for k in range(3):
+            for i in range(win[k, 0], win[k, 1] + 1):
+                b = mx * ca[i] + my * sa[i]
+                if b <= 0.0:
+                    continue
+                h = mx * sa[i] - my * ca[i]
+                disc = r2 - h * h
+                if disc < 0.0:
+                    continue
+                t = b - math.sqrt(disc)
+                if t <= rmax and t < out[i]:
+                    out[i] = t
+    for j in range(boxes.shape[0]):
+        dxw = boxes[j, 0] - sx
+        dyw = boxes[j, 1] - sy
+        hl = 0.5 * boxes[j, 2]
+        hw = 0.5 * boxes[j, 3]
+        mx = c0 * dxw + s0 * dyw  # box centre in the sensor frame
+        my = -s0 * dxw + c0 * dyw
+        rel = boxes[j, 4] - syaw  # box yaw in the sensor frame
+        cb = math.cos(rel)
+        sb = math.sin(rel)
+        # sensor origin in the box frame: R(-rel) (0 - m)
+        ox = -(cb * mx + sb * my)
+        oy = -(-sb * mx + cb * my)
+        if abs(ox) <= hl and abs(oy) <= hw:
+            for i in range(n):
+                out[i] = 0.0
+            continue
+        if math.sqrt(mx * mx + my * my) - math.sqrt(hl * hl + hw * hw) > rmax:
+            continue
+        phic = math.atan2(my, mx)
+        lo = 1e300
+        hi = -1e300
+        for q in range(4):
+            px = hl if q < 2 else -hl
+            py = hw if (q % 2) == 0 else -hw
+            cx = mx + cb * px - sb * py  # corner in the sensor frame
+            cy = my + sb * px + cb * py
+            dd = math.atan2(cy, cx) - phic
+            if dd > math.pi:
+                dd -= _TWO_PI
+            elif dd < -math.pi:
+                dd += _TWO_PI
+            lo = min(lo, dd)
+            hi = max(hi, dd)
+        win = _beam_window(phic - a0 + lo, phic - a0 + hi, da, n)
+        for k in range(3):
+            for i in range(win[k, 0], win[k, 1] + 1):
+                ux = cb * ca[i] + sb * sa[i]  # beam direction in the box frame
+                uy = -sb * ca[i] + cb * sa[i]
+                tmin = 0.0
+                tmax = 1e300
+                if ux != 0.0:
+                    t1 = (-hl - ox) / ux
+                    t2 = (hl - ox) / ux
+                    if t1 > t2:
+                        t1, t2 = t2, t1
+                    tmin = max(tmin, t1)
+                    tmax = min(tmax, t2)
+                elif abs(ox) > hl:
+                    continue
+                if uy != 0.0:
+                    t1 = (-hw - oy) / uy
+                    t2 = (hw - oy) / uy
+                    if t1 > t2:
+                        t1, t2 = t2, t1
+                    tmin = max(tmin, t1)
+                    tmax = min(tmax, t2)
+                elif abs(oy) > hw:
+                    continue
+                if tmin <= tmax and tmin <= rmax and tmin < out[i]:
+                    out[i] = tmin
+
+
+_EMPTY_CYL = np.zeros((0, 3))
+_EMPTY_BOX = np.zeros((0, 5))
+
+
+class Lidar:
+    """A LidarSpec bound to precomputed beam directions."""
+
+    def __init__(self, spec: LidarSpec):
+        if not isinstance(spec, LidarSpec):
+            raise TypeError(f"lidar must be a LidarSpec, got {type(spec).__name__}")
+        self.spec = spec
+        self.angles = spec.angles
+        self.angles.setflags(write=False)
+        self._ca = np.cos(self.angles)
+        self._sa = np.sin(self.angles)
+        self._a0 = float(self.angles[0])
+        self._da = float(spec.fov / (spec.n_beams - 1))
+
+    def sensor_pose(self, x: float, y: float, yaw: float) -> tuple[float, float, float]:
+        s = self.spec
+        c, sn = math.cos(yaw), math.sin(yaw)
+        return x + c * s.offset_x - sn * s.offset_y, y + sn * s.offset_x + c * s.offset_y, yaw
+
+    def exact(self, x, y, yaw, cylinders=_EMPTY_CYL, boxes=_EMPTY_BOX) -> np.ndarray:
+        """Noise-free ranges from robot pose (x, y, yaw), before range_min clipping; misses = range_max."""
+        sx, sy, syaw = self.sensor_pose(x, y, yaw)
+        rmax = self.spec.range_max
+        out = np.full(self.spec.n_beams, rmax)
+        scan_kernel(sx, sy, syaw, cylinders, boxes, self._ca, self._sa, self._a0, self._da, rmax, out)
+        return out
+
+    def scan(self, x, y, yaw, cylinders=_EMPTY_CYL, boxes=_EMPTY_BOX, rng=None) -> np.ndarray:
+        """Ranges as the sensor reports them: exact, plus noise (rng) if noise_std > 0, clipped."""
+        out = self.exact(x, y, yaw, cylinders, boxes)
+        s = self.spec
+        if s.noise_std > 0:
+            if rng is None:
+                raise ValueError("lidar noise_std > 0 needs an rng")
+            out += rng.normal(0.0, s.noise_std, out.shape)
+        if s.noise_std > 0 or s.range_min > 0:
+            np.clip(out, s.range_min, s.range_max, out=out)
+        return out

@@ -1,0 +1,94 @@
+"""Unicycle (differential-drive) base: tracks (v, w) commands like the Jackal.
+
+Each physics step the base first moves its velocities towards the commanded
+ones by at most ``max_acc * dt`` and ``max_alpha * dt`` (the command is
+clipped to ``max_v`` / ``max_w``), then integrates the pose exactly along the
+arc of constant (v, w) for ``dt``. A command expires ``cmd_timeout`` seconds
+after it was given (counted in whole physics steps); then the base
+decelerates to rest, as the Jackal's base controller does when cmd_vel stops.
+"""
+
+from __future__ import annotations
+
+import math
+
+from barn_eval.specs import RobotSpec
+
+_TWO_PI = 2.0 * math.pi
+
+
+def check_command(v, w) -> tuple[float, float]:
+    """(v, w) as finite floats, else ValueError naming the bad component."""
+    out = []
+    for name, x in (("v", v), ("w", w)):
+        if isinstance(x, bool):
+            raise ValueError(f"command {name} must be a finite number, got {x!r}")
+        try:
+            fx = float(x)
+        except (TypeError, ValueError):
+            raise ValueError(f"command {name} must be a finite number, got {x!r}") from None
+        if not math.isfinite(fx):
+            raise ValueError(f"command {name} must be finite, got {fx!r}")
+        out.append(fx)
+    return out[0], out[1]
+
+
+def wrap_angle(a: float) -> float:
+    """Angle in [-pi, pi)."""
+    return (a + math.pi) % _TWO_PI - math.pi
+
+
+class UnicycleBase:
+    """Mutable state of the base: pose (x, y, yaw), velocity (v, w), last command and its age."""
+
+    __slots__ = ("spec", "dt", "x", "y", "yaw", "v", "w", "cmd_v", "cmd_w", "cmd_age",
+                 "_timeout_steps", "_dv", "_dw")
+
+    def __init__(self, spec: RobotSpec, dt: float):
+        if not (dt > 0 and math.isfinite(dt)):
+            raise ValueError(f"physics dt must be positive and finite, got {dt!r}")
+        self.spec = spec
+        self.dt = float(dt)
+        # number of steps a command stays active (0.25 s / 0.01 s = 25)
+        self._timeout_steps = max(1, int(round(spec.cmd_timeout / dt)))
+        self._dv = spec.max_acc * dt
+        self._dw = spec.max_alpha * dt
+        self.reset(0.0, 0.0, 0.0)
+
+    def reset(self, x: float, y: float, yaw: float) -> None:
+        self.x, self.y, self.yaw = float(x), float(y), wrap_angle(float(yaw))
+        self.v = self.w = 0.0
+        self.cmd_v = self.cmd_w = 0.0
+        self.cmd_age = self._timeout_steps  # no command yet: expired
+
+    def command(self, v, w) -> None:
+        v, w = check_command(v, w)
+        s = self.spec
+        self.cmd_v = min(max(v, -s.max_v), s.max_v)
+        self.cmd_w = min(max(w, -s.max_w), s.max_w)
+        self.cmd_age = 0
+
+    def step(self) -> None:
+        if self.cmd_age < self._timeout_steps:
+            tv, tw = self.cmd_v, self.cmd_w
+        else:
+            tv = tw = 0.0
+        self.cmd_age += 1
+        dv, dw = self._dv, self._dw
+        self.v += min(max(tv - self.v, -dv), dv)
+        self.w += min(max(tw - self.w, -dw), dw)
+        v, w, dt, th = self.v, self.w, self.dt, self.yaw
+        dth = w * dt
+        if abs(dth) > 1e-9:
+            r = v / w
+            th1 = th + dth
+            self.x += r * (math.sin(th1) - math.sin(th))
+            self.y -= r * (math.cos(th1) - math.cos(th))
+        else:  # second-order midpoint for a (nearly) straight step
+            th1 = th + dth
+            thm = th + 0.5 * dth
+            self.x += v * dt * math.cos(thm)
+            self.y += v * dt * math.sin(thm)
+        if th1 >= math.pi or th1 < -math.pi:
+            th1 = wrap_angle(th1)
+        self.yaw = th1

@@ -1,0 +1,162 @@
+"""The fast LiDAR against a slow, obviously correct per-beam reference (pure Python)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from barn_eval.sim import MovingObstacle, Simulator
+from barn_eval.sim.lidar import Lidar
+from barn_eval.specs import LidarSpec, lidar_preset
+from barn_eval.world import World
+
+
+# ----------------------------------------------------------------------------- reference
+def ref_circle(ox, oy, ux, uy, cx, cy, r):
+    """Smallest t >= 0 with |o + t u - c| <= r, or None."""
+    fx, fy = ox - cx, oy - cy
+    c = fx * fx + fy * fy - r * r
+    if c <= 0:
+        return 0.0
+    b = ux * fx + uy * fy
+    disc = b * b - c
+    if disc < 0:
+        return None
+    t = -b - math.sqrt(disc)
+    return t if t >= 0 else None
+
+
+def ref_segment(ox, oy, ux, uy, ax, ay, bx, by):
+    """t >= 0 where the ray meets segment a-b (Cramer's rule), or None."""
+    ex, ey = bx - ax, by - ay
+    den = ux * (-ey) - uy * (-ex)
+    if den == 0:
+        return None
+    rx, ry = ax - ox, ay - oy
+    t = (rx * (-ey) - ry * (-ex)) / den
+    s = (ux * ry - uy * rx) / den
+    if t >= 0 and 0 <= s <= 1:
+        return t
+    return None
+
+
+def ref_box(ox, oy, ux, uy, cx, cy, ln, wd, yaw):
+    c, s = math.cos(yaw), math.sin(yaw)
+    lx, ly = c * (ox - cx) + s * (oy - cy), -s * (ox - cx) + c * (oy - cy)
+    if abs(lx) <= ln / 2 and abs(ly) <= wd / 2:
+        return 0.0
+    corners = []
+    for px, py in ((ln / 2, wd / 2), (-ln / 2, wd / 2), (-ln / 2, -wd / 2), (ln / 2, -wd / 2)):
+        corners.append((cx + c * px - s * py, cy + s * px + c * py))
+    best = None
+    for k in range(4):
+        (ax, ay), (bx, by) = corners[k], corners[(k + 1) % 4]
+        t = ref_segment(ox, oy, ux, uy, ax, ay, bx, by)
+        if t is not None and (best is None or t < best):
+            best = t
+    return best
+
+
+def ref_scan(spec, pose, cyls, boxes):
+    """(ranges, hit) per beam, by brute force over every obstacle."""
+    x, y, yaw = pose
+    ox = x + math.cos(yaw) * spec.offset_x - math.sin(yaw) * spec.offset_y
+    oy = y + math.sin(yaw) * spec.offset_x + math.cos(yaw) * spec.offset_y
+    ranges, hits = [], []
+    for a in spec.angles:
+        ux, uy = math.cos(yaw + a), math.sin(yaw + a)
+        best = None
+        for cx, cy, r in cyls:
+            t = ref_circle(ox, oy, ux, uy, cx, cy, r)
+            if t is not None and (best is None or t < best):
+                best = t
+        for b in boxes:
+            t = ref_box(ox, oy, ux, uy, *b)
+            if t is not None and (best is None or t < best):
+                best = t
+        hit = best is not None and best <= spec.range_max
+        hits.append(hit)
+        ranges.append(best if hit else spec.range_max)
+    return np.array(ranges), np.array(hits)
+
+
+# ----------------------------------------------------------------------------- tests
+def random_scene(rng, n_cyl=60, n_box=8):
+    cyl = np.column_stack([rng.uniform(-6, 6, n_cyl), rng.uniform(-6, 6, n_cyl),
+                           rng.choice([0.075, 0.075, 0.2, 0.5], n_cyl)])
+    boxes = np.column_stack([rng.uniform(-6, 6, n_box), rng.uniform(-6, 6, n_box),
+                             rng.uniform(0.05, 2.0, n_box), rng.uniform(0.05, 1.0, n_box),
+                             rng.uniform(-math.pi, math.pi, n_box)])
+    return cyl, boxes
+
+
+SPECS = {
+    "paper": lidar_preset("paper"),
+    "short_360": LidarSpec(fov=2 * math.pi, n_beams=361, range_max=4.0),
+    "offset_narrow": LidarSpec(fov=math.radians(90), n_beams=200, range_max=8.0, offset_x=-0.065, offset_y=0.03),
+}
+
+
+@pytest.mark.parametrize("name", sorted(SPECS))
+def test_fast_scan_matches_slow_reference(name):
+    spec = SPECS[name]
+    lidar = Lidar(spec)
+    rng = np.random.default_rng(np.random.SeedSequence([20260, len(name)]))
+    n_poses = 6 if name == "paper" else 10
+    worst = 0.0
+    n_hits = 0
+    for _ in range(n_poses):
+        cyl, boxes = random_scene(rng)
+        pose = (rng.uniform(-5, 5), rng.uniform(-5, 5), rng.uniform(-math.pi, math.pi))
+        fast = lidar.exact(*pose, cyl, boxes)
+        ref, hit = ref_scan(spec, pose, cyl, boxes)
+        fast_hit = fast < spec.range_max
+        assert np.array_equal(fast_hit, hit), "hit/miss differs on some beam"
+        worst = max(worst, float(np.max(np.abs(fast - ref))))
+        n_hits += int(hit.sum())
+    assert worst <= 1e-9
+    assert n_hits > 0.2 * n_poses * spec.n_beams  # the scenes really are hit
+
+
+def test_simulator_scan_includes_moving_obstacles_and_matches_reference():
+    rng = np.random.default_rng(99)
+    cyl, boxes = random_scene(rng, 30, 4)
+    # keep the start clear
+    keep = np.hypot(cyl[:, 0], cyl[:, 1]) > 1.5
+    cyl = cyl[keep]
+    keepb = np.hypot(boxes[:, 0], boxes[:, 1]) > 3.0
+    boxes = boxes[keepb]
+    w = World(name="scan", cylinders=cyl, boxes=boxes, start=(0, 0, 0.3), goal=(5, 5))
+    mov = (MovingObstacle(waypoints=((1.0, 1.0),), radius=0.3),
+           MovingObstacle(waypoints=((-1.0, 0.5), (-1.0, -3.0)), shape="rectangle", length=0.8, width=0.4))
+    sim = Simulator(w, moving=mov)
+    r = sim.scan()
+    states = sim.moving_states()
+    cyl2 = np.vstack([cyl, [[1.0, 1.0, 0.3]]])
+    box2 = np.vstack([boxes, [[states[1, 0], states[1, 1], 0.8, 0.4, states[1, 2]]]])
+    ref, _ = ref_scan(sim.lidar_spec, (0, 0, 0.3), cyl2, box2)
+    assert np.max(np.abs(r - ref)) <= 1e-9
+
+
+def test_known_ranges_and_inside():
+    spec = LidarSpec(fov=math.pi, n_beams=3, range_max=10.0)  # beams at -90, 0, +90 deg
+    lidar = Lidar(spec)
+    cyl = np.array([[3.0, 0.0, 0.5], [0.0, 2.0, 0.25]])
+    r = lidar.exact(0.0, 0.0, 0.0, cyl)
+    assert r.tolist() == pytest.approx([10.0, 2.5, 1.75], abs=1e-12)
+    assert lidar.exact(3.0, 0.1, 0.0, cyl).tolist() == [0.0, 0.0, 0.0]  # sensor inside a cylinder
+    box = np.array([[0.0, -4.0, 2.0, 1.0, math.pi / 2]])  # long side along y
+    assert lidar.exact(0.0, 0.0, 0.0, boxes=box)[0] == pytest.approx(3.0, abs=1e-12)
+
+
+def test_noise_and_range_min_clipping_are_seeded():
+    spec = lidar_preset("ust10")
+    w = World(name="noise", cylinders=[(1.0, 0.0, 0.2)], start=(0, 0, 0), goal=(5, 0))
+    a, b, c = Simulator(w, lidar=spec, seed=0), Simulator(w, lidar=spec, seed=0), Simulator(w, lidar=spec, seed=1)
+    ra, rb, rc = a.scan(), b.scan(), c.scan()
+    assert np.array_equal(ra, rb) and not np.array_equal(ra, rc)
+    exact = a.lidar.exact(0.0, 0.0, 0.0, w.cylinders)
+    assert 0.0005 < np.std(ra - exact) < 0.002
+    assert ra.min() >= spec.range_min and ra.max() <= spec.range_max
+    a.reset()
+    assert np.array_equal(a.scan(), ra)  # reset restores the noise stream
