@@ -102,6 +102,22 @@ class World:
             h.update(np.packbits(self.grid).tobytes())
         return h.hexdigest()
 
+    def path_centers(self) -> np.ndarray:
+        """The reference path through the true field-cell centres (start first, goal last).
+
+        ``path`` follows the challenge's mapping of path cells (x = 0.15 r - 4.575,
+        y = 0.15 c + 5.075), which sits one cell in x and 0.1 m in y off the cell
+        centres (x = -4.425 + 0.15 r, y = 5.175 + 0.15 c) the C-space was planned on.
+        Use ``path`` for the score's path length; this one as a collision-free
+        global guide. Worlds without grid cells return ``path``.
+        """
+        if len(self.path_cells) == 0:
+            return self.path
+        x, y = P.field_cell_center(self.path_cells[:, 0], self.path_cells[:, 1])
+        pts = np.vstack([self.start[None, :2], np.column_stack([x, y]), self.goal[None, :]])
+        pts.setflags(write=False)
+        return pts
+
     def bounds(self, margin: float = 0.0) -> tuple[float, float, float, float]:
         """(xmin, ymin, xmax, ymax) of obstacles, start and goal."""
         pts = [self.start[None, :2], self.goal[None, :]]
@@ -206,6 +222,7 @@ def _atomic_write_bytes(path: Path, data: bytes) -> None:
     try:
         with os.fdopen(fd, "wb") as f:
             f.write(data)
+        os.chmod(tmp, 0o644)  # mkstemp creates 0600; give the usual file mode
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
@@ -291,6 +308,7 @@ def write_world_set(root: str | os.PathLike, worlds: dict[int, World], meta: dic
     root.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix="." + root.name + ".", dir=root.parent))
     try:
+        os.chmod(tmp, 0o755)  # mkdtemp creates 0700
         entries = []
         for wid in sorted(worlds):
             w = worlds[wid]
