@@ -1,0 +1,253 @@
+"""``barn-eval bench sim|planners``: speed benchmarks (not timed tests).
+
+``bench sim`` measures, on BARN worlds of the default set, the median wall
+time of one simulation step (kinematics + fcl contact + one LiDAR scan) and
+of each part, the same step with a straightforward dense numpy ray caster
+(every beam against every obstacle) in place of the LiDAR kernel, and the
+cost per physics step of the whole episode loop with a zero-cost planner.
+``bench planners`` is provided by ``barn_eval.planner_bench``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import platform
+import statistics
+import sys
+import time
+
+import numpy as np
+
+TARGET_STEP_US = 50.0  # issue 3: <= 50 us per step median on the 2-core machine
+
+
+# ----------------------------------------------------------------------------
+# The comparator: a straightforward dense numpy ray caster
+# ----------------------------------------------------------------------------
+def dense_scan(spec, x, y, yaw, cylinders, boxes) -> np.ndarray:
+    """Every beam against every obstacle with numpy broadcasting (misses = range_max)."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    ox = x + c * spec.offset_x - s * spec.offset_y
+    oy = y + s * spec.offset_x + c * spec.offset_y
+    a = yaw + spec.angles
+    ux, uy = np.cos(a)[:, None], np.sin(a)[:, None]
+    best = np.full(spec.n_beams, np.inf)
+    if len(cylinders):
+        fx, fy = ox - cylinders[:, 0], oy - cylinders[:, 1]
+        cc = fx * fx + fy * fy - cylinders[:, 2] ** 2
+        b = ux * fx + uy * fy
+        disc = b * b - cc
+        with np.errstate(invalid="ignore"):
+            t = -b - np.sqrt(disc)
+        t = np.where((disc >= 0) & (t >= 0), t, np.inf)
+        t = np.where(cc <= 0, 0.0, t)
+        best = np.minimum(best, t.min(axis=1))
+    if len(boxes):
+        bc, bs = np.cos(boxes[:, 4]), np.sin(boxes[:, 4])
+        dx, dy = ox - boxes[:, 0], oy - boxes[:, 1]
+        lx, ly = bc * dx + bs * dy, -bs * dx + bc * dy
+        vx, vy = bc * ux + bs * uy, -bs * ux + bc * uy
+        hl, hw = boxes[:, 2] / 2, boxes[:, 3] / 2
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t1, t2 = (-hl - lx) / vx, (hl - lx) / vx
+            t3, t4 = (-hw - ly) / vy, (hw - ly) / vy
+        tmin = np.maximum(np.maximum(np.minimum(t1, t2), np.minimum(t3, t4)), 0.0)
+        tmax = np.minimum(np.maximum(t1, t2), np.maximum(t3, t4))
+        t = np.where(tmin <= tmax, tmin, np.inf)
+        best = np.minimum(best, np.nan_to_num(t, nan=np.inf).min(axis=1))
+    return np.where(best <= spec.range_max, best, spec.range_max)
+
+
+def _free_poses(sim, world, n, rng):
+    """Poses along the world's reference path (or random), each collision-free."""
+    path = world.path if len(world.path) >= 2 else None
+    out = []
+    tries = 0
+    while len(out) < n and tries < 50 * n:
+        tries += 1
+        if path is not None:
+            k = int(rng.integers(0, len(path) - 1))
+            u = rng.uniform()
+            p = path[k] + u * (path[k + 1] - path[k])
+            d = path[k + 1] - path[k]
+            yaw = math.atan2(d[1], d[0]) + rng.normal(0, 0.3)
+            pose = (p[0] + rng.normal(0, 0.05), p[1] + rng.normal(0, 0.05), yaw)
+        else:
+            x0, y0, x1, y1 = world.bounds()
+            pose = (rng.uniform(x0, x1), rng.uniform(y0, y1), rng.uniform(-math.pi, math.pi))
+        try:
+            sim.reset(pose)
+        except Exception:  # noqa: BLE001 - in collision: draw again
+            continue
+        out.append(pose)
+    return out
+
+
+def _median_us(xs):
+    return 1e6 * statistics.median(xs)
+
+
+def bench_sim(set_name: str = "barn300", n_worlds: int = 10, poses_per_world: int = 50,
+              repeats: int = 20, seed: int = 0) -> dict:
+    from barn_eval.api import Planner, PlannerConfig
+    from barn_eval.episode import EpisodeOptions, run_episode
+    from barn_eval.protocol import CHALLENGE_WORLDS
+    from barn_eval.sim import Simulator
+    from barn_eval.world import resolve_world_set
+
+    ws = resolve_world_set(set_name)
+    ids = [i for i in CHALLENGE_WORLDS if i in set(ws.ids)][:n_worlds] or ws.ids[:n_worlds]
+    rng = np.random.default_rng(np.random.SeedSequence([seed, 3]))
+    perf = time.perf_counter
+    t_kin, t_col, t_scan, t_step, t_dense, t_dense_step = [], [], [], [], [], []
+    max_diff = 0.0
+    n_obst = []
+    for wid in ids:
+        world = ws.load(wid)
+        sim = Simulator(world)
+        spec = sim.lidar_spec
+        base, col = sim._base, sim._col
+        cyl, box = sim._obstacle_arrays()
+        n_obst.append(len(cyl) + len(box))
+        sim.scan()  # compile / warm up
+        for pose in _free_poses(sim, world, poses_per_world, rng):
+            for _ in range(repeats):
+                sim.reset(pose)
+                sim.command(0.5, 0.2)
+                # the three parts, separately
+                t0 = perf()
+                base.step()
+                t1 = perf()
+                col.set_pose(base.x, base.y, base.yaw)
+                sim._in_contact()
+                t2 = perf()
+                sim.scan()
+                t3 = perf()
+                t_kin.append(t1 - t0)
+                t_col.append(t2 - t1)
+                t_scan.append(t3 - t2)
+                # one whole simulation step, as an episode would run it
+                sim.reset(pose)
+                sim.command(0.5, 0.2)
+                t0 = perf()
+                sim.step()
+                sim.scan()
+                t1 = perf()
+                t_step.append(t1 - t0)
+            # the dense caster on the same pose (fewer repeats: it is slow)
+            sim.reset(pose)
+            for _ in range(max(1, repeats // 4)):
+                t0 = perf()
+                sim.step()
+                r_dense = dense_scan(spec, base.x, base.y, base.yaw, cyl, box)
+                t1 = perf()
+                t_dense_step.append(t1 - t0)
+            t0 = perf()
+            r_dense = dense_scan(spec, base.x, base.y, base.yaw, cyl, box)
+            t1 = perf()
+            t_dense.append(t1 - t0)
+            r_fast = sim.lidar.exact(base.x, base.y, base.yaw, cyl, box)
+            max_diff = max(max_diff, float(np.max(np.abs(r_fast - r_dense))))
+
+    # the whole episode loop with a zero-cost planner, per physics step
+    class _Const(Planner):
+        name = "bench_constant"
+
+        def act(self, obs):
+            return (0.3, 0.0)
+
+    ep_us = []
+    for wid in ids[:3]:
+        world = ws.load(wid)
+        t0 = perf()
+        res = run_episode(world, _Const(PlannerConfig()), max_speed=0.5, seed=0,
+                          options=EpisodeOptions(timeout_s=20.0, record_trajectory=False))
+        ep_us.append(1e6 * (perf() - t0) / max(1, res.info["physics_steps"]))
+
+    step = _median_us(t_step)
+    scan = _median_us(t_scan)
+    dense_step = _median_us(t_dense_step)
+    dense = _median_us(t_dense)
+    out = {
+        "world_set": ws.name,
+        "world_ids": ids,
+        "obstacles_per_world_median": float(np.median(n_obst)),
+        "lidar_beams": int(Simulator(ws.load(ids[0])).lidar_spec.n_beams),
+        "samples_per_part": len(t_step),
+        "median_us": {
+            "step": step,
+            "kinematics": _median_us(t_kin),
+            "collision": _median_us(t_col),
+            "scan": scan,
+            "dense_numpy_scan": dense,
+            "dense_numpy_step": dense_step,
+        },
+        "speedup_vs_dense": {"step": dense_step / step, "scan": dense / scan},
+        "dense_max_abs_diff_m": max_diff,
+        "episode_loop_us_per_physics_step": float(np.median(ep_us)),
+        "target_step_us": TARGET_STEP_US,
+        "meets_target": step <= TARGET_STEP_US,
+        "irsim": _irsim_note(),
+        "machine": {"python": platform.python_version(), "platform": platform.platform(),
+                    "processor": platform.processor() or platform.machine()},
+    }
+    return out
+
+
+def _irsim_note():
+    try:
+        import irsim  # noqa: F401
+    except ImportError:
+        return "not installed (no IR-SIM ratio measured)"
+    return "installed; IR-SIM comparison not implemented in this bench"
+
+
+def _cmd_bench_sim(args) -> int:
+    out = bench_sim(args.worlds, args.n_worlds, args.poses, args.repeats)
+    if args.json:
+        print(json.dumps(out, indent=1))
+        return 0
+    m = out["median_us"]
+    print(f"bench sim: {out['world_set']} worlds {out['world_ids']} "
+          f"({out['obstacles_per_world_median']:.0f} obstacles median), {out['lidar_beams']} beams, "
+          f"{out['samples_per_part']} samples")
+    for k in ("step", "kinematics", "collision", "scan", "dense_numpy_scan", "dense_numpy_step"):
+        print(f"  {k:18s} {m[k]:10.2f} us (median)")
+    print(f"  speed-up vs dense numpy: step x{out['speedup_vs_dense']['step']:.1f}, "
+          f"scan x{out['speedup_vs_dense']['scan']:.1f} (max |diff| {out['dense_max_abs_diff_m']:.1e} m)")
+    print(f"  episode loop: {out['episode_loop_us_per_physics_step']:.2f} us per physics step "
+          f"(zero-cost planner, 20 Hz scans)")
+    print(f"  target {TARGET_STEP_US:g} us per step: {'met' if out['meets_target'] else 'NOT met'}; "
+          f"IR-SIM: {out['irsim']}")
+    return 0
+
+
+def _cmd_bench_planners(args) -> int:
+    try:
+        import barn_eval.planner_bench as pb
+    except ModuleNotFoundError as e:
+        if e.name == "barn_eval.planner_bench":
+            print("barn-eval: error: 'bench planners' needs barn_eval.planner_bench, which is not "
+                  "installed in this tree yet (it comes with the classical planners)", file=sys.stderr)
+            return 2
+        raise
+    return int(pb.main(args) or 0)
+
+
+def add_commands(subparsers) -> None:
+    p = subparsers.add_parser("bench", help="speed benchmarks of the simulator and the planners")
+    sub = p.add_subparsers(dest="bench_command", metavar="WHAT")
+    sub.required = True
+    s = sub.add_parser("sim", help="median time of one simulation step and of each part")
+    s.add_argument("--json", action="store_true", help="print one JSON object")
+    s.add_argument("--worlds", default="barn300", help="world set (name under worlds/ or a folder)")
+    s.add_argument("--n-worlds", type=int, default=10, help="how many worlds of the set (challenge ids first)")
+    s.add_argument("--poses", type=int, default=50, help="collision-free poses per world")
+    s.add_argument("--repeats", type=int, default=20, help="timed repeats per pose")
+    s.set_defaults(func=_cmd_bench_sim)
+    q = sub.add_parser("planners", help="time per act() of each planner (barn_eval.planner_bench)")
+    q.add_argument("--json", action="store_true", help="print one JSON object")
+    q.add_argument("--worlds", default="barn300", help="world set")
+    q.add_argument("--planners", default=None, help="comma-separated planner names (default: all)")
+    q.set_defaults(func=_cmd_bench_planners)
