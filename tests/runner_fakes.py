@@ -33,13 +33,16 @@ class GoodPlanner(Planner):
         return (1.0, 0.0)
 
 
+@dataclass(frozen=True)
+class BadConfig(PlannerConfig):
+    skill: float = 0.2  # worse than fake_good
+
+
 class BadPlanner(GoodPlanner):
     name = "fake_bad"
+    Config = BadConfig
     learned = True
     uses_global_path = False
-
-    def __init__(self, config=None):
-        super().__init__(config or FakeConfig(skill=0.2))
 
 
 class RaisingPlanner(GoodPlanner):

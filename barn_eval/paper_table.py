@@ -1,0 +1,67 @@
+"""The DRL-NSUO paper's Table I: the one home of its reported numbers.
+
+Values as printed in the paper (BARN, 100 worlds, Gazebo): per method and
+maximal speed (m/s) the metric (mean BARN score), SR, CR and TO in percent, and
+whether the method is DRL-based and uses a global path. E2E was trained on the
+test environments.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class PaperCell:
+    metric: float  # mean score
+    sr: float  # success rate, %
+    cr: float  # collision rate, %
+    to: float  # timeout rate, %
+
+
+@dataclass(frozen=True)
+class PaperRow:
+    method: str  # as printed in the paper
+    cells: dict  # speed (m/s) -> PaperCell
+    drl: bool  # DRL-based
+    global_path: bool  # uses a global path
+
+
+PAPER_ROWS: tuple[PaperRow, ...] = (
+    PaperRow("DWA", {0.5: PaperCell(0.2354, 55.0, 9.0, 36.0), 1.0: PaperCell(0.2070, 43.0, 26.0, 31.0)},
+             False, True),
+    PaperRow("Fast-DWA", {0.5: PaperCell(0.2471, 55.6, 11.1, 33.3), 1.0: PaperCell(0.2095, 44.0, 23.0, 33.0)},
+             False, True),
+    PaperRow("E-Band", {0.5: PaperCell(0.3244, 65.0, 8.0, 27.0), 1.0: PaperCell(0.2250, 45.0, 7.0, 48.0)},
+             False, True),
+    PaperRow("E2E", {0.5: PaperCell(0.2520, 53.0, 42.0, 5.0), 1.0: PaperCell(0.3439, 69.0, 27.0, 4.0)},
+             True, False),
+    PaperRow("DRL-VO", {0.5: PaperCell(0.4444, 88.9, 8.1, 3.0), 1.0: PaperCell(0.4301, 86.1, 10.9, 3.0)},
+             True, True),
+    PaperRow("DRL-NSUO", {0.5: PaperCell(0.4685, 94.0, 3.0, 3.0), 1.0: PaperCell(0.4474, 91.0, 4.0, 5.0)},
+             True, False),
+)
+PAPER_SPEEDS = (0.5, 1.0)  # m/s
+PAPER_NOTE = "E2E was trained on the test environments (paper's note)."
+
+# registry name of a barn-eval planner -> the paper's method name
+PLANNER_METHOD = {
+    "dwa": "DWA",
+    "fast_dwa": "Fast-DWA",
+    "eband": "E-Band",
+    "e2e": "E2E",
+    "drl_vo": "DRL-VO",
+    "drl_nsuo": "DRL-NSUO",
+    "ipaprec": "IPAPRec",
+}
+
+
+def method_name(planner: str) -> str:
+    return PLANNER_METHOD.get(planner, planner)
+
+
+def paper_row(method: str) -> PaperRow | None:
+    for r in PAPER_ROWS:
+        if r.method == method:
+            return r
+    return None
