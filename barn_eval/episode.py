@@ -177,7 +177,10 @@ def run_episode(world: World, planner: Planner, *, max_speed: float, seed: int,
         status, error = Status.ERROR, f"planner reset() failed: {type(e).__name__}: {e}"
         return finish()
 
-    use_alarm = threading.current_thread() is threading.main_thread() and hasattr(signal, "setitimer")
+    # Interrupt a hanging act() with SIGALRM, but only on the main thread and only when nobody else
+    # (e.g. pytest-timeout) has a real-time timer armed; otherwise the wall time is checked afterwards.
+    use_alarm = (threading.current_thread() is threading.main_thread() and hasattr(signal, "setitimer")
+                 and signal.getitimer(signal.ITIMER_REAL)[0] == 0.0)
     old_handler = signal.signal(signal.SIGALRM, _on_alarm) if use_alarm else None
     budget = opt.act_budget_s
     wants_tracks = bool(getattr(planner, "wants_tracks", False))

@@ -198,3 +198,21 @@ def test_change_rate_formula():
         change_rate([1.0], [1.0, 2.0])
     with pytest.raises(ValueError, match="n1"):
         change_rate([1.0, 1.0], [1.0, 1.0], n1=1, n2=5)
+
+
+def test_an_outer_alarm_is_left_alone():
+    """With another real-time timer armed, the loop does not steal SIGALRM; it checks wall time afterwards."""
+    import signal
+
+    fired = []
+    old = signal.signal(signal.SIGALRM, lambda *a: fired.append(1))
+    signal.setitimer(signal.ITIMER_REAL, 30.0)
+    try:
+        res = run_episode(corridor_world(), Scripted([(0.5, 0.0)], sleep=0.3), max_speed=1.0, seed=0,
+                          options=EpisodeOptions(act_budget_s=0.1))
+        remaining = signal.getitimer(signal.ITIMER_REAL)[0]
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0.0)
+        signal.signal(signal.SIGALRM, old)
+    assert res.status == Status.ERROR and "over its budget" in res.error
+    assert 25.0 < remaining <= 30.0 and not fired
