@@ -161,3 +161,18 @@ def _result(status, t, error=""):
         trajectory=Trajectory(t=tt, pose=pose, cmd=np.ones((k, 2)), vel=np.ones((k, 2))),
         change_rate=np.linspace(1.0, 1.0 + t / 100, k - 1), planner_ms_mean=0.5, error=error,
     )
+
+
+class GoalSeeker(Planner):
+    """Turns toward the goal and drives at full speed: a real (if naive) planner for real episodes."""
+
+    name = "fake_seeker"
+    Config = FakeConfig
+    default_control_rate = 10.0
+
+    def act(self, obs):
+        b = obs.goal_bearing
+        return (self.ctx.max_speed if abs(b) < 0.5 else 0.0, float(np.clip(2.0 * b, -1.5, 1.5)))
+
+
+FAKES["fake_seeker"] = GoalSeeker

@@ -1,0 +1,237 @@
+"""The benchmark runner: seeds, byte-identical and worker-independent files, resume after kill -9,
+configuration refusal, planner failures recorded as errors, the Ray executor."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import runner_fakes as fakes
+
+from barn_eval import protocol as P
+from barn_eval.runner import (
+    COLUMNS,
+    BenchmarkConfig,
+    BenchmarkError,
+    episode_seed,
+    paper_world_ids,
+    read_episode_file,
+    run_benchmark,
+)
+
+FAKE = "runner_fakes:fake_episode"
+TESTS = Path(__file__).resolve().parent
+
+
+@pytest.fixture(autouse=True)
+def _fakes():
+    fakes.register_fakes()
+    yield
+    fakes.unregister_fakes()
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    return fakes.tiny_world_set(tmp_path_factory.mktemp("worlds") / "tiny")
+
+
+def _cfg(tiny, **kw):
+    base = dict(world_set=str(tiny.root), worlds=(0, 1, 2, 3), planners=("fake_good", "fake_bad"), runs=2)
+    base.update(kw)
+    return BenchmarkConfig(**base)
+
+
+def _rows(d):
+    return read_episode_file(Path(d) / "episodes.csv")
+
+
+# --------------------------------------------------------------------------- identities and seeds
+def test_seeds_derive_from_identity():
+    s = episode_seed(0, "barn300", 5, 1, 0.5)
+    assert s == episode_seed(0, "barn300", 5, 1, 0.5)
+    others = {episode_seed(0, "barn300", 6, 1, 0.5), episode_seed(0, "barn300", 5, 2, 0.5),
+              episode_seed(0, "barn300", 5, 1, 1.0), episode_seed(1, "barn300", 5, 1, 0.5),
+              episode_seed(0, "other", 5, 1, 0.5)}
+    assert s not in others and len(others) == 5
+
+
+def test_paper_world_draw_is_fixed_and_valid():
+    ids = paper_world_ids(range(300))
+    assert len(ids) == P.PAPER_SET_SIZE == len(set(ids)) and list(ids) == sorted(ids)
+    assert 0 <= min(ids) and max(ids) < 300
+    assert ids == paper_world_ids(list(reversed(range(300))))  # order of the set does not matter
+    with pytest.raises(BenchmarkError, match="draws 100 worlds"):
+        paper_world_ids(range(10))
+
+
+# --------------------------------------------------------------------------- determinism
+def test_rerun_is_byte_identical_and_worker_count_changes_nothing(tmp_path, tiny):
+    cfg = _cfg(tiny)
+    a = run_benchmark(cfg, tmp_path / "a", workers=1, episode_fn=FAKE, progress=False)
+    run_benchmark(cfg, tmp_path / "b", workers=2, episode_fn=FAKE, progress=False)
+    run_benchmark(cfg, tmp_path / "c", workers=2, episode_fn=FAKE, progress=False)
+    data = [(tmp_path / d / "episodes.csv").read_bytes() for d in "abc"]
+    assert data[0] == data[1] == data[2]
+    rows = _rows(tmp_path / "a")
+    assert a.total == len(rows) == 2 * 2 * 4 * 2  # planners x speeds x worlds x runs
+    keys = [(r["planner"], float(r["speed"]), int(r["world"]), int(r["run"])) for r in rows]
+    assert keys == sorted(keys)  # sorted by identity
+    # the planner is not part of the seed: both planners meet the same draw
+    by = {}
+    for r in rows:
+        by.setdefault((r["speed"], r["world"], r["run"]), set()).add(r["seed"])
+    assert all(len(s) == 1 for s in by.values())
+    assert (tmp_path / "a" / "episodes.csv").read_text().splitlines()[0] == ",".join(COLUMNS)
+
+
+def test_run_json_records_provenance(tmp_path, tiny):
+    run_benchmark(_cfg(tiny), tmp_path / "a", workers=1, episode_fn=FAKE, progress=False)
+    meta = json.loads((tmp_path / "a" / "run.json").read_text())
+    assert meta["metric_version"] == P.METRIC_VERSION
+    assert meta["world_set"]["hash"] == tiny.set_hash
+    assert meta["config"]["planners"] == ["fake_good", "fake_bad"] and meta["config"]["runs"] == 2
+    assert meta["planners"]["fake_bad"]["config"] == {"skill": 0.2}
+    assert meta["packages"]["numpy"] and meta["git_commit"]
+    assert meta["history"][-1]["ran"] == 32
+
+
+# --------------------------------------------------------------------------- resume and refusal
+def test_refuses_existing_results_without_resume_and_other_configs_with(tmp_path, tiny):
+    run_benchmark(_cfg(tiny), tmp_path / "a", workers=1, episode_fn=FAKE, progress=False)
+    with pytest.raises(BenchmarkError, match="--resume"):
+        run_benchmark(_cfg(tiny), tmp_path / "a", workers=1, episode_fn=FAKE, progress=False)
+    with pytest.raises(BenchmarkError, match=r"config\.speeds: \[0\.5, 1\.0\] there, \[0\.5\] now"):
+        run_benchmark(_cfg(tiny, speeds=(0.5,)), tmp_path / "a", resume=True, episode_fn=FAKE, progress=False)
+    with pytest.raises(BenchmarkError, match=r"config\.seed: 0 there, 3 now"):
+        run_benchmark(_cfg(tiny, seed=3), tmp_path / "a", resume=True, episode_fn=FAKE, progress=False)
+    with pytest.raises(BenchmarkError, match=r"planner_configs\.fake_good\.skill: 0\.5 there, 0\.9 now"):
+        run_benchmark(_cfg(tiny, planner_overrides=(("fake_good", (("skill", "0.9"),)),)), tmp_path / "a",
+                      resume=True, episode_fn=FAKE, progress=False)
+    # resuming a complete run with the same config runs nothing and changes nothing
+    before = (tmp_path / "a" / "episodes.csv").read_bytes()
+    s = run_benchmark(_cfg(tiny), tmp_path / "a", resume=True, workers=1, episode_fn=FAKE, progress=False)
+    assert s.ran == 0 and (tmp_path / "a" / "episodes.csv").read_bytes() == before
+
+
+def test_resume_drops_a_partial_last_line_and_runs_only_missing(tmp_path, tiny):
+    cfg = _cfg(tiny)
+    run_benchmark(cfg, tmp_path / "ref", workers=2, episode_fn=FAKE, progress=False)
+    ref = (tmp_path / "ref" / "episodes.csv").read_bytes()
+    lines = ref.decode().splitlines(keepends=True)
+    d = tmp_path / "cut"
+    run_benchmark(cfg, d, workers=1, episode_fn=FAKE, progress=False)
+    (d / "episodes.csv").write_text("".join(lines[:11]) + lines[11][:25])  # 10 rows + a torn one
+    s = run_benchmark(cfg, d, resume=True, workers=2, episode_fn=FAKE, progress=False)
+    assert (s.resumed_from, s.ran) == (10, 22)
+    assert (d / "episodes.csv").read_bytes() == ref
+
+
+def test_kill_9_mid_run_then_resume_loses_and_doubles_nothing(tmp_path, tiny):
+    cfg_py = (f"BenchmarkConfig(world_set={str(tiny.root)!r}, worlds=(0, 1, 2, 3), "
+              f"planners=('fake_good', 'fake_bad'), runs=6)")
+    script = (
+        "import runner_fakes as f; f.register_fakes()\n"
+        "from barn_eval.runner import BenchmarkConfig, run_benchmark\n"
+        f"run_benchmark({cfg_py}, {str(tmp_path / 'k')!r}, resume=True, workers=2, episode_fn={FAKE!r},"
+        " progress=False)\n"
+    )
+    env = dict(os.environ, PYTHONPATH=str(TESTS), FAKE_EPISODE_SLEEP="0.05")
+    proc = subprocess.Popen([sys.executable, "-c", script], env=env, start_new_session=True)
+    ep = tmp_path / "k" / "episodes.csv"
+    deadline = time.monotonic() + 60
+    n = 0
+    while time.monotonic() < deadline:
+        if ep.exists():
+            n = ep.read_bytes().count(b"\n") - 1
+            if n >= 15:
+                break
+        time.sleep(0.02)
+    os.killpg(proc.pid, signal.SIGKILL)  # the runner and its workers, mid-run
+    proc.wait()
+    assert proc.returncode == -signal.SIGKILL
+    done_before = len(read_episode_file(ep))
+    assert 15 <= done_before < 96  # killed mid-run
+    cfg = BenchmarkConfig(world_set=str(tiny.root), worlds=(0, 1, 2, 3), planners=("fake_good", "fake_bad"), runs=6)
+    s = run_benchmark(cfg, tmp_path / "k", resume=True, workers=2, episode_fn=FAKE, progress=False)
+    assert s.resumed_from == done_before and s.resumed_from + s.ran == 96
+    run_benchmark(cfg, tmp_path / "ref", workers=2, episode_fn=FAKE, progress=False)
+    assert ep.read_bytes() == (tmp_path / "ref" / "episodes.csv").read_bytes()
+
+
+# --------------------------------------------------------------------------- planner failures
+def test_raising_nan_and_unloadable_planners_become_errors(tmp_path, tiny):
+    cfg = _cfg(tiny, planners=("fake_good", "fake_raising", "fake_nan", "fake_broken"), runs=1, speeds=(0.5,))
+    s = run_benchmark(cfg, tmp_path / "e", workers=2, episode_fn=FAKE, progress=False)
+    rows = _rows(tmp_path / "e")
+    err = {r["planner"]: r["error"] for r in rows if r["status"] == "error"}
+    assert s.status_counts["error"] == 12 and "fake_good" not in err
+    assert err["fake_raising"] == "episode failed: RuntimeError: boom in act"
+    assert "non-finite" in err["fake_nan"]
+    assert err["fake_broken"].startswith("planner 'fake_broken' failed to load: ImportError")
+    assert all(r["score"] == "0.0" for r in rows if r["status"] == "error")
+
+
+def test_real_episode_loop_records_raising_and_hanging_planners(tmp_path):
+    """With barn_eval.episode.run_episode: act() raising, and act() sleeping past its budget."""
+    cfg = BenchmarkConfig(world_set="barn300", worlds=(0,), planners=("fake_raising", "fake_sleepy", "fake_seeker"),
+                          speeds=(1.0,), runs=1, act_budget_s=0.3)
+    t0 = time.monotonic()
+    run_benchmark(cfg, tmp_path / "r", workers=2, progress=False)
+    assert time.monotonic() - t0 < 30
+    rows = {r["planner"]: r for r in _rows(tmp_path / "r")}
+    assert rows["fake_raising"]["status"] == "error"
+    assert "raised RuntimeError: boom in act" in rows["fake_raising"]["error"]
+    assert rows["fake_sleepy"]["status"] == "error" and "budget of 0.3 s" in rows["fake_sleepy"]["error"]
+    assert rows["fake_seeker"]["status"] in ("success", "collision", "timeout")
+    assert float(rows["fake_seeker"]["distance_m"]) > 1.0
+
+
+def test_stuck_and_dying_workers_are_recorded_and_the_run_goes_on(tmp_path, tiny):
+    cfg = _cfg(tiny, planners=("fake_good", "fake_stuck", "fake_dying"), worlds=(0, 1), runs=1, speeds=(0.5,))
+    s = run_benchmark(cfg, tmp_path / "w", workers=2, episode_wall_s=2.0, episode_fn=FAKE, progress=False)
+    rows = _rows(tmp_path / "w")
+    assert s.total == len(rows) == 6
+    by = {(r["planner"], r["world"]): r for r in rows}
+    for w in ("0", "1"):
+        assert by[("fake_good", w)]["status"] != "error"
+        assert "wall-clock limit of 2 s" in by[("fake_stuck", w)]["error"]
+        assert "worker process died (exit code 3)" in by[("fake_dying", w)]["error"]
+
+
+# --------------------------------------------------------------------------- CLI
+def test_cli_benchmark_then_report(tmp_path, capsys):
+    from barn_eval.cli import main
+
+    out = tmp_path / "cli"
+    rc = main(["benchmark", "--worlds", "barn300:0,15", "--planners", "fake_seeker,fake_raising", "--speeds",
+               "0.5,1.0", "--out", str(out), "--workers", "2", "--quiet"])
+    assert rc == 0
+    assert "8 episodes" in capsys.readouterr().out
+    assert len(_rows(out)) == 8
+    assert main(["benchmark", "--worlds", "barn300:0", "--planners", "fake_seeker", "--out", str(out)]) == 2
+    assert "already holds a benchmark (8 episodes); pass --resume" in capsys.readouterr().err
+    assert main(["report", str(out), "--out", str(tmp_path / "res"), "--no-plots"]) == 0
+    md = (tmp_path / "res" / "table.md").read_text()
+    assert "| DWA (paper) | 0.2354 | 55.0% | 9.0% | 36.0% |" in md and "fake_seeker (barn-eval)" in md
+
+
+def test_cli_bad_input_is_a_one_line_error(tmp_path, capsys):
+    from barn_eval.cli import main
+
+    assert main(["benchmark", "--worlds", "barn300:0", "--planners", "fake_goood", "--out", str(tmp_path)]) == 2
+    assert "Did you mean 'fake_good'" in capsys.readouterr().err
+    assert main(["benchmark", "--worlds", "barn300:999", "--planners", "fake_good", "--out", str(tmp_path)]) == 2
+    assert "not in set 'barn300'" in capsys.readouterr().err
+
+
+# --------------------------------------------------------------------------- Ray
+def test_ray_executor_matches_local(tmp_path, tiny):
+    pytest.importorskip("ray")
+    cfg = _cfg(tiny, runs=1, worlds=(0, 1, 2))
+    run_benchmark(cfg, tmp_path / "local", workers=2, episode_fn=FAKE, progress=False)
+    run_benchmark(cfg, tmp_path / "ray", workers=2, executor="ray", episode_fn=FAKE, progress=False)
+    assert (tmp_path / "ray" / "episodes.csv").read_bytes() == (tmp_path / "local" / "episodes.csv").read_bytes()
