@@ -65,13 +65,14 @@ def find_barn_files(root: str | os.PathLike) -> tuple[Path, dict[int, Path]]:
 
 def path_file_for(worlds_dir: Path, root: Path, n: int) -> Path:
     """The path file of world ``n``: ``path_files/path_N.npy`` next to the worlds or under ``root``."""
-    cands = [worlds_dir / "path_files" / f"path_{n}.npy", root / "path_files" / f"path_{n}.npy"]
+    cands = [worlds_dir / "path_files" / f"path_{n}.npy"]
+    if root / "path_files" != worlds_dir / "path_files":
+        cands.append(root / "path_files" / f"path_{n}.npy")
     for c in cands:
         if c.is_file():
             return c
-    raise WorldError(
-        f"{cands[0]}: missing path file of world_{n}.world (also looked for {cands[1]})"
-    )
+    also = f" (also looked for {cands[1]})" if len(cands) > 1 else ""
+    raise WorldError(f"{cands[0]}: missing path file of world_{n}.world{also}")
 
 
 # ----------------------------------------------------------------------------
@@ -232,16 +233,19 @@ def load_path_file(path: str | os.PathLike) -> np.ndarray:
 # ----------------------------------------------------------------------------
 # Import
 # ----------------------------------------------------------------------------
-def import_world(
-    world_file: str | os.PathLike, path_file: str | os.PathLike, name: str, barn_id: int
-) -> World:
-    """One real BARN world (raw metrics only)."""
+def import_world(world_file: str | os.PathLike, path_file, name: str, barn_id: int) -> World:
+    """One real BARN world (raw metrics only).
+
+    ``path_file`` is a path, or a callable returning it (looked up after the
+    world file parsed, so a broken world is reported before a missing path file).
+    """
     world_file = Path(world_file)
     cyl = parse_world_file(world_file)
     grid = grid_from_cylinders(cyl, str(world_file))
-    cells = load_path_file(path_file)
+    cells = load_path_file(path_file() if callable(path_file) else path_file)
     path = P.reference_path_world(cells)
     cs = G.cspace(grid)
+    set_params = G.params_for_index(barn_id)
     return World(
         name=name,
         cylinders=cyl,
@@ -254,8 +258,8 @@ def import_world(
             "barn_id": int(barn_id),
             "file": world_file.name,
             # the BARN dataset numbers its worlds in generator order: 25 per parameter set
-            "fill": G.params_for_index(barn_id).fill,
-            "smooth": G.params_for_index(barn_id).smooth,
+            "fill": set_params.fill,
+            "smooth": set_params.smooth,
         },
         metrics=M.path_metrics(cs, cells),
     )
@@ -267,7 +271,7 @@ def import_barn_dir(root: str | os.PathLike, set_name: str = "barn_real") -> dic
     wdir, files = find_barn_files(root)
     worlds = {}
     for n, f in files.items():
-        worlds[n] = import_world(f, path_file_for(wdir, root, n), f"{set_name}/{n}", n)
+        worlds[n] = import_world(f, lambda n=n: path_file_for(wdir, root, n), f"{set_name}/{n}", n)
     full = M.with_normalised([w.metrics for w in worlds.values()])
     out = {}
     for (n, w), m in zip(worlds.items(), full):
