@@ -1,0 +1,220 @@
+"""A navfn-style global planner: a wavefront from the goal over the costmap, then descent from the robot.
+
+As ROS navfn does it: each cell's traversal cost is ``50 + int(0.8 c)`` for a
+costmap cost ``c < 253`` (capped at 253), unknown cells (255) cost 253 when
+``allow_unknown`` and are forbidden otherwise, inscribed and lethal cells
+(253, 254) and the map border are forbidden. The potential is propagated from
+the goal with navfn's planar-wave update (4 neighbours, its quadratic
+approximation of the Eikonal update) in order of increasing potential (a
+binary heap: exact Dijkstra order; navfn's own threshold-banded priority
+blocks approximate that order and were 3x slower here), and stops once the
+robot's cell is settled. The plan is the steepest descent of
+the potential over the 8 neighbours from the robot's cell to the goal cell
+(navfn interpolates the gradient instead; the cells visited are the same
+corridor), as world points of cell centres, the exact goal appended.
+Like navfn_ros, the robot's own cell is treated as free.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+COST_NEUTRAL = 50
+COST_FACTOR = 0.8
+COST_OBS = 254  # forbidden in the navfn cost array
+POT_HIGH = 1.0e10
+
+
+def navfn_costs(cost: np.ndarray, allow_unknown: bool = True) -> np.ndarray:
+    """navfn's cost array (int16) from a costmap_2d cost array (uint8); border cells forbidden."""
+    c = cost.astype(np.int32)
+    out = np.full(c.shape, COST_OBS, dtype=np.int16)
+    ok = c < 253
+    out[ok] = np.minimum(COST_NEUTRAL + np.floor(COST_FACTOR * c[ok]).astype(np.int32), COST_OBS - 1)
+    if allow_unknown:
+        out[c == 255] = COST_OBS - 1
+    out[0, :] = out[-1, :] = COST_OBS
+    out[:, 0] = out[:, -1] = COST_OBS
+    return out
+
+
+@njit(cache=True)
+def _wave_update(pot, costs, i, j):
+    """navfn's updateCell: the planar-wave potential of cell (i, j) from its 4 neighbours."""
+    nx, ny = pot.shape
+    lft = pot[i - 1, j] if i > 0 else POT_HIGH
+    rgt = pot[i + 1, j] if i < nx - 1 else POT_HIGH
+    dwn = pot[i, j - 1] if j > 0 else POT_HIGH
+    up_ = pot[i, j + 1] if j < ny - 1 else POT_HIGH
+    tc = min(lft, rgt)
+    ta = min(dwn, up_)
+    hf = float(costs[i, j])
+    dc = tc - ta
+    if dc < 0:
+        dc = -dc
+        ta = tc
+    if dc >= hf:
+        return ta + hf
+    d = dc / hf
+    v = -0.2301 * d * d + 0.5307 * d + 0.7040
+    return ta + hf * v
+
+
+@njit(cache=True)
+def _heap_push(hk, hv, n, key, val):
+    i = n
+    hk[i] = key
+    hv[i] = val
+    while i > 0:
+        p = (i - 1) >> 1
+        if hk[p] <= hk[i]:
+            break
+        hk[p], hk[i] = hk[i], hk[p]
+        hv[p], hv[i] = hv[i], hv[p]
+        i = p
+    return n + 1
+
+
+@njit(cache=True)
+def _heap_pop(hk, hv, n):
+    key = hk[0]
+    val = hv[0]
+    n -= 1
+    hk[0] = hk[n]
+    hv[0] = hv[n]
+    i = 0
+    while True:
+        lft = 2 * i + 1
+        if lft >= n:
+            break
+        m = lft
+        if lft + 1 < n and hk[lft + 1] < hk[lft]:
+            m = lft + 1
+        if hk[i] <= hk[m]:
+            break
+        hk[m], hk[i] = hk[i], hk[m]
+        hv[m], hv[i] = hv[i], hv[m]
+        i = m
+    return key, val, n
+
+
+@njit(cache=True)
+def _potential(costs, gi, gj, si, sj, pot, done, hk, hv):
+    """Fill ``pot`` from the goal (gi, gj) in order of increasing potential until the start cell
+    (si, sj) is settled; True if it was reached."""
+    nx, ny = costs.shape
+    pot[:, :] = POT_HIGH
+    done[:, :] = False
+    pot[gi, gj] = 0.0
+    n = _heap_push(hk, hv, 0, 0.0, gi * ny + gj)
+    cap = hk.shape[0]
+    di = (-1, 1, 0, 0)
+    dj = (0, 0, -1, 1)
+    while n > 0:
+        key, idx, n = _heap_pop(hk, hv, n)
+        i = idx // ny
+        j = idx - i * ny
+        if done[i, j] or key > pot[i, j]:
+            continue
+        done[i, j] = True
+        if i == si and j == sj:
+            return True
+        for k in range(4):
+            a = i + di[k]
+            b = j + dj[k]
+            if a < 0 or b < 0 or a >= nx or b >= ny or done[a, b] or costs[a, b] >= COST_OBS:
+                continue
+            p = _wave_update(pot, costs, a, b)
+            if p < pot[a, b]:
+                pot[a, b] = p
+                if n >= cap:  # a cell is pushed at most 4 times: cannot happen, kept as a guard
+                    return False
+                n = _heap_push(hk, hv, n, p, a * ny + b)
+    return False
+
+
+@njit(cache=True)
+def _descend(pot, si, sj, gi, gj, max_len):
+    """Steepest descent over 8 neighbours from (si, sj) to (gi, gj); (k, 2) cells, empty on failure."""
+    nx, ny = pot.shape
+    out = np.empty((max_len, 2), dtype=np.int64)
+    i, j = si, sj
+    n = 0
+    out[0, 0] = i
+    out[0, 1] = j
+    n = 1
+    while not (i == gi and j == gj):
+        best = pot[i, j]
+        bi, bj = -1, -1
+        for a in range(i - 1, i + 2):
+            for b in range(j - 1, j + 2):
+                if a < 0 or b < 0 or a >= nx or b >= ny or (a == i and b == j):
+                    continue
+                if pot[a, b] < best:
+                    best = pot[a, b]
+                    bi, bj = a, b
+        if bi < 0 or n >= max_len:
+            return out[:0]
+        i, j = bi, bj
+        out[n, 0] = i
+        out[n, 1] = j
+        n += 1
+    return out[:n]
+
+
+class NavFn:
+    """Plans on costmap grids of up to ``nx`` x ``ny`` cells; buffers are reused between calls."""
+
+    def __init__(self, nx: int, ny: int, allow_unknown: bool = True):
+        self.nx, self.ny = nx, ny
+        self.allow_unknown = allow_unknown
+        n = nx * ny
+        self._pot = np.empty(n, dtype=np.float64)
+        self._done = np.empty(n, dtype=np.bool_)
+        self._hk = np.empty(4 * n + 8, dtype=np.float64)
+        self._hv = np.empty(4 * n + 8, dtype=np.int64)
+        self.pot = self._pot.reshape(nx, ny)  # potential of the last call
+
+    def plan_cells(self, costs: np.ndarray, start: tuple[int, int], goal: tuple[int, int]) -> np.ndarray | None:
+        """Cells (k, 2) from ``start`` to ``goal`` on a navfn cost array, or None if there is no path."""
+        nx, ny = costs.shape
+        if nx * ny > self.nx * self.ny:
+            raise ValueError(f"navfn: cost array {costs.shape} is larger than the planner grid {(self.nx, self.ny)}")
+        si, sj = int(start[0]), int(start[1])
+        gi, gj = int(goal[0]), int(goal[1])
+        for name, (a, b) in (("start", (si, sj)), ("goal", (gi, gj))):
+            if not (0 <= a < nx and 0 <= b < ny):
+                raise ValueError(f"navfn: {name} cell {(a, b)} is off the map {(nx, ny)}")
+        if costs[gi, gj] >= COST_OBS:
+            return None
+        costs = costs.copy()
+        costs[si, sj] = COST_NEUTRAL  # navfn_ros clears the robot's cell
+        pot = self._pot[: nx * ny].reshape(nx, ny)
+        done = self._done[: nx * ny].reshape(nx, ny)
+        self.pot = pot
+        if not _potential(costs, gi, gj, si, sj, pot, done, self._hk, self._hv):
+            return None
+        cells = _descend(pot, si, sj, gi, gj, nx * ny)
+        return cells if len(cells) else None
+
+    def plan(self, costmap, start_xy, goal_xy, margin: float = 0.0) -> np.ndarray | None:
+        """World path (k, 2) on a :class:`~barn_eval.nav.costmap.Costmap` (its current ``cost``), or None.
+
+        ``margin`` > 0 plans only inside the bounding box of start and goal grown by ``margin`` metres
+        (a speed-up; 0 = the whole map, as navfn does)."""
+        si, sj = (int(v) for v in costmap.world_to_map(start_xy[0], start_xy[1]))
+        gi, gj = (int(v) for v in costmap.world_to_map(goal_xy[0], goal_xy[1]))
+        x0, y0, x1, y1 = 0, 0, costmap.nx, costmap.ny
+        if margin > 0:
+            m = int(np.ceil(margin / costmap.resolution))
+            x0, x1 = max(0, min(si, gi) - m), min(costmap.nx, max(si, gi) + m + 1)
+            y0, y1 = max(0, min(sj, gj) - m), min(costmap.ny, max(sj, gj) + m + 1)
+        costs = navfn_costs(costmap.cost[x0:x1, y0:y1], self.allow_unknown)
+        cells = self.plan_cells(costs, (si - x0, sj - y0), (gi - x0, gj - y0))
+        if cells is None:
+            return None
+        x, y = costmap.map_to_world(cells[:, 0] + x0, cells[:, 1] + y0)
+        path = np.column_stack([x, y])
+        path[0] = start_xy[:2]
+        return np.vstack([path, np.asarray(goal_xy[:2], dtype=np.float64)[None, :]])

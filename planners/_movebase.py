@@ -1,0 +1,188 @@
+"""What the classical planners share, as move_base runs them in the BARN challenge.
+
+:class:`MoveBaseConfig` holds the costmap and global-planner fields common to
+DWA, Fast-DWA and E-Band; :class:`MoveBase` is the per-episode machinery: a
+10 x 10 m rolling local costmap and a 40 x 40 m global costmap, both built from
+the scans only, and a navfn global plan refreshed at ``planner_rate`` (and at
+once when the current plan runs into an inscribed or lethal cell of the local
+map, at most every ``blocked_replan_period`` seconds). When navfn finds no path
+the previous plan is kept (move_base keeps following its last plan); before the
+first plan exists the straight segment to the goal stands in.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from barn_eval.api import EpisodeContext, Observation, PlannerConfig
+from barn_eval.nav.costmap import INSCRIBED, Costmap, CostmapParams, sensor_pose
+from barn_eval.nav.navfn import NavFn
+from barn_eval.specs import FOOTPRINTS, footprint_preset
+
+
+def F(default, help: str):  # noqa: A002 - a dataclass field with its help text for `barn-eval planners`
+    return field(default=default, metadata={"help": help})
+
+
+@dataclass(frozen=True)
+class MoveBaseConfig(PlannerConfig):
+    control_rate: float = F(20.0, "Hz, controller frequency")
+    planner_rate: float = F(1.0, "Hz, navfn replanning frequency (0 = plan once; a blocked plan always replans)")
+    blocked_replan_period: float = F(0.25, "s, shortest interval between replans caused by a blocked plan")
+    footprint: str = F("barn_costmap", "footprint preset of the costmaps (specs.FOOTPRINTS)")
+    footprint_padding: float = F(0.1, "m, added on every side of the footprint")
+    resolution: float = F(0.05, "m, costmap cell size")
+    obstacle_range: float = F(2.5, "m, scan returns closer than this mark obstacles")
+    raytrace_range: float = F(3.0, "m, scan rays clear free space up to this far")
+    inflation_radius: float = F(0.30, "m, inflation radius")
+    cost_scaling: float = F(10.0, "1/m, inflation cost scaling factor")
+    local_size: float = F(10.0, "m, side of the rolling local costmap")
+    global_size: float = F(40.0, "m, side of the global costmap (grown to hold start and goal)")
+    allow_unknown: bool = F(True, "navfn may plan through unknown cells")
+    plan_margin: float = F(4.0, "m, navfn searches the start-goal box grown by this (0 = whole map; "
+                                "the whole map is tried when the box has no path)")
+    plan_horizon: float = F(5.0, "m, the local planner keeps the plan within this distance")
+
+    def validate(self) -> None:
+        super().validate()
+        name = type(self).__name__
+        pos = ("control_rate", "resolution", "obstacle_range", "raytrace_range", "cost_scaling",
+               "local_size", "global_size", "plan_horizon")
+        for f in pos:
+            v = getattr(self, f)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"{name}.{f} must be a positive number, got {v!r}")
+        for f in ("planner_rate", "blocked_replan_period", "plan_margin", "footprint_padding", "inflation_radius"):
+            v = getattr(self, f)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise ValueError(f"{name}.{f} must be a number >= 0, got {v!r}")
+        if self.footprint not in FOOTPRINTS:
+            raise ValueError(f"{name}.footprint: unknown preset {self.footprint!r}; valid: {sorted(FOOTPRINTS)}")
+        if self.local_size < 4 * self.resolution:
+            raise ValueError(f"{name}.local_size {self.local_size} m is too small for cells of {self.resolution} m")
+
+
+def padded_corners(cfg: MoveBaseConfig) -> np.ndarray:
+    """(4, 2) corners of the padded costmap footprint in the robot frame, counter-clockwise."""
+    fp = footprint_preset(cfg.footprint)
+    hx = fp.length / 2 + cfg.footprint_padding
+    hy = fp.width / 2 + cfg.footprint_padding
+    return np.array([[hx, hy], [-hx, hy], [-hx, -hy], [hx, -hy]], dtype=np.float64)
+
+
+def densify(path: np.ndarray, step: float) -> np.ndarray:
+    """Insert points so that consecutive points are at most ``step`` apart (base_local_planner's adjustPlanResolution)."""
+    if len(path) < 2:
+        return path
+    seg = np.diff(path, axis=0)
+    n = np.maximum(1, np.ceil(np.hypot(seg[:, 0], seg[:, 1]) / step).astype(np.int64))
+    if np.all(n == 1):
+        return path
+    idx = np.repeat(np.arange(len(seg)), n)
+    first = np.cumsum(n) - n
+    t = (np.arange(int(n.sum())) - first[idx]) / n[idx]
+    pts = path[idx] + seg[idx] * t[:, None]
+    return np.vstack([pts, path[-1:]])
+
+
+class MoveBase:
+    """The costmaps and the global plan of one episode."""
+
+    def __init__(self, cfg: MoveBaseConfig, ctx: EpisodeContext):
+        self.cfg = cfg
+        self.ctx = ctx
+        self.corners = padded_corners(cfg)
+        self.inscribed_radius = float(np.min(np.abs(self.corners)))
+        self.params = CostmapParams(
+            resolution=cfg.resolution, obstacle_range=cfg.obstacle_range, raytrace_range=cfg.raytrace_range,
+            inflation_radius=cfg.inflation_radius, cost_scaling=cfg.cost_scaling,
+            inscribed_radius=self.inscribed_radius,
+        )
+        self.goal = np.asarray(ctx.goal, dtype=np.float64)[:2].copy()
+        self.local: Costmap | None = None
+        self.global_: Costmap | None = None
+        self.navfn: NavFn | None = None
+        self.plan: np.ndarray | None = None  # world (k, 2), robot first, goal last
+        self.plan_ok = False  # whether self.plan came from navfn (else straight-line stand-in)
+        self.n_plans = 0
+        self.n_plan_failures = 0
+        self._next_plan_t = -math.inf
+        self._last_blocked_t = -math.inf
+
+    def _init_maps(self, pose: np.ndarray) -> None:
+        cfg = self.cfg
+        self.local = Costmap(cfg.local_size, cfg.local_size, (pose[0], pose[1]), self.params, rolling=True)
+        mid = 0.5 * (pose[:2] + self.goal)
+        span = float(np.max(np.abs(pose[:2] - self.goal))) + 2 * cfg.raytrace_range + 2.0
+        size = max(cfg.global_size, span)
+        self.global_ = Costmap(size, size, (mid[0], mid[1]), self.params)
+        self.navfn = NavFn(self.global_.nx, self.global_.ny, cfg.allow_unknown)
+
+    def update(self, obs: Observation) -> None:
+        """Fold one scan into both costmaps, re-inflate the local map, replan when due."""
+        pose = np.asarray(obs.pose, dtype=np.float64)
+        if self.local is None:
+            self._init_maps(pose)
+        lid = self.ctx.lidar
+        sx, sy, sth = sensor_pose(pose, lid.offset_x, lid.offset_y)
+        wa = sth + np.asarray(obs.angles, dtype=np.float64)
+        ranges = np.asarray(obs.ranges, dtype=np.float64)
+        self.local.update_origin((pose[0], pose[1]))
+        self.local.update_scan((sx, sy), ranges, wa, lid.range_min, lid.range_max)
+        self.local.inflate()
+        self.global_.update_scan((sx, sy), ranges, wa, lid.range_min, lid.range_max)
+        t = float(obs.time)
+        due = t >= self._next_plan_t
+        if not due and self.plan is not None and t - self._last_blocked_t >= self.cfg.blocked_replan_period:
+            if self.plan_blocked(pose):
+                self._last_blocked_t = t
+                due = True
+        if due:
+            self.replan(pose)
+            rate = self.cfg.planner_rate
+            self._next_plan_t = t + (1.0 / rate if rate > 0 else math.inf)
+
+    def replan(self, pose: np.ndarray) -> bool:
+        self.global_.inflate()
+        path = None
+        if self.cfg.plan_margin > 0:
+            path = self.navfn.plan(self.global_, pose[:2], self.goal, margin=self.cfg.plan_margin)
+        if path is None:
+            path = self.navfn.plan(self.global_, pose[:2], self.goal)
+        self.n_plans += 1
+        if path is None:
+            self.n_plan_failures += 1
+            if self.plan is None:
+                self.plan = np.vstack([pose[:2], self.goal])
+                self.plan_ok = False
+            return False
+        self.plan = path
+        self.plan_ok = True
+        return True
+
+    def local_plan(self, pose: np.ndarray, horizon: float | None = None) -> np.ndarray:
+        """The plan as base_local_planner sees it: from the first point within 1 m of the robot
+        (prunePlan), up to the first point beyond ``horizon`` (transformGlobalPlan)."""
+        plan = self.plan
+        horizon = self.cfg.plan_horizon if horizon is None else horizon
+        d = np.hypot(plan[:, 0] - pose[0], plan[:, 1] - pose[1])
+        near = np.nonzero(d < 1.0)[0]
+        start = int(near[0]) if len(near) else int(np.argmin(d))
+        far = np.nonzero(d[start:] > horizon)[0]
+        stop = start + int(far[0]) if len(far) else len(plan)
+        return plan[start:max(stop, start + 1)]
+
+    def plan_blocked(self, pose: np.ndarray) -> bool:
+        """Whether the plan within the local map crosses an inscribed or lethal local cell."""
+        pts = densify(self.local_plan(pose, horizon=self.cfg.local_size / 2), self.cfg.resolution)
+        ix, iy = self.local.world_to_map(pts[:, 0], pts[:, 1])
+        ok = self.local.in_map(ix, iy)
+        if not np.any(ok):
+            return False
+        c = self.local.cost[ix[ok], iy[ok]]
+        # the cells under the robot itself do not count (the robot may stand in an inscribed cell)
+        far = np.hypot(pts[ok, 0] - pose[0], pts[ok, 1] - pose[1]) > self.inscribed_radius
+        return bool(np.any((c >= INSCRIBED) & far))

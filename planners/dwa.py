@@ -1,0 +1,455 @@
+"""DWA as the BARN challenge runs it: base_local_planner's TrajectoryPlanner with ``dwa: true``.
+
+Each control step (20 Hz):
+
+1. The scan is folded into the rolling local and the global costmaps
+   (:class:`planners._movebase.MoveBase`); navfn replans at ``planner_rate``.
+2. The plan within ``plan_horizon`` (5 m) becomes the target cells of the
+   path-distance grid and its last point inside the local map the target of the
+   goal-distance grid; both are 4-connected breadth-first distances in cells
+   over the local map, inscribed / lethal cells unreachable (MapGrid).
+3. The velocity window is one control period of acceleration around the
+   measured (v, w) (``dwa: true``); v is capped by the run's maximal speed and
+   by (distance to goal) / sim_time. ``vx_samples`` x ``vtheta_samples``
+   samples (for each v: w = 0 first, then ``vtheta_samples - 1`` values across
+   the window), then ``vtheta_samples`` in-place rotations (|w| at least
+   ``min_in_place_vel_theta``).
+4. Each sample is rolled out for ``sim_time`` from the current velocity under
+   the acceleration limits, in ``max(v sim_time / sim_granularity, |w| /
+   angular_sim_granularity)`` steps (base_local_planner's own step count). A
+   rollout is invalid (-1) when the footprint perimeter touches a lethal cell or
+   leaves the map, and impossible (-2) when its end cell is unreachable in the
+   distance grids. Cost = pdist_scale * path_dist + gdist_scale * goal_dist
+   (cells; x resolution with ``meter_scoring``) + occdist_scale x the highest
+   footprint / centre cost along the rollout. The lowest cost wins; an in-place
+   rotation wins when it costs no more and brings the point ``heading_lookahead``
+   ahead of its end closer to the goal, unless that direction is flagged stuck.
+5. Nothing valid: back up at ``escape_vel`` (escape mode: no forward samples
+   until the robot has moved ``escape_reset_dist`` or turned
+   ``escape_reset_theta``); a backup whose own rollout is impossible (-2) stops
+   the robot instead. Alternating in-place rotations flag the direction stuck
+   until the robot has moved ``oscillation_reset_dist``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from barn_eval.api import EpisodeContext, Observation, Planner
+from planners._movebase import F, MoveBase, MoveBaseConfig, densify
+
+
+@dataclass(frozen=True)
+class DWAConfig(MoveBaseConfig):
+    max_vel_x: float = F(0.5, "m/s, forward speed limit (capped at the run's maximal speed)")
+    use_run_speed: bool = F(True, "use the run's maximal speed as max_vel_x (the benchmark's speed setting)")
+    min_vel_x: float = F(0.1, "m/s, slowest forward sample")
+    max_vel_theta: float = F(1.57, "rad/s, |w| limit of the samples")
+    min_in_place_vel_theta: float = F(0.314, "rad/s, slowest in-place rotation")
+    acc_lim_x: float = F(10.0, "m/s^2, linear acceleration limit")
+    acc_lim_theta: float = F(20.0, "rad/s^2, angular acceleration limit")
+    vx_samples: int = F(6, "number of linear velocity samples")
+    vtheta_samples: int = F(20, "number of angular velocity samples")
+    sim_time: float = F(2.0, "s, rollout horizon")
+    sim_granularity: float = F(0.02, "m, rollout step length")
+    angular_sim_granularity: float = F(0.02, "rad, rollout step angle")
+    pdist_scale: float = F(0.75, "weight of the distance to the path")
+    gdist_scale: float = F(1.0, "weight of the distance to the local goal")
+    occdist_scale: float = F(0.1, "weight of the highest footprint cost")
+    meter_scoring: bool = F(True, "distances in metres (scales x resolution) instead of cells")
+    heading_lookahead: float = F(0.325, "m, look-ahead of in-place rotations")
+    escape_vel: float = F(-0.5, "m/s, backup speed when nothing is valid")
+    escape_reset_dist: float = F(0.10, "m, escape mode ends after moving this far")
+    escape_reset_theta: float = F(math.pi / 4, "rad, or after turning this much")
+    oscillation_reset_dist: float = F(0.05, "m, stuck-rotation flags reset after moving this far")
+
+    def validate(self) -> None:
+        super().validate()
+        name = type(self).__name__
+        for f in ("max_vel_x", "max_vel_theta", "acc_lim_x", "acc_lim_theta", "sim_time", "sim_granularity",
+                  "angular_sim_granularity"):
+            v = getattr(self, f)
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"{name}.{f} must be positive, got {v!r}")
+        for f in ("min_vel_x", "min_in_place_vel_theta", "pdist_scale", "gdist_scale", "occdist_scale",
+                  "heading_lookahead", "escape_reset_dist", "escape_reset_theta", "oscillation_reset_dist"):
+            v = getattr(self, f)
+            if not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"{name}.{f} must be >= 0, got {v!r}")
+        if self.min_vel_x > self.max_vel_x:
+            raise ValueError(f"{name}: min_vel_x {self.min_vel_x} exceeds max_vel_x {self.max_vel_x}")
+        if self.vx_samples < 1:
+            raise ValueError(f"{name}.vx_samples must be >= 1, got {self.vx_samples}")
+        if self.vtheta_samples < 2:
+            raise ValueError(f"{name}.vtheta_samples must be >= 2, got {self.vtheta_samples}")
+        if not (math.isfinite(self.escape_vel) and self.escape_vel <= 0):
+            raise ValueError(f"{name}.escape_vel must be <= 0 (a backup speed), got {self.escape_vel!r}")
+
+
+# ----------------------------------------------------------------------------
+# numba kernels
+# ----------------------------------------------------------------------------
+@njit(cache=True)
+def grid_distance(cost, seeds_x, seeds_y, out, queue):
+    """MapGrid: 4-connected BFS distance (cells) from the seed cells; inscribed/lethal/unknown cells get
+    nx*ny (obstacle) and are not expanded; unreached cells keep nx*ny + 1."""
+    nx, ny = cost.shape
+    obstacle = float(nx * ny)
+    out[:, :] = obstacle + 1.0
+    head = 0
+    tail = 0
+    for k in range(seeds_x.shape[0]):
+        i = seeds_x[k]
+        j = seeds_y[k]
+        if 0 <= i < nx and 0 <= j < ny and cost[i, j] != 255 and out[i, j] != 0.0:
+            out[i, j] = 0.0
+            queue[tail] = i * ny + j
+            tail += 1
+    di = (-1, 1, 0, 0)
+    dj = (0, 0, -1, 1)
+    while head < tail:
+        idx = queue[head]
+        head += 1
+        i = idx // ny
+        j = idx - i * ny
+        d = out[i, j] + 1.0
+        for k in range(4):
+            a = i + di[k]
+            b = j + dj[k]
+            if a < 0 or b < 0 or a >= nx or b >= ny or out[a, b] <= obstacle:
+                continue  # visited (a distance or the obstacle mark)
+            if cost[a, b] >= 253:
+                out[a, b] = obstacle
+                continue
+            out[a, b] = d
+            queue[tail] = a * ny + b
+            tail += 1
+
+
+@njit(cache=True)
+def _line_cost(cost, x0, y0, x1, y1):
+    nx, ny = cost.shape
+    dx = abs(x1 - x0)
+    dy = abs(y1 - y0)
+    sx = 1 if x1 >= x0 else -1
+    sy = 1 if y1 >= y0 else -1
+    x, y = x0, y0
+    best = 0
+    n = max(dx, dy)
+    err = (dx if dx >= dy else dy) // 2
+    for _ in range(n + 1):
+        if x < 0 or y < 0 or x >= nx or y >= ny:
+            return -1
+        c = cost[x, y]
+        if c >= 254:
+            return -1
+        if c > best:
+            best = c
+        if dx >= dy:
+            x += sx
+            err -= dy
+            if err < 0:
+                y += sy
+                err += dx
+        else:
+            y += sy
+            err -= dx
+            if err < 0:
+                x += sx
+                err += dy
+    return best
+
+
+@njit(cache=True)
+def footprint_cost(cost, ox, oy, res, corners, x, y, th):
+    """CostmapModel::footprintCost: the highest cost on the rasterised footprint edges, -1 if lethal/off-map."""
+    c = math.cos(th)
+    s = math.sin(th)
+    n = corners.shape[0]
+    best = 0
+    wx = x + c * corners[n - 1, 0] - s * corners[n - 1, 1]
+    wy = y + s * corners[n - 1, 0] + c * corners[n - 1, 1]
+    px = int(math.floor((wx - ox) / res))
+    py = int(math.floor((wy - oy) / res))
+    for k in range(n):
+        wx = x + c * corners[k, 0] - s * corners[k, 1]
+        wy = y + s * corners[k, 0] + c * corners[k, 1]
+        qx = int(math.floor((wx - ox) / res))
+        qy = int(math.floor((wy - oy) / res))
+        lc = _line_cost(cost, px, py, qx, qy)
+        if lc < 0:
+            return -1
+        if lc > best:
+            best = lc
+        px, py = qx, qy
+    return best
+
+
+BLOCK = 8  # cells per side of the coarse "any non-zero cost" blocks that let rollouts skip free space
+
+
+@njit(cache=True)
+def cost_blocks(cost, b):
+    """blk[p, q] = True when block (p, q) of b x b cells holds any non-zero cost."""
+    nx, ny = cost.shape
+    bx = (nx + b - 1) // b
+    by = (ny + b - 1) // b
+    blk = np.zeros((bx, by), dtype=np.bool_)
+    for i in range(nx):
+        p = i // b
+        for j in range(ny):
+            if cost[i, j] != 0:
+                blk[p, j // b] = True
+    return blk
+
+
+@njit(cache=True)
+def _all_free(blk, b, ox, oy, res, nx, ny, x, y, r):
+    """True if every cell within the square of half-side r around (x, y) is on the map and costs 0."""
+    i0 = int(math.floor((x - r - ox) / res))
+    i1 = int(math.floor((x + r - ox) / res))
+    j0 = int(math.floor((y - r - oy) / res))
+    j1 = int(math.floor((y + r - oy) / res))
+    if i0 < 0 or j0 < 0 or i1 >= nx or j1 >= ny:
+        return False
+    for p in range(i0 // b, i1 // b + 1):
+        for q in range(j0 // b, j1 // b + 1):
+            if blk[p, q]:
+                return False
+    return True
+
+
+@njit(cache=True)
+def _new_vel(vg, vi, a, dt):
+    if vg >= vi:
+        return min(vg, vi + a * dt)
+    return max(vg, vi - a * dt)
+
+
+@njit(cache=True)
+def score_rollouts(cost, ox, oy, res, pdist, gdist, corners, x, y, th, vx, vth, samp_v, samp_w,
+                   acc_x, acc_th, sim_time, sim_gran, ang_gran, pscale, gscale, oscale, out_cost, out_end):
+    """generateTrajectory for every sample; out_cost: >= 0 cost, -1 footprint hit, -2 unreachable end.
+
+    A pose whose whole circumscribing square lies in zero-cost blocks scores footprint cost 0 without
+    rasterising the footprint (the same value, found faster)."""
+    nx, ny = cost.shape
+    impossible = float(nx * ny)
+    blk = cost_blocks(cost, BLOCK)
+    rc = 0.0
+    for k in range(corners.shape[0]):
+        rc = max(rc, math.hypot(corners[k, 0], corners[k, 1]))
+    rc += res
+    for s in range(samp_v.shape[0]):
+        vs = samp_v[s]
+        ws = samp_w[s]
+        steps = int(max(abs(vs) * sim_time / sim_gran, abs(ws) / ang_gran) + 0.5)
+        if steps == 0:
+            steps = 1
+        dt = sim_time / steps
+        xi, yi, ti = x, y, th
+        vi, wi = vx, vth
+        occ = 0.0
+        pd = 0.0
+        gd = 0.0
+        result = 0.0
+        for _ in range(steps):
+            ci = int(math.floor((xi - ox) / res))
+            cj = int(math.floor((yi - oy) / res))
+            if ci < 0 or cj < 0 or ci >= nx or cj >= ny:
+                result = -1.0
+                break
+            if _all_free(blk, BLOCK, ox, oy, res, nx, ny, xi, yi, rc):
+                fc = 0
+            else:
+                fc = footprint_cost(cost, ox, oy, res, corners, xi, yi, ti)
+            if fc < 0:
+                result = -1.0
+                break
+            occ = max(occ, float(fc), float(cost[ci, cj]))
+            pd = pdist[ci, cj]
+            gd = gdist[ci, cj]
+            out_end[s, 0] = xi
+            out_end[s, 1] = yi
+            out_end[s, 2] = ti
+            vi = _new_vel(vs, vi, acc_x, dt)
+            wi = _new_vel(ws, wi, acc_th, dt)
+            xi += vi * math.cos(ti) * dt
+            yi += vi * math.sin(ti) * dt
+            ti += wi * dt
+        if result < 0:
+            out_cost[s] = result
+        elif pd >= impossible or gd >= impossible:
+            out_cost[s] = -2.0
+        else:
+            out_cost[s] = pscale * pd + gscale * gd + oscale * occ
+
+
+# ----------------------------------------------------------------------------
+class DWAPlanner(Planner):
+    """The BARN challenge's DWA baseline (base_local_planner with ``dwa: true``)."""
+
+    name = "dwa"
+    Config = DWAConfig
+    uses_global_path = True
+    learned = False
+
+    def reset(self, ctx: EpisodeContext) -> None:
+        super().reset(ctx)
+        cfg: DWAConfig = self.config
+        self.mb = MoveBase(cfg, ctx)
+        self.vmax = float(ctx.max_speed) if cfg.use_run_speed else min(cfg.max_vel_x, float(ctx.max_speed))
+        self.vmin = min(cfg.min_vel_x, self.vmax)
+        self.sim_period = 1.0 / cfg.control_rate
+        self._pdist = self._gdist = None
+        self._queue = None
+        self.rotating_left = self.rotating_right = False
+        self.stuck_left = self.stuck_right = False
+        self.escaping = False
+        self.prev_xy = np.zeros(2)
+        self.escape_pose = np.zeros(3)
+        self.last_costs = np.zeros(0)
+        self.last_samples = np.zeros((0, 2))
+        self.last_choice = ""
+
+    # -- grids ---------------------------------------------------------------
+    def _grids(self, pose):
+        lc = self.mb.local
+        if self._pdist is None or self._pdist.shape != lc.cost.shape:
+            self._pdist = np.empty(lc.cost.shape, dtype=np.float64)
+            self._gdist = np.empty(lc.cost.shape, dtype=np.float64)
+            self._queue = np.empty(lc.nx * lc.ny, dtype=np.int64)
+        plan = densify(self.mb.local_plan(pose), self.config.resolution)
+        ix, iy = lc.world_to_map(plan[:, 0], plan[:, 1])
+        inside = lc.in_map(ix, iy)
+        # setTargetCells: plan cells in the map, until the plan leaves the map
+        if np.any(inside):
+            first = int(np.argmax(inside))
+            out = np.nonzero(~inside[first:])[0]
+            last = first + (int(out[0]) if len(out) else len(inside) - first)
+            ix, iy = ix[first:last], iy[first:last]
+        else:
+            ix, iy = ix[:0], iy[:0]
+        grid_distance(lc.cost, ix, iy, self._pdist, self._queue)
+        grid_distance(lc.cost, ix[-1:], iy[-1:], self._gdist, self._queue)
+
+    def _samples(self, v, w, goal_dist):
+        cfg: DWAConfig = self.config
+        max_vx = min(self.vmax, goal_dist / cfg.sim_time)
+        max_vx = max(min(max_vx, v + cfg.acc_lim_x * self.sim_period), self.vmin)
+        min_vx = max(self.vmin, v - cfg.acc_lim_x * self.sim_period)
+        max_vth = min(cfg.max_vel_theta, w + cfg.acc_lim_theta * self.sim_period)
+        min_vth = max(-cfg.max_vel_theta, w - cfg.acc_lim_theta * self.sim_period)
+        nvx, nth = cfg.vx_samples, cfg.vtheta_samples
+        dvx = (max_vx - min_vx) / (nvx - 1) if nvx > 1 else 0.0
+        dth = (max_vth - min_vth) / (nth - 1)
+        sv, sw = [], []
+        if not self.escaping:
+            for i in range(nvx):
+                vx = min_vx + i * dvx
+                sv.append(vx)
+                sw.append(0.0)
+                for j in range(nth - 1):
+                    sv.append(vx)
+                    sw.append(min_vth + j * dth)
+        n_fwd = len(sv)
+        rot_raw = []
+        for i in range(nth):
+            th = min_vth + i * dth
+            lim = max(th, cfg.min_in_place_vel_theta) if th > 0 else min(th, -cfg.min_in_place_vel_theta)
+            sv.append(0.0)
+            sw.append(lim)
+            rot_raw.append(th)
+        sv.append(cfg.escape_vel)  # the backup, scored with the rest
+        sw.append(0.0)
+        return np.array(sv), np.array(sw), n_fwd, np.array(rot_raw)
+
+    def act(self, obs: Observation) -> tuple[float, float]:
+        cfg: DWAConfig = self.config
+        mb = self.mb
+        mb.update(obs)
+        pose = np.asarray(obs.pose, dtype=np.float64)
+        x, y, th = float(pose[0]), float(pose[1]), float(pose[2])
+        v, w = float(obs.velocity[0]), float(obs.velocity[1])
+        self._grids(pose)
+        goal_dist = float(np.hypot(*(mb.plan[-1] - pose[:2])))
+        sv, sw, n_fwd, rot_raw = self._samples(v, w, goal_dist)
+        costs = np.empty(len(sv))
+        ends = np.zeros((len(sv), 3))
+        lc = mb.local
+        ox, oy = lc.origin
+        scale = cfg.resolution if cfg.meter_scoring else 1.0
+        score_rollouts(lc.cost, ox, oy, lc.resolution, self._pdist, self._gdist, mb.corners, x, y, th, v, w,
+                       sv, sw, cfg.acc_lim_x, cfg.acc_lim_theta, cfg.sim_time, cfg.sim_granularity,
+                       cfg.angular_sim_granularity, cfg.pdist_scale * scale, cfg.gdist_scale * scale,
+                       cfg.occdist_scale, costs, ends)
+        self.last_costs, self.last_samples = costs, np.column_stack([sv, sw])
+        best = -1
+        for k in range(n_fwd):
+            if costs[k] >= 0 and (best < 0 or costs[k] < costs[best]):
+                best = k
+        heading_dist = math.inf
+        nrot = len(rot_raw)
+        for i in range(nrot):
+            k = n_fwd + i
+            if costs[k] < 0 or not (best < 0 or costs[k] <= costs[best]):
+                continue
+            ex, ey, et = ends[k]
+            ax = ex + cfg.heading_lookahead * math.cos(et)
+            ay = ey + cfg.heading_lookahead * math.sin(et)
+            ci, cj = lc.world_to_map(ax, ay)
+            if not (0 <= ci < lc.nx and 0 <= cj < lc.ny):
+                continue
+            ahead = self._gdist[ci, cj]
+            if ahead < heading_dist:
+                if rot_raw[i] < 0 and not self.stuck_left:
+                    best, heading_dist = k, ahead
+                elif rot_raw[i] > 0 and not self.stuck_right:
+                    best, heading_dist = k, ahead
+        xy = pose[:2]
+        if best >= 0:
+            bv, bw = float(sv[best]), float(sw[best])
+            if not bv > 0:
+                if bw < 0:
+                    if self.rotating_right:
+                        self.stuck_right = True
+                    self.rotating_left = True
+                elif bw > 0:
+                    if self.rotating_left:
+                        self.stuck_left = True
+                    self.rotating_right = True
+                self.prev_xy = xy.copy()
+            self._oscillation_reset(xy)
+            self._escape_reset(pose)
+            self.last_choice = "rotate" if bv == 0 else "forward"
+            return bv, bw
+        # nothing valid: back up (base_local_planner backs up even when the backup rollout hits something)
+        kb = len(sv) - 1
+        self._oscillation_reset(xy)
+        if not self.escaping and costs[kb] > -2.0:
+            self.escape_pose = pose.copy()
+            self.escaping = True
+        self._escape_reset(pose)
+        if costs[kb] == -2.0:
+            self.last_choice = "stop"
+            return 0.0, 0.0
+        self.last_choice = "backup"
+        return float(cfg.escape_vel), 0.0
+
+    def _oscillation_reset(self, xy):
+        if math.hypot(*(xy - self.prev_xy)) > self.config.oscillation_reset_dist:
+            self.rotating_left = self.rotating_right = False
+            self.stuck_left = self.stuck_right = False
+
+    def _escape_reset(self, pose):
+        cfg = self.config
+        dth = abs(math.remainder(pose[2] - self.escape_pose[2], 2 * math.pi))
+        if math.hypot(*(pose[:2] - self.escape_pose[:2])) > cfg.escape_reset_dist or dth > cfg.escape_reset_theta:
+            self.escaping = False
+
+
+__all__ = ["DWAConfig", "DWAPlanner", "footprint_cost", "grid_distance", "score_rollouts"]

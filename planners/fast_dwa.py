@@ -1,0 +1,28 @@
+"""Fast-DWA: the BARN challenge's ``fast_dwa`` branch of the DWA baseline.
+
+Exactly two values differ from :mod:`planners.dwa`: ``max_vel_x`` 0.5 -> 1.0
+and ``vx_samples`` 6 -> 12. The linear speed is still capped at the run's
+maximal speed, so at 0.5 m/s what remains different is the denser sampling of
+the velocity window.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from planners._movebase import F
+from planners.dwa import DWAConfig, DWAPlanner
+
+
+@dataclass(frozen=True)
+class FastDWAConfig(DWAConfig):
+    max_vel_x: float = F(1.0, "m/s, forward speed limit (capped at the run's maximal speed)")
+    use_run_speed: bool = F(False, "use the run's maximal speed as max_vel_x instead of min(max_vel_x, run speed)")
+    vx_samples: int = F(12, "number of linear velocity samples")
+
+
+class FastDWAPlanner(DWAPlanner):
+    """DWA with max_vel_x 1.0 and 12 linear velocity samples."""
+
+    name = "fast_dwa"
+    Config = FastDWAConfig
