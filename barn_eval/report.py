@@ -20,6 +20,7 @@ from barn_eval.scoring import Results, Summary, load_results, paired, per_world,
 from barn_eval.world import atomic_write_text
 
 NOT_RUN = "not run"
+PAPER_ONLY = "paper (not run here)"
 DASH = "—"
 
 
@@ -64,12 +65,10 @@ class _Table:
             by_method.setdefault(method_name(p), []).append(p)
         self.rows = []  # (method, source, planner or None)
         for pr in PAPER_ROWS:
-            self.rows.append((pr.method, "paper", None))
             planners = by_method.pop(pr.method, [])
-            if planners:
-                self.rows += [(pr.method, "barn-eval", p) for p in planners]
-            else:
-                self.rows.append((pr.method, NOT_RUN, None))
+            # a paper method not run here is one paper-only row, marked "not run"
+            self.rows.append((pr.method, "paper" if planners else PAPER_ONLY, None))
+            self.rows += [(pr.method, "barn-eval", p) for p in planners]
         for method, planners in sorted(by_method.items()):
             self.rows += [(method, "barn-eval", p) for p in planners]
 
@@ -83,7 +82,7 @@ class _Table:
 
     def cell(self, method: str, source: str, planner: str | None, speed: float):
         """(metric, sr, cr, to, err) as fractions, or None."""
-        if source == "paper":
+        if source in ("paper", PAPER_ONLY):
             c = paper_row(method).cells.get(speed)
             return None if c is None else (c.metric, c.sr / 100, c.cr / 100, c.to / 100, None)
         if planner is None:
@@ -97,8 +96,8 @@ class _Table:
     def label(self, method: str, source: str, planner: str | None) -> str:
         if source == "paper":
             return f"{method} (paper)"
-        if planner is None:
-            return f"{method} ({NOT_RUN})"
+        if source == PAPER_ONLY:
+            return f"{method} (paper; {NOT_RUN} here)"
         return f"{method} (barn-eval)" if method != planner else f"{planner} (barn-eval)"
 
 
@@ -109,7 +108,7 @@ def _provenance(results: Results) -> list[str]:
         ws = meta["world_set"]
         hist = meta.get("history", [{}])
         lines.append(
-            f"- `{d}`: protocol `{c['protocol']}`, {len(c['worlds'])} worlds of `{ws['name']}` "
+            f"- `{Path(d).name}`: protocol `{c['protocol']}`, {len(c['worlds'])} worlds of `{ws['name']}` "
             f"(set hash `{ws['hash'][:12]}`), {c['runs']} run(s), speeds {', '.join(map(str, c['speeds']))} m/s, "
             f"LiDAR `{c['lidar']}`, clock `{c['clock_start']}`, seed {c['seed']}, git `{hist[-1].get('git_commit', meta.get('git_commit', '?'))}`"
         )
@@ -142,7 +141,7 @@ def table_md(results: Results) -> str:
         for s in t.speeds:
             c = t.cell(method, source, planner, s)
             if c is None:
-                cells += [NOT_RUN if source == NOT_RUN else DASH] + [DASH] * 4
+                cells += [DASH] * 5
             else:
                 cells += [_num(c[0]), _pct(c[1]), _pct(c[2]), _pct(c[3]), DASH if c[4] is None else _pct(c[4])]
         drl, gp = t.flags(method, planner)
@@ -214,7 +213,7 @@ def table_tex(results: Results) -> str:
         for s in t.speeds:
             c = t.cell(method, source, planner, s)
             if c is None:
-                cells += [NOT_RUN if source == NOT_RUN else "--"] + ["--"] * 3
+                cells += ["--"] * 4
             else:
                 cells += [_num(c[0]), _tex_escape(_pct(c[1])), _tex_escape(_pct(c[2])), _tex_escape(_pct(c[3]))]
                 if c[4]:
@@ -252,7 +251,7 @@ def table_csv(results: Results) -> str:
         for s in t.speeds:
             row = {"method": method, "planner": planner or "", "source": source, "speed": speed_text(s),
                    "drl_based": _yn(drl), "global_path": _yn(gp)}
-            if source == "paper":
+            if source in ("paper", PAPER_ONLY):
                 c = t.cell(method, source, planner, s)
                 if c is None:
                     continue
@@ -265,7 +264,7 @@ def table_csv(results: Results) -> str:
                            cr=r["collision"].value, cr_lo=r["collision"].ci[0], cr_hi=r["collision"].ci[1],
                            to=r["timeout"].value, to_lo=r["timeout"].ci[0], to_hi=r["timeout"].ci[1],
                            err=r["error"].value, score_challenge=m.score_challenge)
-            elif source != NOT_RUN:
+            else:
                 continue
             w.writerow([_f(row.get(c)) for c in CSV_COLUMNS])
     return buf.getvalue()

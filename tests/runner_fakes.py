@@ -175,4 +175,15 @@ class GoalSeeker(Planner):
         return (self.ctx.max_speed if abs(b) < 0.5 else 0.0, float(np.clip(2.0 * b, -1.5, 1.5)))
 
 
+class CautiousSeeker(GoalSeeker):
+    """The seeker at half speed, turning in place more readily."""
+
+    name = "fake_cautious"
+
+    def act(self, obs):
+        b = obs.goal_bearing
+        return (0.5 * self.ctx.max_speed if abs(b) < 0.3 else 0.0, float(np.clip(1.5 * b, -1.0, 1.0)))
+
+
 FAKES["fake_seeker"] = GoalSeeker
+FAKES["fake_cautious"] = CautiousSeeker
