@@ -275,6 +275,15 @@ class BarnNavEnv(gym.Env):
             pts = [(cx + c * px - s * py, cy + s * px + c * py)
                    for px, py in ((ln / 2, wd / 2), (-ln / 2, wd / 2), (-ln / 2, -wd / 2), (ln / 2, -wd / 2))]
             ax.add_patch(Polygon(pts, color="k"))
+        for m, (mx, my, myaw, _vx, _vy) in zip(self._sim._moving, self._sim.moving_states()):
+            if m.ob.shape == "circle":
+                ax.add_patch(Circle((mx, my), m.ob.radius, color="tab:red"))
+            else:
+                c, s = math.cos(myaw), math.sin(myaw)
+                hl, hw = m.ob.length / 2, m.ob.width / 2
+                ax.add_patch(Polygon([(mx + c * px - s * py, my + s * px + c * py)
+                                      for px, py in ((hl, hw), (-hl, hw), (-hl, -hw), (hl, -hw))],
+                                     color="tab:red"))
         fp = self.config.robot.footprint
         c, s = math.cos(b.yaw), math.sin(b.yaw)
         pts = [(b.x + c * px - s * py, b.y + s * px + c * py)

@@ -124,6 +124,8 @@ def run_episode(world: World, planner: Planner, *, max_speed: float, seed: int,
     clock_k0 = 0 if clock_zero else None  # physics step at which the clock started
 
     rec_t, rec_pose, rec_cmd, rec_vel = [], [], [], []
+    rec_moving: list[np.ndarray] = []  # (n_moving, 5) x, y, yaw, vx, vy per trajectory row
+    has_moving = bool(opt.moving)
     rates: list[float] = []
     act_ms: list[float] = []
     n_calls = 0
@@ -147,6 +149,8 @@ def run_episode(world: World, planner: Planner, *, max_speed: float, seed: int,
                               vel=np.array(rec_vel))
         else:
             traj = _empty_traj()
+        if rec_moving:
+            info["moving_trajectory"] = np.stack(rec_moving)  # (rows, n_moving, 5), rows as trajectory.t
         info["sim_time_s"] = k * dt
         info["physics_steps"] = k
         info["control_steps"] = n_calls  # act() calls made (a failing one included)
@@ -235,6 +239,8 @@ def run_episode(world: World, planner: Planner, *, max_speed: float, seed: int,
                 rec_pose.append((x, y, yaw))
                 rec_cmd.append((v, w))
                 rec_vel.append((base.v, base.w))
+                if has_moving:
+                    rec_moving.append(sim.moving_states())
             # --------------------------------------------------- physics steps
             for _ in range(period):
                 px, py = base.x, base.y
@@ -268,4 +274,6 @@ def run_episode(world: World, planner: Planner, *, max_speed: float, seed: int,
         rec_pose.append((base.x, base.y, base.yaw))
         rec_cmd.append(rec_cmd[-1] if rec_cmd else (0.0, 0.0))
         rec_vel.append((base.v, base.w))
+        if has_moving:
+            rec_moving.append(sim.moving_states())
     return finish()

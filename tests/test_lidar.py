@@ -160,3 +160,22 @@ def test_noise_and_range_min_clipping_are_seeded():
     assert ra.min() >= spec.range_min and ra.max() <= spec.range_max
     a.reset()
     assert np.array_equal(a.scan(), ra)  # reset restores the noise stream
+
+
+def test_matches_reference_on_a_real_barn_world():
+    from barn_eval.world import resolve_world_set
+
+    try:
+        ws = resolve_world_set("barn_real_sample")
+    except Exception as e:  # noqa: BLE001
+        pytest.skip(f"no barn_real_sample world set: {e}")
+    world = ws.load(ws.ids[0])
+    sim = Simulator(world)
+    rng = np.random.default_rng(4)
+    path = world.path if len(world.path) >= 2 else np.array([world.start[:2], world.goal])
+    for k in rng.choice(len(path), 3, replace=False):
+        pose = (path[k, 0], path[k, 1], rng.uniform(-math.pi, math.pi))
+        fast = sim.lidar.exact(*pose, world.cylinders, world.boxes)
+        ref, hit = ref_scan(sim.lidar_spec, pose, world.cylinders, world.boxes)
+        assert np.array_equal(fast < sim.lidar_spec.range_max, hit)
+        assert np.max(np.abs(fast - ref)) <= 1e-9
