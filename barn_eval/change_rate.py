@@ -42,6 +42,11 @@ def change_rate(prev_ranges, ranges, *, c1: float = 1.0, c2: float = 10.0, n1: i
         raise ValueError(f"scans of different shapes {p.shape} and {q.shape}")
     s0 = scan_sum(p, n1=n1, n2=n2, range_max=range_max)
     s1 = scan_sum(q, n1=n1, n2=n2, range_max=range_max)
+    return change_rate_from_sums(s0, s1, c1=c1, c2=c2)
+
+
+def change_rate_from_sums(s0: float, s1: float, *, c1: float = 1.0, c2: float = 10.0) -> float:
+    """v_c from the two scan sums S_t = s0 and S_{t+1} = s1 (see :func:`scan_sum`)."""
     if s0 == 0.0:
         ratio = 1.0 if s1 == 0.0 else math.inf
     else:

@@ -29,7 +29,7 @@ import numpy as np
 
 from barn_eval import protocol as P
 from barn_eval.api import EpisodeContext, Observation, Planner
-from barn_eval.change_rate import change_rate
+from barn_eval.change_rate import change_rate_from_sums, scan_sum
 from barn_eval.protocol import ClockStart, Status
 from barn_eval.records import EpisodeResult, Trajectory
 from barn_eval.sim import MovingObstacle, Simulator
@@ -189,14 +189,15 @@ def run_episode(world: World, planner: Planner, *, max_speed: float, seed: int,
     budget = opt.act_budget_s
     wants_tracks = bool(getattr(planner, "wants_tracks", False))
     base = sim._base  # the hot loop reads the state without building arrays
-    prev_scan = None
+    s_prev = None  # scan sum S of the previous control step
     try:
         while status is None:
             # ---------------------------------------------------- control step
             scan = sim.scan()
-            if prev_scan is not None:
-                rates.append(change_rate(prev_scan, scan, range_max=lidar.range_max))
-            prev_scan = scan
+            s_now = scan_sum(scan, range_max=lidar.range_max)  # before act(): planners may modify obs.ranges
+            if s_prev is not None:
+                rates.append(change_rate_from_sums(s_prev, s_now))
+            s_prev = s_now
             x, y, yaw = base.x, base.y, base.yaw
             c, s = math.cos(yaw), math.sin(yaw)
             dx, dy = gx - x, gy - y

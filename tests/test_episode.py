@@ -216,3 +216,30 @@ def test_an_outer_alarm_is_left_alone():
         signal.signal(signal.SIGALRM, old)
     assert res.status == Status.ERROR and "over its budget" in res.error
     assert 25.0 < remaining <= 30.0 and not fired
+
+
+class Scribbler(GoalSeeker):
+    """Overwrites its observation's ranges in place (allowed: the record must not change)."""
+
+    def act(self, obs):
+        out = super().act(obs)
+        obs.ranges[:] = 0.0
+        return out
+
+
+def test_change_rate_record_matches_scans_and_survives_a_mutating_planner():
+    from barn_eval.change_rate import change_rates
+    from barn_eval.sim import Simulator
+
+    w = cylinder_field(120, seed=2)
+    opts = EpisodeOptions(timeout_s=3.0)
+    a = run_episode(w, GoalSeeker(stop_distance=0.3), max_speed=1.0, seed=0, options=opts)
+    b = run_episode(w, Scribbler(stop_distance=0.3), max_speed=1.0, seed=0, options=opts)
+    assert np.array_equal(a.change_rate, b.change_rate)
+    # recompute from scans at the recorded poses
+    sim = Simulator(w)
+    scans = []
+    for pose in a.trajectory.pose[:-1]:
+        sim._base.reset(*pose)
+        scans.append(sim.scan())
+    assert np.allclose(a.change_rate, change_rates(np.array(scans), range_max=30.0), rtol=0, atol=1e-9)
