@@ -17,12 +17,13 @@ the project's MISSION.md), in the real BARN world frame:
    column 0 and column 29.
 6. A* from (start row, 0) to (end row, 29) on the C-space, 8-connected, with
    turns limited to 45 degrees per step (any first step), no squeezing
-   diagonally between two blocked cells, step cost = step length plus
-   5 / d for entering a cell whose distance d to the nearest C-space obstacle
-   is within 0.3 m (2 cells). BARN's code adds that penalty to the search
-   priority only and drops the heuristic for new nodes; here it is a proper
-   path cost with the Euclidean heuristic, so the path is optimal for it.
-   A draw whose A* fails is also redrawn.
+   diagonally between two blocked cells, and the near-obstacle penalty 5 / d
+   for cells whose distance d to the nearest C-space obstacle is within 0.3 m
+   (2 cells): :func:`barn_astar` reproduces BARN's own search step for step
+   (it regenerates the six real sample paths cell for cell), quirks included.
+   The path cells start with the start cell twice, as BARN's files do. A draw
+   whose search fails is redrawn (BARN discarded those worlds too).
+   :func:`astar` is a textbook, cost-optimal variant of the same rules.
 7. Obstacles: the 96-cylinder containment box of the real worlds, then one
    cylinder per filled field cell, row by row, leaving out interior cells whose
    8 neighbours are all filled (as the real ``.world`` files do).
@@ -45,7 +46,7 @@ from barn_eval import metrics as M
 from barn_eval import protocol as P
 from barn_eval.world import World, WorldError
 
-GENERATOR_VERSION = "barn-ca-v1"  # bump when the output of generate_world changes
+GENERATOR_VERSION = "barn-ca-v2"  # bump when the output of generate_world changes
 MAX_ATTEMPTS = 200_000  # draws per world before giving up (fill 0.30 needs ~2000 on average)
 BATCH = 128  # candidate grids drawn per batch (part of the output definition: changing it changes worlds)
 DEFAULT_COUNT = len(P.CA_FILL_VALUES) * len(P.CA_SMOOTH_VALUES) * P.CA_WORLDS_PER_SET  # 300
@@ -262,6 +263,83 @@ def astar(
     return None
 
 
+def barn_astar(
+    cs: np.ndarray, start: tuple[int, int], goal: tuple[int, int], dist: np.ndarray | None = None
+) -> list[tuple[int, int]] | None:
+    """The BARN dataset's own A* search, reproduced step for step (it regenerates the real path files).
+
+    Differences from a textbook A* (all kept on purpose, they define the dataset's paths):
+    the closed set is per cell (not per heading); the open list is scanned in
+    insertion order and the first node of least priority wins; a new node's
+    priority is g + penalty (no heuristic), an improved node's is g + h + penalty;
+    the penalty (5 / d within 2 cells) enters the priority only, never g; the
+    heading of a node is taken from its current parent. Returns the cells from
+    ``start`` to ``goal`` inclusive, or None when the search runs dry (BARN then
+    discards the world).
+    """
+    cs = np.asarray(cs, dtype=bool)
+    rows, cols = cs.shape
+    for name, (r, c) in (("start", start), ("goal", goal)):
+        if not (0 <= r < rows and 0 <= c < cols):
+            raise ValueError(f"A* {name} {(r, c)} outside the {rows} x {cols} grid")
+        if cs[r, c]:
+            return None
+    if dist is None:
+        dist = M.distance_map(cs)
+    limit = float(round(P.ASTAR_NEAR_OBSTACLE_M / P.CELL_SIZE))
+    csl = cs.tolist()
+    dl = np.asarray(dist, dtype=float).tolist()
+    start, goal = (int(start[0]), int(start[1])), (int(goal[0]), int(goal[1]))
+    gr, gc = goal
+    # open node per cell: [parent cell, g, priority, insertion number]
+    nodes: dict[tuple[int, int], list] = {start: [None, 0.0, 0.0, 0]}
+    heap = [(0.0, 0, start)]  # (priority, insertion number, cell); stale entries skipped
+    closed: set[tuple[int, int]] = set()
+    seq = 0
+    while heap:
+        f, s, cell = heapq.heappop(heap)
+        node = nodes[cell]
+        if cell in closed or node[2] != f or node[3] != s:
+            continue
+        closed.add(cell)
+        if cell == goal:
+            path = [cell]
+            while node[0] is not None:
+                path.append(node[0])
+                node = nodes[node[0]]
+            return path[::-1]
+        r, c = cell
+        if node[0] is None:
+            dirs = range(8)
+        else:
+            d = _MOVES.index((r - node[0][0], c - node[0][1]))
+            dirs = ((d - 1) % 8, d, (d + 1) % 8)
+        for nd in dirs:
+            dr, dc = _MOVES[nd]
+            rr, cc = r + dr, c + dc
+            if not (0 <= rr < rows and 0 <= cc < cols) or csl[rr][cc]:
+                continue
+            if dr and dc and csl[r + dr][c] and csl[r][c + dc]:
+                continue
+            child = (rr, cc)
+            if child in closed:
+                continue
+            g = node[1] + math.sqrt(dr * dr + dc * dc)
+            dc_ = dl[rr][cc]
+            pen = P.ASTAR_NEAR_OBSTACLE_GAIN / dc_ if dc_ <= limit else 0.0
+            other = nodes.get(child)
+            if other is not None:
+                if g < other[1]:
+                    h = math.sqrt((rr - gr) ** 2 + (cc - gc) ** 2)
+                    other[0], other[1], other[2] = cell, g, g + h + pen
+                    heapq.heappush(heap, (other[2], other[3], child))
+            else:
+                seq += 1
+                nodes[child] = [cell, g, g + pen, seq]
+                heapq.heappush(heap, (g + pen, seq, child))
+    return None
+
+
 # ----------------------------------------------------------------------------
 # Obstacles in the real BARN frame
 # ----------------------------------------------------------------------------
@@ -358,9 +436,12 @@ def draw(seed: int, index: int, params: CAParams | None = None) -> Draw:
             r0 = int(left_rows[rng.integers(len(left_rows))])
             r1 = int(right_rows[rng.integers(len(right_rows))])
             dist = M.distance_map(cs)
-            path = astar(cs, (r0, 0), (r1, cs.shape[1] - 1), dist)
+            path = barn_astar(cs, (r0, 0), (r1, cs.shape[1] - 1), dist)
             if path is None:
                 continue
+            # BARN's get_path lists the start cell, then the search's path, which starts
+            # there again: the real path files begin with the start cell twice
+            path = [path[0], *path]
             return Draw(
                 grids[k].copy(), cs.copy(), dist, np.array(path, dtype=np.int64), params, attempt
             )

@@ -19,7 +19,7 @@ REAL = ROOT / "worlds" / "barn_real_sample"
 
 # sha256 over the content hashes of worlds/barn300 (seed 0, 300 worlds). Changing the
 # generator output changes this: benchmark results depend on it (bump GENERATOR_VERSION).
-BARN300_SET_HASH = "23167a74d45f16af"
+BARN300_SET_HASH = "b041bc2ddb62a5c7fef6c687c55c8950f26c698a84ccc7abdcfe50577a6199d6"
 
 
 # ----------------------------------------------------------------------------
@@ -231,6 +231,36 @@ def test_astar_turn_limit_needs_room_for_a_hairpin():
     assert path[0] == (0, 0) and path[-1] == (3, 0)
 
 
+def test_barn_astar_regenerates_the_real_path_files_cell_for_cell():
+    for w in WorldSet.open(REAL):
+        cs = G.cspace(w.grid)
+        real = [tuple(int(v) for v in cell) for cell in w.path_cells]
+        assert real[0] == real[1]  # BARN's files list the start cell twice
+        path = G.barn_astar(cs, real[0], real[-1])
+        assert [real[0], *path] == real, w.name
+
+
+def test_barn_astar_paths_obey_the_rules_on_random_grids():
+    rng = np.random.default_rng(5)
+    found = 0
+    for _ in range(40):
+        cs = rng.random((12, 12)) < 0.2
+        free = np.argwhere(~cs)
+        a, b = (tuple(int(v) for v in free[k]) for k in rng.choice(len(free), 2, replace=False))
+        path = G.barn_astar(cs, a, b)
+        if path is None:
+            continue
+        found += 1
+        assert path[0] == a and path[-1] == b and _turns_ok(path)
+        assert not any(cs[c] for c in path)
+        for p, q in zip(path[:-1], path[1:]):
+            dr, dc = q[0] - p[0], q[1] - p[1]
+            assert not (dr and dc and cs[p[0] + dr, p[1]] and cs[p[0], p[1] + dc])
+        # never shorter than the optimum of the same rules without penalty
+        assert _cost(path, cs, penalty=False) >= _slow_optimal_cost(cs, a, b, penalty=False) - 1e-9
+    assert found > 20
+
+
 def test_near_obstacle_penalty_values():
     assert G.near_obstacle_penalty(1.0) == 5.0
     assert G.near_obstacle_penalty(math.sqrt(2)) == pytest.approx(5 / math.sqrt(2))
@@ -312,6 +342,7 @@ def test_generated_world_frame():
     assert np.array_equal(w.path, P.reference_path_world(w.path_cells))
     assert w.path_length == P.path_length(w.path)
     assert w.path_cells[0, 1] == 0 and w.path_cells[-1, 1] == P.GRID_SIZE - 1
+    assert tuple(w.path_cells[0]) == tuple(w.path_cells[1])  # start cell twice, like BARN's files
     assert not G.cspace(w.grid)[w.path_cells[:, 0], w.path_cells[:, 1]].any()
     assert w.params["fill"] == 0.15 and w.params["smooth"] == 2
     assert w.params["seed"] == 0 and w.params["index"] == 3
@@ -335,7 +366,7 @@ def test_default_set_regenerates_byte_identically(tmp_path):
     meta = json.loads((BARN300 / "index.json").read_text())
     meta.pop("worlds")
     ws = write_world_set(tmp_path / "barn300", worlds, meta)
-    assert ws.set_hash.startswith(BARN300_SET_HASH)
+    assert ws.set_hash == BARN300_SET_HASH
     committed = WorldSet.open(BARN300)
     assert committed.set_hash == ws.set_hash
     for name in ("index.json", "world_000.npz", "world_151.npz", "world_299.npz"):
