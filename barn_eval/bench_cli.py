@@ -5,7 +5,8 @@ time of one simulation step (kinematics + fcl contact + one LiDAR scan) and
 of each part, the same step with a straightforward dense numpy ray caster
 (every beam against every obstacle) in place of the LiDAR kernel, and the
 cost per physics step of the whole episode loop with a zero-cost planner.
-``bench planners`` is provided by ``barn_eval.planner_bench``.
+``bench planners`` is provided by ``barn_eval.planner_bench`` (its ``main(args)``;
+an optional ``add_arguments(parser)`` there declares its options besides ``--json``).
 """
 
 from __future__ import annotations
@@ -248,6 +249,15 @@ def add_commands(subparsers) -> None:
     s.set_defaults(func=_cmd_bench_sim)
     q = sub.add_parser("planners", help="time per act() of each planner (barn_eval.planner_bench)")
     q.add_argument("--json", action="store_true", help="print one JSON object")
-    q.add_argument("--worlds", default="barn300", help="world set")
-    q.add_argument("--planners", default=None, help="comma-separated planner names (default: all)")
+    try:  # barn_eval.planner_bench may declare its own options with add_arguments(parser)
+        import barn_eval.planner_bench as pb
+    except ModuleNotFoundError as e:
+        if e.name != "barn_eval.planner_bench":
+            raise
+        pb = None
+    if pb is not None and hasattr(pb, "add_arguments"):
+        pb.add_arguments(q)
+    else:
+        q.add_argument("--worlds", default="barn300", help="world set")
+        q.add_argument("--planners", default=None, help="comma-separated planner names (default: all)")
     q.set_defaults(func=_cmd_bench_planners)
