@@ -24,21 +24,14 @@ from barn_eval.specs import LidarSpec
 _TWO_PI = 2.0 * math.pi
 
 
-@njit(cache=True, error_model="numpy")
-def _beam_window(lo_ang, hi_ang, da, n):
-    """Beam index windows (up to 3, for the 2 pi wrap) covering [lo_ang, hi_ang] (rad from beam 0)."""
-    out = np.empty((3, 2), dtype=np.int64)
-    for k in range(3):
-        s = (k - 1) * _TWO_PI
-        lo = int(math.floor((lo_ang + s) / da)) - 1
-        hi = int(math.ceil((hi_ang + s) / da)) + 1
-        if lo < 0:
-            lo = 0
-        if hi > n - 1:
-            hi = n - 1
-        out[k, 0] = lo
-        out[k, 1] = hi
-    return out
+@njit(cache=True, error_model="numpy", inline="always")
+def _window(lo_ang, hi_ang, k, da, n):
+    """Beam indices [lo, hi] covering [lo_ang, hi_ang] (rad from beam 0) shifted by (k - 1) 2 pi,
+    with one beam of margin each side (k = 0, 1, 2 covers the wrap-around)."""
+    s = (k - 1) * _TWO_PI
+    lo = int(math.floor((lo_ang + s) / da)) - 1
+    hi = int(math.ceil((hi_ang + s) / da)) + 1
+    return max(lo, 0), min(hi, n - 1)
 
 
 @njit(cache=True, error_model="numpy")
@@ -70,9 +63,9 @@ def scan_kernel(sx, sy, syaw, cyl, boxes, ca, sa, a0, da, rmax, out):
             continue
         phi = math.atan2(my, mx) - a0
         alpha = math.asin(r / d)
-        win = _beam_window(phi - alpha, phi + alpha, da, n)
         for k in range(3):
-            for i in range(win[k, 0], win[k, 1] + 1):
+            lo, hi = _window(phi - alpha, phi + alpha, k, da, n)
+            for i in range(lo, hi + 1):
                 b = mx * ca[i] + my * sa[i]
                 if b <= 0.0:
                     continue
@@ -117,9 +110,9 @@ def scan_kernel(sx, sy, syaw, cyl, boxes, ca, sa, a0, da, rmax, out):
                 dd += _TWO_PI
             lo = min(lo, dd)
             hi = max(hi, dd)
-        win = _beam_window(phic - a0 + lo, phic - a0 + hi, da, n)
         for k in range(3):
-            for i in range(win[k, 0], win[k, 1] + 1):
+            i0, i1 = _window(phic - a0 + lo, phic - a0 + hi, k, da, n)
+            for i in range(i0, i1 + 1):
                 ux = cb * ca[i] + sb * sa[i]  # beam direction in the box frame
                 uy = -sb * ca[i] + cb * sa[i]
                 tmin = 0.0
