@@ -394,3 +394,19 @@ def test_train_set_is_disjoint_from_test_set():
     grids = {WorldSet.open(BARN300).load(i).grid.tobytes() for i in range(0, 300, 7)}
     tr = WorldSet.open(TRAIN)
     assert not any(tr.load(i).grid.tobytes() in grids for i in range(300))
+
+
+def test_path_centers_keep_the_c_space_clearance():
+    # a free C-space cell has no filled cell within 2 cells (Chebyshev), so its centre is
+    # at least 3 cells = 0.45 m from every obstacle centre
+    ws = WorldSet.open(BARN300)
+    for i in range(0, 300, 10):
+        w = ws.load(i)
+        pts = w.path_centers()[1:-1]
+        assert len(pts) == len(w.path_cells)
+        assert tuple(w.path_centers()[0]) == tuple(w.start[:2]) and tuple(
+            w.path_centers()[-1]
+        ) == tuple(w.goal)
+        field = w.cylinders[96:, :2]
+        d = np.hypot(pts[:, None, 0] - field[None, :, 0], pts[:, None, 1] - field[None, :, 1])
+        assert d.min() >= 3 * P.CELL_SIZE - 1e-9

@@ -106,3 +106,36 @@ def test_unknown_set_and_bad_reference(capsys):
     assert "bad world reference" in capsys.readouterr().err
     assert main(["worlds", "stats", "barn300:300"]) == 2
     assert "unknown world id 300" in capsys.readouterr().err
+
+
+def test_render_helpers_draw_what_they_are_given():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from barn_eval import render
+    from barn_eval.world import World
+
+    w = World(
+        name="hand",
+        cylinders=[[0.0, 1.0, 0.1], [1.0, 2.0, 0.2]],
+        boxes=[[0.0, 3.0, 1.0, 0.5, 0.3]],
+        start=[0.0, 0.0, 0.0],
+        goal=[0.0, 5.0],
+        path=[[0.0, 0.0], [0.0, 5.0]],
+    )
+    fig, ax = plt.subplots()
+    try:
+        assert render.draw_world(ax, w) is ax
+        cols = ax.collections
+        assert len(cols[0].get_paths()) == 2  # the two cylinders
+        assert len(cols[1].get_paths()) == 1  # the box
+        line = render.draw_trajectory(ax, [[0, 0], [0.5, 1.0], [0.2, 2.0]], label="run")
+        assert line.get_label() == "run"
+        assert np.array_equal(line.get_xydata(), [[0, 0], [0.5, 1.0], [0.2, 2.0]])
+        xmin, xmax = ax.get_xlim()
+        ymin, ymax = ax.get_ylim()
+        assert xmin <= -0.5 and xmax >= 1.2 and ymin <= -0.5 and ymax >= 6.0
+    finally:
+        plt.close(fig)
