@@ -74,7 +74,7 @@ class RobotCollider:
         self._req = fcl.CollisionRequest()
 
     def set_pose(self, x: float, y: float, yaw: float) -> None:
-        self.box.setTransform(_tf(x, y, yaw))
+        _set_pose(self.box, x, y, yaw)
 
     def hits_static(self) -> bool:
         if not self.has_static:
@@ -93,8 +93,14 @@ def moving_object(shape: str, size: tuple[float, float]) -> fcl.CollisionObject:
     return fcl.CollisionObject(geom, fcl.Transform())
 
 
+def _set_pose(obj: fcl.CollisionObject, x: float, y: float, yaw: float) -> None:
+    # translation + quaternion (w, x, y, z) about z: much cheaper than building an fcl.Transform
+    obj.setTranslation(np.array([x, y, 0.0]))
+    obj.setQuatRotation(np.array([math.cos(0.5 * yaw), 0.0, 0.0, math.sin(0.5 * yaw)]))
+
+
 def set_object_pose(obj: fcl.CollisionObject, x: float, y: float, yaw: float) -> None:
-    obj.setTransform(_tf(x, y, yaw))
+    _set_pose(obj, x, y, yaw)
 
 
 # ---------------------------------------------------------------------------
