@@ -28,7 +28,12 @@ def add_commands(subparsers) -> None:
     g.add_argument(
         "--seed", type=int, default=0, help="generator seed (default 0; 0 is a real seed)"
     )
-    g.add_argument("--count", type=int, default=None, help="number of worlds (default 300)")
+    g.add_argument(
+        "--count",
+        type=int,
+        default=None,
+        help="number of worlds (default 300; world i uses parameter set (i // 25) mod 12)",
+    )
     g.add_argument("--out", required=True, help="output folder of the set, e.g. worlds/barn300")
     g.add_argument("--force", action="store_true", help="replace --out if it exists")
     g.set_defaults(func=_cmd_generate)
@@ -84,6 +89,8 @@ def _cmd_generate(args) -> int:
     from barn_eval import generator as G
 
     count = G.DEFAULT_COUNT if args.count is None else args.count
+    if args.seed < 0:
+        raise WorldError(f"--seed must be >= 0, got {args.seed}")
     out = Path(args.out)
     if out.exists() and not args.force:
         raise WorldError(
@@ -139,6 +146,17 @@ def _cmd_export(args) -> int:
 
     ws, ids = _load_ref(args.ref)
     out = Path(args.out)
+    if not args.force:  # check every target first: nothing is written if one exists
+        for i in ids:
+            if args.format == "world":
+                targets = [out / f"world_{i}.world", out / "path_files" / f"path_{i}.npy"]
+            else:
+                targets = [out / f"world_{i}.{args.format}"]
+            for t in targets:
+                if t.exists():
+                    raise WorldError(
+                        f"{t}: file exists; use --force to overwrite or choose another --out"
+                    )
     written = []
     for i in ids:
         w = ws.load(i)

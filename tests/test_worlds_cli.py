@@ -139,3 +139,17 @@ def test_render_helpers_draw_what_they_are_given():
         assert xmin <= -0.5 and xmax >= 1.2 and ymin <= -0.5 and ymax >= 6.0
     finally:
         plt.close(fig)
+
+
+def test_export_range_writes_nothing_when_one_target_exists(tmp_path, capsys):
+    out = tmp_path / "exp"
+    (out / "path_files").mkdir(parents=True)
+    (out / "path_files" / "path_2.npy").write_bytes(b"mine")
+    assert main(["worlds", "export", "barn300:0-3", "--out", str(out)]) == 2
+    assert "path_2.npy: file exists" in capsys.readouterr().err
+    assert sorted(p.name for p in out.rglob("*")) == ["path_2.npy", "path_files"]
+
+
+def test_generate_negative_seed(tmp_path, capsys):
+    assert main(["worlds", "generate", "--seed", "-1", "--out", str(tmp_path / "n")]) == 2
+    assert "--seed must be >= 0" in capsys.readouterr().err
