@@ -305,6 +305,11 @@ def write_world_set(root: str | os.PathLike, worlds: dict[int, World], meta: dic
     root = Path(root)
     if root.exists() and not overwrite:
         raise WorldError(f"{root}: output directory exists; choose another --out or remove it first")
+    if root.exists() and not root.is_dir():
+        raise WorldError(f"{root}: exists and is not a directory; choose another --out")
+    if root.exists() and not (root / INDEX_NAME).is_file() and any(root.iterdir()):
+        # --force only ever replaces a world set (or an empty folder), never other data
+        raise WorldError(f"{root}: not a world set (no {INDEX_NAME}); refusing to replace it, choose another --out")
     root.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix="." + root.name + ".", dir=root.parent))
     try:

@@ -153,3 +153,16 @@ def test_export_range_writes_nothing_when_one_target_exists(tmp_path, capsys):
 def test_generate_negative_seed(tmp_path, capsys):
     assert main(["worlds", "generate", "--seed", "-1", "--out", str(tmp_path / "n")]) == 2
     assert "--seed must be >= 0" in capsys.readouterr().err
+
+
+def test_force_never_replaces_a_folder_that_is_not_a_world_set(tmp_path, capsys):
+    out = tmp_path / "precious"
+    out.mkdir()
+    (out / "thesis.tex").write_text("years of work")
+    assert main(["worlds", "generate", "--count", "1", "--out", str(out), "--force"]) == 2
+    assert "not a world set" in capsys.readouterr().err
+    assert (out / "thesis.tex").read_text() == "years of work"
+    f = tmp_path / "file"
+    f.write_text("x")
+    assert main(["worlds", "generate", "--count", "1", "--out", str(f), "--force"]) == 2
+    assert "not a directory" in capsys.readouterr().err
