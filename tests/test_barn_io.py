@@ -105,14 +105,22 @@ def test_recover_hidden_fills_interior_blocks_only():
     visible = g & ~G.hidden_cells(g)
     assert visible.sum() == g.sum() - 9
     assert np.array_equal(barn_io.recover_hidden(visible), g)
-    # a ring with an empty inside: the hole stays empty (filling it would hide ring cells? no:
-    # the ring's cells keep empty neighbours outside), so the one reproducing grid is chosen
+    # a ring around a 3 x 3 hole is ambiguous from the cylinders alone (filling the hole
+    # keeps every ring cell visible): the filled reading is chosen, and it reproduces the file
     ring = np.zeros((30, 30), dtype=bool)
     ring[0] = ring[-1] = True
     ring[10:15, 10:15] = True
     ring[11:14, 11:14] = False
-    rec = barn_io.recover_hidden(ring & ~G.hidden_cells(ring))
-    assert np.array_equal(rec & ~G.hidden_cells(rec), ring & ~G.hidden_cells(ring))
+    vis = ring & ~G.hidden_cells(ring)
+    rec = barn_io.recover_hidden(vis)
+    assert np.array_equal(rec & ~G.hidden_cells(rec), vis)
+    assert rec[11:14, 11:14].all()
+
+
+def test_recover_hidden_is_exact_on_every_generated_grid():
+    for w in WorldSet.open(ROOT / "worlds" / "barn300"):
+        visible = w.grid & ~G.hidden_cells(w.grid)
+        assert np.array_equal(barn_io.recover_hidden(visible), w.grid), w.name
 
 
 @pytest.mark.parametrize("layout", ["flat", "sample", "challenge"])
