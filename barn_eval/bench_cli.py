@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import platform
 import statistics
 import sys
@@ -191,7 +192,9 @@ def bench_sim(set_name: str = "barn300", n_worlds: int = 10, poses_per_world: in
         "meets_target": step <= TARGET_STEP_US,
         "irsim": _irsim_note(),
         "machine": {"python": platform.python_version(), "platform": platform.platform(),
-                    "processor": platform.processor() or platform.machine()},
+                    "processor": platform.processor() or platform.machine(), "cpus": os.cpu_count(),
+                    # other work on the machine inflates the memory-bound dense caster most
+                    "load_average_1min": os.getloadavg()[0] if hasattr(os, "getloadavg") else None},
     }
     return out
 
