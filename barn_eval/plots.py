@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 from collections import defaultdict
 from pathlib import Path
 
@@ -85,18 +86,29 @@ def plot_rates(results: Results, out: Path) -> Path:
     return _save(fig, out / "rates.png")
 
 
-def _load_world_set(results: Results):
-    """The world set of the results, by name under worlds/ (hash checked), else by stored path."""
-    from barn_eval.world import WorldError, WorldSet, resolve_world_set
+def _trace_world(results: Results, world: int):
+    """A traced world: the copy the benchmark stored beside its traces, else from the world set when its
+    hash still matches the benchmark's (a regenerated set would draw the wrong map)."""
+    from barn_eval.runner import TRACES_DIR, trace_world_filename
+    from barn_eval.world import World, WorldError, WorldSet, resolve_world_set
 
-    ws_meta = results.runs[0]["world_set"]
-    for ref in (ws_meta["name"], ws_meta.get("root", "")):
-        try:
-            ws = resolve_world_set(ref) if ref == ws_meta["name"] else WorldSet.open(ref)
-        except (WorldError, OSError):
-            continue
-        if ws.set_hash == ws_meta["hash"]:
-            return ws
+    for d in results.dirs:
+        p = Path(d) / TRACES_DIR / trace_world_filename(world)
+        if p.is_file():
+            return World.load(p)
+    for meta in results.runs:
+        ws_meta = meta.get("world_set", {})
+        for ref in (ws_meta.get("name"), ws_meta.get("root")):
+            if not ref:
+                continue
+            try:
+                ws = resolve_world_set(ref) if ref == ws_meta.get("name") else WorldSet.open(ref)
+            except (WorldError, OSError):
+                continue
+            if ws.set_hash == ws_meta.get("hash") and world in ws.ids:
+                return ws.load(world)
+    print(f"barn-eval report: no copy of world {world} as benchmarked (world set changed since?); "
+          f"trajectory plot skipped", file=sys.stderr)
     return None
 
 
@@ -108,7 +120,7 @@ def _traces(results: Results) -> dict[tuple, dict]:
         tdir = Path(d) / TRACES_DIR
         if not tdir.is_dir():
             continue
-        for f in sorted(tdir.glob("*.npz")):
+        for f in sorted(tdir.glob("*__*.npz")):
             planner, speed, world_set, world, run = f.stem.split("__")
             with np.load(f, allow_pickle=False) as z:
                 out[(planner, float(speed), world_set, int(world), int(run))] = {k: z[k] for k in z.files}
@@ -124,12 +136,11 @@ def plot_trajectories(results: Results, out: Path, traces: dict) -> list[Path]:
     plt = _plt()
     from barn_eval.render import draw_trajectory, draw_world
 
-    ws = _load_world_set(results)
-    if ws is None:
-        return []
     written = []
     for world_set, world in sorted({(k[2], k[3]) for k in traces}):
-        w = ws.load(world)
+        w = _trace_world(results, world)
+        if w is None:
+            continue
         speeds = sorted({k[1] for k in traces if k[3] == world})
         fig, axes = plt.subplots(1, len(speeds), figsize=(4.2 * len(speeds), 7.0), squeeze=False)
         for ax, speed in zip(axes[0], speeds):
@@ -203,7 +214,7 @@ def plot_score_vs_difficulty(results: Results, out: Path) -> list[Path]:
                 if not ok.any():
                     continue
                 ax.scatter(xs[ok], ys[ok], s=8, alpha=0.5, color=f"C{i}", label=method_name(p))
-                if ok.sum() >= 8:  # binned mean: the trend
+                if ok.sum() >= 20:  # binned mean (quintiles): the trend
                     edges = np.quantile(xs[ok], np.linspace(0, 1, 6))
                     idx = np.clip(np.searchsorted(edges, xs[ok], side="right") - 1, 0, 4)
                     cx = [xs[ok][idx == b].mean() for b in range(5) if (idx == b).any()]

@@ -701,6 +701,10 @@ def trace_filename(key: EpisodeKey) -> str:
     return f"{key.planner}__{fmt_value(key.speed)}__{key.world_set}__{key.world:03d}__{key.run}.npz"
 
 
+def trace_world_filename(world: int) -> str:
+    return f"world_{world:03d}.npz"
+
+
 def _flatten_metrics(m: dict, prefix: str = "") -> dict[str, float]:
     out = {}
     for k, v in sorted(m.items()):
@@ -811,6 +815,9 @@ def run_benchmark(cfg: BenchmarkConfig, out: str | os.PathLike, *, resume: bool 
     todo = [k for k in keys if k not in done]
 
     path_lengths = _write_worlds_csv(out / WORLDS_NAME, ws, cfg.worlds)
+    (out / TRACES_DIR).mkdir(exist_ok=True)
+    for tw in cfg.trace_worlds:  # the traced worlds themselves, so plots never depend on worlds/ staying put
+        ws.load(tw).save(out / TRACES_DIR / trace_world_filename(tw))
     history.append({"started_utc": datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ"), "workers": workers,
                     "executor": executor, "resumed_from": len(existing), "to_run": len(todo),
                     "git_commit": meta["git_commit"], "command": " ".join(sys.argv)})
@@ -837,7 +844,6 @@ def run_benchmark(cfg: BenchmarkConfig, out: str | os.PathLike, *, resume: bool 
         new_file = not ep_path.exists() or ep_path.stat().st_size == 0
         if new_file:
             write_episode_file(ep_path, [])
-        (out / TRACES_DIR).mkdir(exist_ok=True)
         tasks = [k.as_tuple() for k in todo]
         if executor == "ray":
             results = run_ray(payload, tasks, workers, episode_wall_s, ray_address)
