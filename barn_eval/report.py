@@ -102,16 +102,30 @@ class _Table:
 
 
 def _provenance(results: Results) -> list[str]:
+    """One line per benchmark folder: its protocol, worlds and runs, and how it was run (from run.json)."""
     lines = []
     for d, meta in zip(results.dirs, results.runs):
         c = meta["config"]
         ws = meta["world_set"]
-        hist = meta.get("history", [{}])
-        lines.append(
+        hist = meta.get("history") or [{}]
+        line = (
             f"- `{Path(d).name}`: protocol `{c['protocol']}`, {len(c['worlds'])} worlds of `{ws['name']}` "
             f"(set hash `{ws['hash'][:12]}`), {c['runs']} run(s), speeds {', '.join(map(str, c['speeds']))} m/s, "
-            f"LiDAR `{c['lidar']}`, clock `{c['clock_start']}`, seed {c['seed']}, git `{hist[-1].get('git_commit', meta.get('git_commit', '?'))}`"
+            f"LiDAR `{c['lidar']}`, clock `{c['clock_start']}`, seed {c['seed']}, "
+            f"git `{hist[-1].get('git_commit', meta.get('git_commit', '?'))}`."
         )
+        sessions = [h for h in hist if "wall_s" in h]
+        if sessions:
+            wall = sum(h["wall_s"] for h in sessions)
+            ran = sum(h.get("ran", 0) for h in sessions)
+            first, last = sessions[0], sessions[-1]
+            line += (
+                f" Run {first.get('started_utc', '?')} to {last.get('finished_utc', '?')} in {len(sessions)} "
+                f"session(s): {ran} episodes in {wall:.0f} s of wall time ({ran / wall:.2f} episodes/s, "
+                f"{last.get('workers', '?')} {last.get('executor', '?')} workers); command `{last.get('command', '?')}`."
+                if wall > 0 else ""
+            )
+        lines.append(line)
     return lines
 
 

@@ -820,7 +820,7 @@ def run_benchmark(cfg: BenchmarkConfig, out: str | os.PathLike, *, resume: bool 
         ws.load(tw).save(out / TRACES_DIR / trace_world_filename(tw))
     history.append({"started_utc": datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ"), "workers": workers,
                     "executor": executor, "resumed_from": len(existing), "to_run": len(todo),
-                    "git_commit": meta["git_commit"], "command": " ".join(sys.argv)})
+                    "git_commit": meta["git_commit"], "command": " ".join([Path(sys.argv[0]).name, *sys.argv[1:]])})
     meta["history"] = history
     atomic_write_text(run_path, json.dumps(meta, indent=1, sort_keys=True) + "\n")
 
