@@ -477,14 +477,34 @@ def _worker_main(conn, payload: dict) -> None:
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and stops us
     os.environ.setdefault("OMP_NUM_THREADS", "1")  # before any planner imports torch
+    _exit_with_parent()
     while True:
         try:
             task = conn.recv()
-        except EOFError:
+        except (EOFError, OSError):
             return
         if task is None:
             return
-        conn.send(run_one(payload, task))
+        result = run_one(payload, task)
+        try:
+            conn.send(result)
+        except (BrokenPipeError, OSError):
+            return
+
+
+def _exit_with_parent() -> None:
+    """A worker whose runner was killed (kill -9) exits within a second instead of finishing its episode."""
+    import threading
+
+    parent = os.getppid()
+
+    def watch():
+        while True:
+            time.sleep(1.0)
+            if os.getppid() != parent:
+                os._exit(0)
+
+    threading.Thread(target=watch, name="barn-eval-parent-watch", daemon=True).start()
 
 
 # ----------------------------------------------------------------------------
@@ -844,7 +864,8 @@ def run_benchmark(cfg: BenchmarkConfig, out: str | os.PathLike, *, resume: bool 
         new_file = not ep_path.exists() or ep_path.stat().st_size == 0
         if new_file:
             write_episode_file(ep_path, [])
-        tasks = [k.as_tuple() for k in todo]
+        # world-major order: every planner progresses together (a fair ETA); the file is sorted at the end
+        tasks = [k.as_tuple() for k in sorted(todo, key=lambda k: (k.world, k.run, k.speed, k.planner))]
         if executor == "ray":
             results = run_ray(payload, tasks, workers, episode_wall_s, ray_address)
         else:

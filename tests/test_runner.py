@@ -150,9 +150,18 @@ def test_kill_9_mid_run_then_resume_loses_and_doubles_nothing(tmp_path, tiny):
             if n >= 15:
                 break
         time.sleep(0.02)
-    os.killpg(proc.pid, signal.SIGKILL)  # the runner and its workers, mid-run
+    workers = _children(proc.pid)
+    assert len(workers) >= 2  # the two workers (and multiprocessing's resource tracker)
+    os.kill(proc.pid, signal.SIGKILL)  # kill -9 of the runner, mid-run
     proc.wait()
     assert proc.returncode == -signal.SIGKILL
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline and any(Path(f"/proc/{w}").exists() for w in workers):
+        time.sleep(0.1)
+    orphans = [w for w in workers if Path(f"/proc/{w}").exists()]
+    if orphans:
+        os.killpg(proc.pid, signal.SIGKILL)
+    assert not orphans, "workers outlived their killed runner"
     done_before = len(read_episode_file(ep))
     assert 15 <= done_before < 96  # killed mid-run
     cfg = BenchmarkConfig(world_set=str(tiny.root), worlds=(0, 1, 2, 3), planners=("fake_good", "fake_bad"), runs=6)
@@ -160,6 +169,18 @@ def test_kill_9_mid_run_then_resume_loses_and_doubles_nothing(tmp_path, tiny):
     assert s.resumed_from == done_before and s.resumed_from + s.ran == 96
     run_benchmark(cfg, tmp_path / "ref", workers=2, episode_fn=FAKE, progress=False)
     assert ep.read_bytes() == (tmp_path / "ref" / "episodes.csv").read_bytes()
+
+
+def _children(pid: int) -> list[int]:
+    out = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            out.append(int(stat.parent.name))
+    return out
 
 
 # --------------------------------------------------------------------------- planner failures
