@@ -237,7 +237,7 @@ def test_cli_benchmark_then_report(tmp_path, capsys):
     assert "already holds a benchmark (8 episodes); pass --resume" in capsys.readouterr().err
     assert main(["report", str(out), "--out", str(tmp_path / "res"), "--no-plots"]) == 0
     md = (tmp_path / "res" / "table.md").read_text()
-    assert "| DWA (paper) | 0.2354 | 55.0% | 9.0% | 36.0% |" in md and "fake_seeker (barn-eval)" in md
+    assert "| DWA (paper; not run here) | 0.2354 | 55.0% | 9.0% | 36.0% |" in md and "fake_seeker (barn-eval)" in md
 
 
 def test_cli_bad_input_is_a_one_line_error(tmp_path, capsys):
