@@ -11,6 +11,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import sys
 from collections import defaultdict
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -191,7 +192,13 @@ def load_results(dirs: Sequence[str | Path]) -> Results:
         runs.append(meta)
         for name, pm in meta.get("planners", {}).items():
             planners.setdefault(name, pm)
-        for n, row in enumerate(read_episode_file(ep_path), start=2):
+        rows = read_episode_file(ep_path)
+        c = meta.get("config", {})
+        expected = len(c.get("planners", [])) * len(c.get("speeds", [])) * len(c.get("worlds", [])) * c.get("runs", 0)
+        if expected and len(rows) < expected:
+            print(f"barn-eval report: warning: {d} is incomplete ({len(rows)} of {expected} episodes); "
+                  f"finish it with 'barn-eval benchmark ... --out {d} --resume'", file=sys.stderr)
+        for n, row in enumerate(rows, start=2):
             k = row_key(row)
             if k in seen:
                 raise BenchmarkError(f"episode {k.as_tuple()} is in both {seen[k]} and {d}; "
