@@ -457,9 +457,12 @@ def run_one(payload: dict, key_tuple: tuple) -> tuple[tuple, dict[str, str], dic
     cr = np.asarray(res.change_rate, dtype=float)
     finite_cr = cr[np.isfinite(cr)]
     mean_cr = float(np.mean(finite_cr)) if len(finite_cr) else float("nan")
-    row = make_row(key, seed, ref, status=status, time_s=res.time_s, distance_m=res.distance_m,
-                   min_clearance_m=res.min_clearance_m, mean_change_rate=mean_cr,
-                   planner_ms_mean=res.planner_ms_mean, error=res.error)
+    try:
+        row = make_row(key, seed, ref, status=status, time_s=res.time_s, distance_m=res.distance_m,
+                       min_clearance_m=res.min_clearance_m, mean_change_rate=mean_cr,
+                       planner_ms_mean=res.planner_ms_mean, error=res.error)
+    except Exception as e:  # e.g. a "success" without a finite time: the record itself is broken
+        return key_tuple, error_row(f"bad episode record: {type(e).__name__}: {e}"), None
     trace = None
     if key.world in payload["trace_worlds"] and res.trajectory is not None:
         tr = res.trajectory
@@ -739,6 +742,11 @@ def _write_worlds_csv(path: Path, ws: WorldSet, ids: Sequence[int]) -> dict[str,
     rows, lengths = [], {}
     for wid in ids:
         w = ws.load(wid)
+        if not (math.isfinite(w.path_length) and w.path_length > 0):
+            raise BenchmarkError(
+                f"world {wid} of set {ws.name!r} has no reference path (length {w.path_length!r}); "
+                f"the score's OT needs one: regenerate or re-import the set"
+            )
         lengths[str(wid)] = float(w.path_length)
         rows.append((wid, float(w.path_length), w.content_hash, _flatten_metrics(w.metrics)))
     names = sorted({k for r in rows for k in r[3]})

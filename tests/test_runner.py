@@ -256,3 +256,14 @@ def test_ray_executor_matches_local(tmp_path, tiny):
     run_benchmark(cfg, tmp_path / "local", workers=2, episode_fn=FAKE, progress=False)
     run_benchmark(cfg, tmp_path / "ray", workers=2, executor="ray", episode_fn=FAKE, progress=False)
     assert (tmp_path / "ray" / "episodes.csv").read_bytes() == (tmp_path / "local" / "episodes.csv").read_bytes()
+
+
+def test_a_world_without_reference_path_is_refused(tmp_path):
+    import numpy as np
+
+    from barn_eval.world import World, write_world_set
+
+    ws = write_world_set(tmp_path / "nopath", {0: World(name="x/0", cylinders=np.zeros((0, 3)))}, {"name": "nopath"})
+    cfg = BenchmarkConfig(world_set=str(ws.root), worlds=(0,), planners=("fake_good",), runs=1)
+    with pytest.raises(BenchmarkError, match="world 0 of set 'nopath' has no reference path"):
+        run_benchmark(cfg, tmp_path / "o", episode_fn=FAKE, progress=False)
