@@ -88,10 +88,29 @@ def densify(path: np.ndarray, step: float) -> np.ndarray:
     return np.vstack([pts, path[-1:]])
 
 
+_WARM = False
+
+
+def warm_up_nav() -> None:
+    """Compile (or load from numba's cache) the costmap and navfn kernels once per process, so that
+    the first act() of an episode is not charged for it."""
+    global _WARM
+    if _WARM:
+        return
+    p = CostmapParams()
+    cm = Costmap(1.0, 1.0, (0.0, 0.0), p, rolling=True)
+    cm.update_scan((0.0, 0.0), np.array([0.3, 5.0]), np.array([0.0, 1.0]), 0.0, 30.0)
+    cm.update_origin((0.1, 0.0))
+    cm.inflate()
+    NavFn(cm.nx, cm.ny).plan(cm, (-0.3, -0.3), (0.3, 0.3))
+    _WARM = True
+
+
 class MoveBase:
     """The costmaps and the global plan of one episode."""
 
     def __init__(self, cfg: MoveBaseConfig, ctx: EpisodeContext):
+        warm_up_nav()
         self.cfg = cfg
         self.ctx = ctx
         self.corners = padded_corners(cfg)

@@ -289,6 +289,18 @@ def score_rollouts(cost, ox, oy, res, pdist, gdist, corners, x, y, th, vx, vth, 
             out_cost[s] = pscale * pd + gscale * gd + oscale * occ
 
 
+def _warm_up() -> None:
+    cost = np.zeros((16, 16), dtype=np.uint8)
+    d = np.zeros((16, 16))
+    grid_distance(cost, np.array([3]), np.array([3]), d, np.empty(256, dtype=np.int64))
+    corners = np.array([[0.1, 0.1], [-0.1, 0.1], [-0.1, -0.1], [0.1, -0.1]])
+    score_rollouts(cost, 0.0, 0.0, 0.05, d, d, corners, 0.4, 0.4, 0.0, 0.0, 0.0, np.array([0.1]), np.array([0.0]),
+                   10.0, 20.0, 0.1, 0.02, 0.02, 1.0, 1.0, 1.0, np.zeros(1), np.zeros((1, 3)))
+
+
+_warm_up()
+
+
 # ----------------------------------------------------------------------------
 class DWAPlanner(Planner):
     """The BARN challenge's DWA baseline (base_local_planner with ``dwa: true``)."""

@@ -113,10 +113,11 @@ def _raytrace_clear(obs, x0, y0, x1, y1, max_cells):
 
 
 @njit(cache=True)
-def _scan_update(obs, ox, oy, res, sx, sy, ranges, world_angles, range_min, range_max, mark_range, clear_range):
+def _scan_update(obs, ci, cj, res, sx, sy, ranges, world_angles, range_min, range_max, mark_range, clear_range):
+    # cell of a world point = floor(x / res) - ci: the same rounding in every map sharing the world grid
     nx, ny = obs.shape
-    cx0 = int(math.floor((sx - ox) / res))
-    cy0 = int(math.floor((sy - oy) / res))
+    cx0 = int(math.floor(sx / res)) - ci
+    cy0 = int(math.floor(sy / res)) - cj
     max_cells = int(math.ceil(clear_range / res))
     inside = 0 <= cx0 < nx and 0 <= cy0 < ny
     n = ranges.shape[0]
@@ -128,8 +129,8 @@ def _scan_update(obs, ox, oy, res, sx, sy, ranges, world_angles, range_min, rang
             rc = min(r, clear_range)
             ex = sx + rc * math.cos(world_angles[k])
             ey = sy + rc * math.sin(world_angles[k])
-            cx1 = int(math.floor((ex - ox) / res))
-            cy1 = int(math.floor((ey - oy) / res))
+            cx1 = int(math.floor(ex / res)) - ci
+            cy1 = int(math.floor(ey / res)) - cj
             _raytrace_clear(obs, cx0, cy0, cx1, cy1, max_cells)
     for k in range(n):
         r = ranges[k]
@@ -137,8 +138,8 @@ def _scan_update(obs, ox, oy, res, sx, sy, ranges, world_angles, range_min, rang
             continue
         ex = sx + r * math.cos(world_angles[k])
         ey = sy + r * math.sin(world_angles[k])
-        cx1 = int(math.floor((ex - ox) / res))
-        cy1 = int(math.floor((ey - oy) / res))
+        cx1 = int(math.floor(ex / res)) - ci
+        cy1 = int(math.floor(ey / res)) - cj
         if 0 <= cx1 < nx and 0 <= cy1 < ny:
             obs[cx1, cy1] = 254
 
@@ -234,10 +235,9 @@ class Costmap:
 
     def world_to_map(self, x, y):
         """Cell indices (ix, iy) of world points (no bounds check)."""
-        ox, oy = self.origin
         res = self.params.resolution
-        return (np.floor((np.asarray(x) - ox) / res).astype(np.int64),
-                np.floor((np.asarray(y) - oy) / res).astype(np.int64))
+        return (np.floor(np.asarray(x) / res).astype(np.int64) - self._ci,
+                np.floor(np.asarray(y) / res).astype(np.int64) - self._cj)
 
     def map_to_world(self, ix, iy):
         """World position of cell centres."""
@@ -262,8 +262,7 @@ class Costmap:
                     range_min: float, range_max: float) -> None:
         """Clear along every valid return's ray (<= raytrace_range), then mark returns < obstacle_range."""
         p = self.params
-        ox, oy = self.origin
-        _scan_update(self.obs, ox, oy, p.resolution, float(sensor_xy[0]), float(sensor_xy[1]),
+        _scan_update(self.obs, self._ci, self._cj, p.resolution, float(sensor_xy[0]), float(sensor_xy[1]),
                      np.ascontiguousarray(ranges, dtype=np.float64),
                      np.ascontiguousarray(world_angles, dtype=np.float64),
                      float(range_min), float(range_max), p.obstacle_range, p.raytrace_range)
