@@ -1,0 +1,121 @@
+"""``barn-eval train drl_nsuo|ipaprec``: train a learned planner with the project's own trainer.
+
+The defaults reproduce the shipped weights (planners/drl_nsuo/weights/); ``make
+train`` runs both agents. torch is imported only when the command runs.
+"""
+
+from __future__ import annotations
+
+import json
+
+
+class UserError(ValueError):
+    """Bad command-line input (one-line message)."""
+
+
+TRAINABLE = ("drl_nsuo", "ipaprec")
+
+
+def add_commands(subparsers) -> None:
+    p = subparsers.add_parser(
+        "train", help="train drl_nsuo or ipaprec (SAC) and write its weights",
+        description="Train DRL-NSUO or its distance-only ablation IPAPRec with SAC. The defaults "
+                    "reproduce the shipped weights: 200,000 steps, one policy conditioned on the "
+                    "maximal speed (0.5 and 1.0 m/s), half the episodes in the paper's 10 x 10 m "
+                    "room and half in worlds/train.")
+    p.add_argument("agent", choices=TRAINABLE)
+    p.add_argument("--speed", action="append", default=None, metavar="M/S",
+                   help="maximal speed(s) to train for (repeat or comma-separate; default 0.5,1.0: "
+                        "one policy conditioned on the speed)")
+    p.add_argument("--steps", type=int, default=None, help="training transitions (default 200000)")
+    p.add_argument("--out", default=None, help="output folder (default planners/drl_nsuo/weights)")
+    p.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
+    p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                   help="override any config field, e.g. env.barn_fraction=0.3, sac.batch_size=128, "
+                        "reward.k1=2.0, curriculum.c_max=3.0, hidden=256")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.set_defaults(func=_cmd_train)
+
+
+def _parse_speeds(items) -> tuple[float, ...]:
+    out = []
+    for item in items:
+        for s in str(item).split(","):
+            if not s.strip():
+                continue
+            try:
+                v = float(s)
+            except ValueError:
+                raise UserError(f"--speed {s!r} is not a number of m/s") from None
+            if not v > 0:
+                raise UserError(f"--speed must be positive, got {v}")
+            out.append(v)
+    if not out:
+        raise UserError("--speed given without a value")
+    return tuple(sorted(set(out)))
+
+
+def build_config(agent: str, *, speeds=None, steps=None, seed=0, sets=()):
+    """The TrainConfig of the command line (dotted --set overrides built strictly)."""
+    from dataclasses import fields, replace
+
+    from barn_eval.config import ConfigError, build
+    from planners.drl_nsuo.train import agent_config
+
+    if seed is None or seed < 0:
+        raise UserError(f"--seed must be a non-negative integer, got {seed}")
+    cfg = agent_config(agent, seed=seed)
+    sections = {f.name for f in fields(cfg) if f.name in ("sac", "env", "obs", "reward", "curriculum")}
+    grouped: dict[str, dict] = {}
+    top: dict = {}
+    for item in sets:
+        if "=" not in item:
+            raise UserError(f"bad --set {item!r}; write SECTION.KEY=VALUE or KEY=VALUE")
+        key, value = (s.strip() for s in item.split("=", 1))
+        if "." in key:
+            sec, k = key.split(".", 1)
+            if sec not in sections:
+                raise UserError(f"--set {key}: unknown section {sec!r}; sections: {', '.join(sorted(sections))}")
+            grouped.setdefault(sec, {})[k] = value
+        else:
+            top[key] = value
+    for sec, vals in grouped.items():
+        cur = getattr(cfg, sec)
+        merged = {f.name: getattr(cur, f.name) for f in fields(cur)}
+        for k in vals:
+            if k not in merged:
+                raise ConfigError(f"{type(cur).__name__}: unknown key {k!r}; valid keys: {', '.join(merged)}")
+        merged.update(vals)
+        cfg = replace(cfg, **{sec: build(type(cur), merged)})
+    if top:
+        from planners.drl_nsuo.train import TrainConfig
+
+        merged = {f.name: getattr(cfg, f.name) for f in fields(cfg)}
+        for k in top:
+            if k not in merged or k in sections:
+                raise ConfigError(f"TrainConfig: unknown key {k!r}; valid keys: "
+                                  f"{', '.join(k2 for k2 in merged if k2 not in sections)}, "
+                                  f"{', '.join(sorted(s2 + '.KEY' for s2 in sections))}")
+        merged.update(top)
+        cfg = build(TrainConfig, merged)  # sub-configs pass through unchanged
+    if speeds:
+        cfg = replace(cfg, env=replace(cfg.env, speeds=_parse_speeds(speeds)))
+    if steps is not None:
+        if steps < 1:
+            raise UserError(f"--steps must be >= 1, got {steps}")
+        cfg = replace(cfg, sac=replace(cfg.sac, total_steps=steps))
+    return cfg
+
+
+def _cmd_train(args) -> int:
+    cfg = build_config(args.agent, speeds=args.speed, steps=args.steps, seed=args.seed,
+                       sets=args.set)
+    from planners.drl_nsuo.train import DEFAULT_OUT, train
+
+    out = args.out or str(DEFAULT_OUT)
+    summary = train(cfg, out, quiet=args.quiet)
+    print(json.dumps({"weights": summary["weights"], "steps": summary["steps"],
+                      "updates": summary["updates"], "wall_s": round(summary["wall_s"], 1),
+                      "curriculum": summary["curriculum"]["events"]}, indent=1))
+    return 0
+

@@ -1,0 +1,15 @@
+"""DRL-NSUO (the seed paper's SAC navigator with the environment-change-rate reward) and
+IPAPRec (the same agent trained on the distance reward alone), as barn-eval planners.
+
+Importing this package does not import torch; a planner loads it (and its
+weights) at ``reset``.
+"""
+
+from planners.drl_nsuo.planner import (
+    DRLNSUOConfig,
+    DRLNSUOPlanner,
+    IPAPRecPlanner,
+    WeightsError,
+)
+
+__all__ = ["DRLNSUOConfig", "DRLNSUOPlanner", "IPAPRecPlanner", "WeightsError"]

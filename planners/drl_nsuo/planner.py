@@ -1,0 +1,163 @@
+"""The DRLNSUOPlanner and IPAPRecPlanner: a trained actor's deterministic mean action.
+
+At every control step (5 Hz): the scan is min-pooled to 30 values, the goal
+(distance, bearing) and the measured (v, w) are appended with the run's
+maximal speed (the one policy is conditioned on it), and the actor's mean
+tanh(mu) in [-1, 1]^2 is mapped to v in [0, ctx.max_speed], w in [-wmax, wmax].
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import ClassVar
+
+import numpy as np
+
+from barn_eval.api import EpisodeContext, Observation, Planner, PlannerConfig, PlannerError
+
+from .obs import ObsSpec, action_to_command, build_observation
+
+WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
+WEIGHTS_FORMAT = "barn-eval-drl-nsuo-weights-v1"  # also written by train.py
+SPEED_TOL = 1e-6  # m/s
+
+
+class WeightsError(RuntimeError):
+    """A weights file is missing, unreadable or made for another sensor or speed."""
+
+
+@dataclass(frozen=True)
+class DRLNSUOConfig(PlannerConfig):
+    control_rate: float = 5.0  # Hz, the rate the policy was trained at
+    weights: str = ""  # path of the .pt weights file; "" = the shipped weights/<planner name>.pt
+    wmax: float = 0.0  # rad/s, angular speed limit of the action; 0 = the trained value (pi/2)
+
+    def validate(self) -> None:
+        if not (math.isfinite(self.control_rate) and self.control_rate > 0):
+            raise ValueError(f"control_rate must be a positive number of Hz, got {self.control_rate!r}")
+        if not (math.isfinite(self.wmax) and self.wmax >= 0):
+            raise ValueError(f"wmax must be >= 0 rad/s (0 = trained value), got {self.wmax!r}")
+
+
+def _regen_hint(agent: str) -> str:
+    return f"regenerate it with 'barn-eval train {agent}' (or 'make train')"
+
+
+def load_weights(path: Path, agent: str) -> dict:
+    """The checked weights blob of ``agent`` (raises WeightsError with the fix)."""
+    import torch
+
+    if not path.is_file():
+        raise WeightsError(f"{path}: no such weights file for {agent}; {_regen_hint(agent)}")
+    try:
+        blob = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as e:  # noqa: BLE001 - any unreadable file gets the same clear message
+        raise WeightsError(
+            f"{path}: not a readable weights file ({type(e).__name__}: {str(e).splitlines()[0][:120]}); "
+            f"{_regen_hint(agent)}"
+        ) from None
+    if not isinstance(blob, dict) or blob.get("format") != WEIGHTS_FORMAT:
+        got = blob.get("format") if isinstance(blob, dict) else type(blob).__name__
+        raise WeightsError(f"{path}: weights format {got!r}, expected {WEIGHTS_FORMAT!r}; "
+                           f"{_regen_hint(agent)}")
+    for key in ("actor", "net", "obs", "speeds", "wmax", "control_rate"):
+        if key not in blob:
+            raise WeightsError(f"{path}: weights file lacks {key!r}; {_regen_hint(agent)}")
+    return blob
+
+
+class DRLNSUOPlanner(Planner):
+    """SAC local planner (no global path) with inverse perception, trained with r_env (DRL-NSUO)."""
+
+    name: ClassVar[str] = "drl_nsuo"
+    Config: ClassVar[type[PlannerConfig]] = DRLNSUOConfig
+    uses_global_path: ClassVar[bool] = False
+    learned: ClassVar[bool] = True
+    default_control_rate: ClassVar[float] = 5.0
+
+    def __init__(self, config: DRLNSUOConfig | None = None):
+        super().__init__(config)
+        self.weights_path = Path(self.config.weights) if self.config.weights else (
+            WEIGHTS_DIR / f"{self.name}.pt")
+        if not self.weights_path.is_file():
+            raise WeightsError(
+                f"{self.weights_path}: no such weights file for {self.name}; {_regen_hint(self.name)}")
+        self._actor = None
+        self._blob = None
+
+    # -----------------------------------------------------------------------
+    def _load(self):
+        import torch
+
+        from .network import Actor, NetSpec
+
+        blob = load_weights(self.weights_path, self.name)
+        try:
+            spec = NetSpec(**blob["net"])
+            obs_spec = ObsSpec(**blob["obs"])
+            actor = Actor(spec)
+            actor.load_state_dict(blob["actor"])
+        except (TypeError, ValueError, RuntimeError, KeyError) as e:
+            raise WeightsError(f"{self.weights_path}: weights do not fit the DRL-NSUO actor "
+                               f"({str(e).splitlines()[0][:160]}); {_regen_hint(self.name)}") from None
+        if spec.obs_dim != obs_spec.dim:
+            raise WeightsError(f"{self.weights_path}: network input {spec.obs_dim} but observation "
+                               f"size {obs_spec.dim}; {_regen_hint(self.name)}")
+        actor.eval()
+        torch.set_num_threads(1)  # a batch-1 forward pass of a small MLP: threads only cost
+        self._torch = torch
+        self._actor, self._obs_spec, self._blob = actor, obs_spec, blob
+        self.trained_speeds = tuple(float(s) for s in blob["speeds"])
+
+    def reset(self, ctx: EpisodeContext) -> None:
+        super().reset(ctx)
+        if self._actor is None:
+            self._load()
+        spec, path = self._obs_spec, self.weights_path
+        if ctx.lidar.n_beams != spec.n_beams:
+            raise WeightsError(
+                f"{path}: trained with a {spec.n_beams}-beam LiDAR (observation size {spec.dim}), "
+                f"this episode's LiDAR has {ctx.lidar.n_beams} beams; run with a {spec.n_beams}-beam "
+                f"LiDAR or retrain with 'barn-eval train {self.name}'")
+        lo, hi = min(self.trained_speeds), max(self.trained_speeds)
+        if not (lo - SPEED_TOL <= ctx.max_speed <= hi + SPEED_TOL):
+            raise WeightsError(
+                f"{path}: trained for maximal speeds {list(self.trained_speeds)} m/s, asked for "
+                f"{ctx.max_speed:g} m/s; retrain with 'barn-eval train {self.name} --speed "
+                f"{ctx.max_speed:g}'")
+        trained_rate = float(self._blob["control_rate"])
+        if abs(trained_rate - self.control_rate) > 1e-9:
+            raise WeightsError(f"{path}: trained at {trained_rate:g} Hz, configured control_rate "
+                               f"{self.control_rate:g} Hz; set control_rate={trained_rate:g}")
+        wmax = self.config.wmax or float(self._blob["wmax"])
+        self._wmax = min(wmax, ctx.robot.max_w)
+        self._wmax_obs = float(self._blob["wmax"])
+
+    def act(self, obs: Observation) -> tuple[float, float]:
+        try:
+            x = build_observation(self._obs_spec, obs.ranges, obs.goal_robot, obs.velocity,
+                                  self.ctx.max_speed, self._wmax_obs)
+        except ValueError as e:
+            raise PlannerError(f"{self.name}: {e}") from None
+        with self._torch.no_grad():
+            a = self._actor.mean_action(self._torch.from_numpy(x)[None])[0].numpy()
+        if not np.all(np.isfinite(a)):
+            raise PlannerError(f"{self.name}: the network produced a non-finite action {a}")
+        v, w = action_to_command(a, self.ctx.max_speed, self._wmax)
+        return v, w
+
+    def info(self) -> dict:
+        """Provenance of the loaded weights (after the first reset)."""
+        if self._blob is None:
+            return {"weights": str(self.weights_path)}
+        return {"weights": str(self.weights_path), "speeds": list(self.trained_speeds),
+                "meta": json.loads(self._blob.get("meta", "{}"))}
+
+
+class IPAPRecPlanner(DRLNSUOPlanner):
+    """The same SAC agent trained on the distance reward alone (the paper's IPAPRec baseline)."""
+
+    name: ClassVar[str] = "ipaprec"

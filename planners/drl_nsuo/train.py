@@ -1,0 +1,443 @@
+"""Train DRL-NSUO or IPAPRec: soft actor-critic in one file, read top to bottom (cleanrl style).
+
+    barn-eval train drl_nsuo            # or: python -m planners.drl_nsuo.train drl_nsuo
+    barn-eval train ipaprec --steps 200000 --out planners/drl_nsuo/weights --seed 0
+
+What happens:
+1. ``n_envs`` robots (train_env.VecTrainEnv) act together: one batched forward
+   pass of the actor per control step for all of them.
+2. For the first ``learning_starts`` transitions actions are uniform random
+   (Algorithm 1's "sample a random action"), then sampled from the policy.
+3. After that, one SAC gradient update per ``update_every`` transitions: twin
+   clipped double-Q critics, a reparameterised squashed-Gaussian actor, and the
+   entropy temperature alpha tuned towards ``target_entropy`` (Haarnoja et al. 2018).
+4. Each finished episode goes to the curriculum (DRL-NSUO only): when the
+   success rate of the window reaches rho_T, c rises and the network is saved;
+   the shipped file is the network of the last switch (the paper's choice), or
+   the final one if c never moved. IPAPRec ships its final network.
+5. A CSV row every ``log_every`` transitions; at the end the weights file (actor
+   + all configs + package versions), the CSV, an events JSON and a curve PNG.
+
+Compute (2 shared CPU cores, one thread): the update dominates. Measured here
+(see README): a 4 x 128 actor + twin critics at batch 256 costs ~8.6 ms per update,
+a 4 x 256 one ~23 ms; the 8 simulated robots cost ~0.3 ms per transition. So the
+defaults are 4 x 128 units and one update per 4 transitions (UTD 0.25): 50k
+updates ~ 7 min + 200k transitions ~ 1-2 min for 200k steps on an idle core (a
+pilot at UTD 0.5 already reached 0.9 training success after ~6.5k updates, so
+the budget goes to more environment steps rather than more updates).
+"""
+
+from __future__ import annotations
+
+import copy
+import csv
+import json
+import math
+import os
+import platform
+import sys
+import time
+from dataclasses import asdict, dataclass, field, fields, replace
+from pathlib import Path
+
+import numpy as np
+
+from .curriculum import Curriculum, CurriculumConfig
+from .obs import ObsSpec
+from .rewards import RewardConfig
+from .train_env import EnvConfig, VecTrainEnv
+
+WEIGHTS_FORMAT = "barn-eval-drl-nsuo-weights-v1"
+AGENTS = ("drl_nsuo", "ipaprec")
+DEFAULT_OUT = Path(__file__).resolve().parent / "weights"
+
+
+@dataclass(frozen=True)
+class SACConfig:
+    """The learner."""
+
+    total_steps: int = 200_000  # environment transitions (all robots together), the paper's budget
+    n_envs: int = 8  # robots stepped together with one batched policy call
+    learning_starts: int = 5_000  # transitions of uniform random actions before learning
+    update_every: int = 4  # transitions per gradient update (update-to-data ratio 1/4)
+    batch_size: int = 256  # transitions per gradient update
+    buffer_size: int = 200_000  # replay capacity (transitions)
+    gamma: float = 0.99  # discount per 0.2 s control step
+    tau: float = 0.005  # Polyak factor of the target critics
+    actor_lr: float = 3e-4  # Adam learning rate of the actor
+    critic_lr: float = 3e-4  # Adam learning rate of the critics
+    alpha_lr: float = 3e-4  # Adam learning rate of log(alpha)
+    init_alpha: float = 0.2  # initial entropy temperature
+    target_entropy: float = -2.0  # nats; -|A| (automatic entropy tuning)
+    grad_clip: float = 10.0  # max global gradient norm per network (0 = no clipping)
+
+    def __post_init__(self):
+        for f in ("total_steps", "n_envs", "update_every", "batch_size", "buffer_size"):
+            if getattr(self, f) < 1:
+                raise ValueError(f"SACConfig.{f} must be >= 1, got {getattr(self, f)}")
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """One training run (every part a typed frozen config; stored in the weights file)."""
+
+    agent: str = "drl_nsuo"  # "drl_nsuo" or "ipaprec" (no r_env, no r_speed, no curriculum)
+    seed: int = 0  # everything derives from it (rooms, starts, speeds, torch init, replay)
+    sac: SACConfig = field(default_factory=SACConfig)
+    env: EnvConfig = field(default_factory=EnvConfig)
+    obs: ObsSpec = field(default_factory=ObsSpec)
+    reward: RewardConfig = field(default_factory=RewardConfig)
+    curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
+    hidden: int = 128  # units per hidden layer of actor and critics
+    n_layers: int = 4  # hidden layers (the paper's four-layer FC model)
+    actor_dropout: float = 0.05  # dropout probability in the actor
+    critic_dropout: float = 0.01  # dropout probability in the critics
+    log_every: int = 2_000  # transitions between CSV rows
+    stats_window: int = 100  # episodes in the logged success/collision/return averages
+    stop_when_complete: bool = False  # stop at the first completion of the curriculum (rho_T at c_max)
+    threads: int = 1  # torch threads
+
+    def __post_init__(self):
+        if self.agent not in AGENTS:
+            raise ValueError(f"TrainConfig.agent must be one of {AGENTS}, got {self.agent!r}")
+        if self.seed < 0:
+            raise ValueError(f"TrainConfig.seed must be >= 0, got {self.seed}")
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def agent_config(agent: str, **overrides) -> TrainConfig:
+    """The preset of an agent: IPAPRec = DRL-NSUO without r_env, r_speed and the curriculum."""
+    if agent not in AGENTS:
+        raise ValueError(f"unknown agent {agent!r}; valid agents: {', '.join(AGENTS)}")
+    cfg = TrainConfig(agent=agent)
+    if agent == "ipaprec":
+        cfg = replace(cfg, reward=replace(cfg.reward, use_env=False, use_speed=False),
+                      curriculum=replace(cfg.curriculum, enabled=False))
+    return replace(cfg, **overrides) if overrides else cfg
+
+
+def config_from_dict(d: dict) -> TrainConfig:
+    """Inverse of TrainConfig.to_dict (tuples restored)."""
+    def mk(cls, vals):
+        kw = {}
+        for f in fields(cls):
+            if f.name in vals:
+                v = vals[f.name]
+                kw[f.name] = tuple(v) if isinstance(v, list) else v
+        return cls(**kw)
+    top = {k: v for k, v in d.items() if k not in ("sac", "env", "obs", "reward", "curriculum")}
+    return TrainConfig(
+        **top, sac=mk(SACConfig, d["sac"]), env=mk(EnvConfig, d["env"]), obs=mk(ObsSpec, d["obs"]),
+        reward=mk(RewardConfig, d["reward"]), curriculum=mk(CurriculumConfig, d["curriculum"]))
+
+
+def package_versions() -> dict:
+    import importlib.metadata as md
+
+    out = {"python": platform.python_version()}
+    for name in ("torch", "numpy", "barn-eval", "python-fcl", "numba", "gymnasium"):
+        try:
+            out[name] = md.version(name)
+        except md.PackageNotFoundError:
+            out[name] = "not installed"
+    return out
+
+
+class ReplayBuffer:
+    def __init__(self, size: int, obs_dim: int, act_dim: int, rng: np.random.Generator):
+        self.obs = np.zeros((size, obs_dim), np.float32)
+        self.next_obs = np.zeros((size, obs_dim), np.float32)
+        self.act = np.zeros((size, act_dim), np.float32)
+        self.rew = np.zeros(size, np.float32)
+        self.done = np.zeros(size, np.float32)
+        self.size, self.ptr, self.full, self.rng = size, 0, False, rng
+
+    def add(self, obs, act, rew, next_obs, done):
+        for i in range(len(obs)):
+            p = self.ptr
+            self.obs[p], self.act[p], self.rew[p] = obs[i], act[i], rew[i]
+            self.next_obs[p], self.done[p] = next_obs[i], done[i]
+            self.ptr = (p + 1) % self.size
+            self.full = self.full or self.ptr == 0
+
+    def __len__(self):
+        return self.size if self.full else self.ptr
+
+    def sample(self, n: int):
+        idx = self.rng.integers(0, len(self), n)
+        return self.obs[idx], self.act[idx], self.rew[idx], self.next_obs[idx], self.done[idx]
+
+
+def save_weights(path: Path, actor, cfg: TrainConfig, net_spec, meta: dict) -> None:
+    import torch
+
+    blob = {
+        "format": WEIGHTS_FORMAT,
+        "agent": cfg.agent,
+        "actor": {k: v.detach().clone() for k, v in actor.state_dict().items()},
+        "net": net_spec.to_dict(),
+        "obs": cfg.obs.to_dict(),
+        "speeds": [float(s) for s in cfg.env.speeds],
+        "wmax": float(cfg.env.wmax),
+        "control_rate": float(cfg.env.control_rate),
+        "train_config": json.dumps(cfg.to_dict(), sort_keys=True),
+        "versions": json.dumps(package_versions(), sort_keys=True),
+        "meta": json.dumps(meta, sort_keys=True),
+    }
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name("." + path.name + ".tmp")
+    torch.save(blob, tmp)
+    os.replace(tmp, path)
+
+
+LOG_FIELDS = ("step", "episodes", "success_rate", "collision_rate", "timeout_rate",
+              "success_room", "success_barn", "success_barn_start", "mean_return",
+              "mean_length", "mean_v", "mean_change_rate", "c", "curriculum_rate", "alpha",
+              "q_loss", "actor_loss", "entropy", "updates", "wall_s", "steps_per_s")
+
+
+def _kind_rate(recent, pred) -> float:
+    sel = [e for e in recent if pred(e)]
+    return sum(e.status == "success" for e in sel) / len(sel) if sel else float("nan")
+
+
+def train(cfg: TrainConfig, out_dir: str | os.PathLike = DEFAULT_OUT, *, barn_worlds=None,
+          quiet: bool = False) -> dict:
+    """Run one training; write ``<agent>.pt``, ``<agent>_log.csv``, ``<agent>_events.json``,
+    ``<agent>_curve.png`` and ``<agent>_config.json`` into out_dir. Returns a summary dict."""
+    import torch
+    import torch.nn.functional as F
+
+    from .network import Actor, NetSpec, TwinCritic
+
+    torch.set_num_threads(cfg.threads)
+    torch.set_flush_denormal(True)
+    torch.manual_seed(cfg.seed)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    sac = cfg.sac
+    say = (lambda *a: None) if quiet else (lambda *a: print(*a, flush=True))
+
+    # ---- environment, networks, optimisers ------------------------------------------------
+    env = VecTrainEnv(cfg.env, cfg.obs, cfg.reward, sac.n_envs, cfg.seed, barn_worlds=barn_worlds)
+    net_spec = NetSpec(obs_dim=cfg.obs.dim, n_sectors=cfg.obs.n_sectors, hidden=cfg.hidden,
+                       n_layers=cfg.n_layers, actor_dropout=cfg.actor_dropout,
+                       critic_dropout=cfg.critic_dropout)
+    actor = Actor(net_spec)
+    critic = TwinCritic(net_spec)
+    critic_t = copy.deepcopy(critic)
+    for p in critic_t.parameters():
+        p.requires_grad_(False)
+    q_params, qt_params = list(critic.parameters()), list(critic_t.parameters())
+    a_opt = torch.optim.Adam(actor.parameters(), lr=sac.actor_lr)
+    q_opt = torch.optim.Adam(q_params, lr=sac.critic_lr)
+    log_alpha = torch.tensor(math.log(sac.init_alpha), requires_grad=True)
+    al_opt = torch.optim.Adam([log_alpha], lr=sac.alpha_lr)
+    rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, 0xB0FF]))
+    buf = ReplayBuffer(sac.buffer_size, cfg.obs.dim, 2, rng)
+    act_rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, 0xAC7]))
+
+    cur = Curriculum(cfg.curriculum)
+    env.set_c(cur.c, cfg.curriculum.c_start)
+
+    # ---- bookkeeping -------------------------------------------------------------------------
+    agent = cfg.agent
+    log_path, ev_path = out / f"{agent}_log.csv", out / f"{agent}_events.json"
+    (out / f"{agent}_config.json").write_text(
+        json.dumps({"train_config": cfg.to_dict(), "net": net_spec.to_dict(),
+                    "versions": package_versions()}, indent=1, sort_keys=True) + "\n")
+    log_f = open(log_path, "w", newline="")
+    log_w = csv.writer(log_f)
+    log_w.writerow(LOG_FIELDS)
+    recent: list = []
+    events: list[dict] = []
+    last_switch_saved = False
+    q_loss = a_loss = entropy = float("nan")
+    updates = 0
+    t_start = time.perf_counter()
+
+    def episode_meta(step):
+        return {"step": step, "episodes": cur.episodes, "c": cur.c, "curriculum": cur.state(),
+                "updates": updates, "wall_s": time.perf_counter() - t_start}
+
+    obs = env.reset()
+    step = 0
+    stop = False
+    while step < sac.total_steps and not stop:
+        # ---- act --------------------------------------------------------------------------
+        if step < sac.learning_starts:
+            actions = act_rng.uniform(-1.0, 1.0, (env.n, 2)).astype(np.float32)
+        else:
+            with torch.no_grad():
+                actions = actor.sample(torch.from_numpy(obs))[0].numpy()
+        next_obs, rew, term, obs_after, finished = env.step(actions)
+        buf.add(obs, actions, rew, next_obs, term)
+        obs = obs_after
+        prev_step, step = step, step + env.n
+
+        # ---- episodes and the curriculum ----------------------------------------------------
+        for st in finished:
+            recent.append(st)
+            ev = cur.record(st.status == "success")
+            if ev is not None:
+                events.append({"step": step, **asdict(ev)})
+                say(f"[{agent}] step {step}: curriculum {'completed' if ev.completed else 'switch'} "
+                    f"c {ev.c_before} -> {ev.c_after} at success rate {ev.rate:.2f}")
+                # the network at this switch: the paper ships the last one
+                save_weights(out / f"{agent}.pt", actor, cfg, net_spec,
+                             {**episode_meta(step), "selected": "last curriculum switch"})
+                save_weights(out / f"{agent}_c{ev.c_before:g}.pt", actor, cfg, net_spec,
+                             {**episode_meta(step), "selected": f"end of stage c={ev.c_before:g}"})
+                last_switch_saved = True
+                env.set_c(cur.c, cfg.curriculum.c_start)
+                if ev.completed and cfg.stop_when_complete:
+                    stop = True
+        if len(recent) > cfg.stats_window:
+            recent = recent[-cfg.stats_window:]
+
+        # ---- learn --------------------------------------------------------------------------
+        if step >= sac.learning_starts:
+            n_upd = step // sac.update_every - prev_step // sac.update_every
+            for _ in range(n_upd):
+                o, a, r, o2, d = (torch.from_numpy(x) for x in buf.sample(sac.batch_size))
+                alpha = log_alpha.exp().detach()
+                with torch.no_grad():
+                    a2, logp2 = actor.sample(o2)
+                    q1t, q2t = critic_t(o2, a2)
+                    target = r + sac.gamma * (1.0 - d) * (torch.min(q1t, q2t) - alpha * logp2)
+                q1, q2 = critic(o, a)
+                ql = F.mse_loss(q1, target) + F.mse_loss(q2, target)
+                q_opt.zero_grad(set_to_none=True)
+                ql.backward()
+                if sac.grad_clip > 0:
+                    torch.nn.utils.clip_grad_norm_(q_params, sac.grad_clip)
+                q_opt.step()
+
+                for p in q_params:
+                    p.requires_grad_(False)
+                pa, logp = actor.sample(o)
+                q1p, q2p = critic(o, pa)
+                al = (alpha * logp - torch.min(q1p, q2p)).mean()
+                a_opt.zero_grad(set_to_none=True)
+                al.backward()
+                if sac.grad_clip > 0:
+                    torch.nn.utils.clip_grad_norm_(actor.parameters(), sac.grad_clip)
+                a_opt.step()
+                for p in q_params:
+                    p.requires_grad_(True)
+
+                alpha_loss = -(log_alpha * (logp.detach() + sac.target_entropy)).mean()
+                al_opt.zero_grad(set_to_none=True)
+                alpha_loss.backward()
+                al_opt.step()
+
+                with torch.no_grad():
+                    torch._foreach_lerp_(qt_params, q_params, sac.tau)
+                updates += 1
+                q_loss, a_loss, entropy = ql.item(), al.item(), -logp.mean().item()
+
+        # ---- log --------------------------------------------------------------------------------
+        if step // cfg.log_every > prev_step // cfg.log_every or stop or step >= sac.total_steps:
+            wall = time.perf_counter() - t_start
+            n = len(recent)
+            rates = {s: (sum(e.status == s for e in recent) / n if n else float("nan"))
+                     for s in ("success", "collision", "timeout")}
+            row = {
+                "success_room": _kind_rate(recent, lambda e: e.kind == "room"),
+                "success_barn": _kind_rate(recent, lambda e: e.kind == "barn"),
+                "success_barn_start": _kind_rate(recent, lambda e: e.kind == "barn" and e.from_start),
+                "step": step, "episodes": cur.episodes, "success_rate": rates["success"],
+                "collision_rate": rates["collision"], "timeout_rate": rates["timeout"],
+                "mean_return": np.mean([e.ret for e in recent]) if n else float("nan"),
+                "mean_length": np.mean([e.length for e in recent]) if n else float("nan"),
+                "mean_v": (np.sum([e.v_sum for e in recent]) / max(1, np.sum([e.length for e in recent])))
+                if n else float("nan"),
+                "mean_change_rate": (np.sum([e.v_c_sum for e in recent])
+                                     / max(1, np.sum([e.v_c_n for e in recent]))) if n else float("nan"),
+                "c": cur.c, "curriculum_rate": cur.rate, "alpha": log_alpha.exp().item(),
+                "q_loss": q_loss, "actor_loss": a_loss, "entropy": entropy, "updates": updates,
+                "wall_s": wall, "steps_per_s": step / wall if wall > 0 else float("nan"),
+            }
+            log_w.writerow([f"{row[k]:.6g}" if isinstance(row[k], float) else row[k] for k in LOG_FIELDS])
+            log_f.flush()
+            say(f"[{agent}] step {step:>7d} ep {cur.episodes:>5d} SR {row['success_rate']:.2f} "
+                f"CR {row['collision_rate']:.2f} room {row['success_room']:.2f} barn {row['success_barn']:.2f} "
+                f"barn0 {row['success_barn_start']:.2f} ret {row['mean_return']:7.2f} c {cur.c:.1f} "
+                f"curSR {cur.rate:.2f} alpha {row['alpha']:.3f} q {q_loss:.3f} "
+                f"{row['steps_per_s']:.0f} st/s")
+        if step % 20_000 < env.n and step >= sac.learning_starts:
+            save_weights(out / f"{agent}_latest.pt", actor, cfg, net_spec,
+                         {**episode_meta(step), "selected": "latest checkpoint"})
+
+    log_f.close()
+    final_meta = {**episode_meta(step), "selected": "final network"}
+    save_weights(out / f"{agent}_final.pt", actor, cfg, net_spec, final_meta)
+    if not last_switch_saved:  # c never moved (or IPAPRec): ship the final network
+        save_weights(out / f"{agent}.pt", actor, cfg, net_spec, final_meta)
+    latest = out / f"{agent}_latest.pt"
+    if latest.exists():
+        latest.unlink()
+    ev_path.write_text(json.dumps({"events": events, "curriculum": cur.state(),
+                                   "steps": step, "updates": updates,
+                                   "wall_s": time.perf_counter() - t_start}, indent=1) + "\n")
+    try:
+        plot_curve(log_path, out / f"{agent}_curve.png", events, agent)
+    except ImportError:
+        pass
+    return {"steps": step, "updates": updates, "events": events, "curriculum": cur.state(),
+            "wall_s": time.perf_counter() - t_start, "weights": str(out / f"{agent}.pt")}
+
+
+def plot_curve(log_csv: Path, png: Path, events: list[dict], agent: str) -> None:
+    """Success rate, episode return and c over training steps."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    with open(log_csv, newline="") as f:
+        rows = list(csv.DictReader(f))
+    if not rows:
+        return
+    col = {k: np.array([float(r[k]) for r in rows]) for k in ("step", "success_rate", "collision_rate",
+                                                               "mean_return", "c")}
+    fig, ax = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
+    ax[0].plot(col["step"], col["success_rate"], label="success")
+    ax[0].plot(col["step"], col["collision_rate"], label="collision")
+    ax[0].set_ylabel("rate (last episodes)")
+    ax[0].set_ylim(0, 1)
+    ax[0].legend(loc="lower right")
+    ax[1].plot(col["step"], col["mean_return"])
+    ax[1].set_ylabel("episode return")
+    ax[2].step(col["step"], col["c"], where="post")
+    ax[2].set_ylabel("curriculum c")
+    ax[2].set_xlabel("training steps")
+    for e in events:
+        for a in ax:
+            a.axvline(e["step"], color="grey", lw=0.6, ls="--")
+    fig.suptitle(f"{agent} training")
+    fig.tight_layout()
+    fig.savefig(png, dpi=80)
+    plt.close(fig)
+
+
+def main(argv=None) -> int:
+    import argparse
+
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("agent", choices=AGENTS)
+    p.add_argument("--steps", type=int, default=None)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", default=str(DEFAULT_OUT))
+    a = p.parse_args(argv)
+    cfg = agent_config(a.agent, seed=a.seed)
+    if a.steps:
+        cfg = replace(cfg, sac=replace(cfg.sac, total_steps=a.steps))
+    print(json.dumps(train(cfg, a.out), default=str)[:2000])
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,118 @@
+"""The DRL-NSUO trainer: presets, determinism, a smoke run that learns, the train CLI."""
+
+import csv
+import json
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from barn_eval.config import ConfigError
+from planners.drl_nsuo.train import agent_config, config_from_dict
+from planners.drl_nsuo.train_env import EnvConfig, VecTrainEnv
+
+torch = pytest.importorskip("torch")
+
+
+def _tiny(agent="drl_nsuo", steps=400, seed=3, **env):
+    cfg = agent_config(agent, seed=seed)
+    env_cfg = replace(cfg.env, barn_fraction=0.0, n_maps=2, map_size=4.0, n_cylinders=(0, 1),
+                      n_boxes=(0, 1), max_steps=40, min_goal_dist=1.5, **env)
+    return replace(cfg, env=env_cfg, hidden=32, log_every=100,
+                   sac=replace(cfg.sac, total_steps=steps, n_envs=4, learning_starts=100,
+                               batch_size=32, buffer_size=5000))
+
+
+def test_presets():
+    d, i = agent_config("drl_nsuo"), agent_config("ipaprec")
+    assert d.reward.use_env and d.reward.use_speed and d.curriculum.enabled
+    assert not i.reward.use_env and not i.reward.use_speed and not i.curriculum.enabled
+    assert d.env.speeds == (0.5, 1.0) and d.sac.total_steps == 200_000 and d.env.control_rate == 5.0
+    assert config_from_dict(json.loads(json.dumps(d.to_dict()))) == d
+    with pytest.raises(ValueError, match="agent"):
+        agent_config("dwa")
+
+
+def test_barn300_is_refused():
+    with pytest.raises(ValueError, match="test set"):
+        EnvConfig(barn_set="barn300")
+
+
+def test_env_rollout_is_seeded():
+    from planners.drl_nsuo.obs import ObsSpec
+    from planners.drl_nsuo.rewards import RewardConfig
+
+    cfg = _tiny().env
+
+    def roll():
+        env = VecTrainEnv(cfg, ObsSpec(), RewardConfig(), 3, seed=5)
+        obs = [env.reset()]
+        rng = np.random.default_rng(0)
+        rews = []
+        for _ in range(60):
+            no, r, te, o, fin = env.step(rng.uniform(-1, 1, (3, 2)))
+            obs.append(o)
+            rews.append(r)
+        return np.array(obs), np.array(rews)
+
+    (o1, r1), (o2, r2) = roll(), roll()
+    assert np.array_equal(o1, o2) and np.array_equal(r1, r2)
+
+
+def test_seeded_short_run_is_deterministic(tmp_path):
+    from planners.drl_nsuo.train import train
+
+    cfg = _tiny(steps=300)
+    train(cfg, tmp_path / "a", quiet=True)
+    train(cfg, tmp_path / "b", quiet=True)
+    wa = torch.load(tmp_path / "a" / "drl_nsuo.pt", weights_only=True)["actor"]
+    wb = torch.load(tmp_path / "b" / "drl_nsuo.pt", weights_only=True)["actor"]
+    assert wa.keys() == wb.keys()
+    assert all(torch.equal(wa[k], wb[k]) for k in wa)
+    train(replace(cfg, seed=4), tmp_path / "c", quiet=True)
+    wc = torch.load(tmp_path / "c" / "drl_nsuo.pt", weights_only=True)["actor"]
+    assert not all(torch.equal(wa[k], wc[k]) for k in wa)
+
+
+@pytest.mark.slow
+def test_smoke_training_improves_return(tmp_path):
+    """A few thousand steps in a small open room: the late episodes beat the random early ones."""
+    from planners.drl_nsuo.train import train
+
+    cfg = _tiny("ipaprec", steps=3000, seed=0)
+    cfg = replace(cfg, env=replace(cfg.env, n_cylinders=(0, 0), n_boxes=(0, 0), speeds=(0.5,)),
+                  stats_window=30, log_every=400,
+                  sac=replace(cfg.sac, learning_starts=500, update_every=1, batch_size=64))
+    train(cfg, tmp_path, quiet=True)
+    with open(tmp_path / "ipaprec_log.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    first, last = rows[0], rows[-1]
+    assert float(last["mean_return"]) > float(first["mean_return"]) + 5.0, (first, last)
+    assert float(last["success_rate"]) > float(first["success_rate"]) + 0.1
+    for name in ("ipaprec.pt", "ipaprec_final.pt", "ipaprec_events.json", "ipaprec_config.json",
+                 "ipaprec_curve.png"):
+        assert (tmp_path / name).is_file(), name
+
+
+def test_train_cli_builds_configs():
+    from barn_eval.train_cli import UserError, build_config
+
+    c = build_config("ipaprec", speeds=["0.5"], steps=1000, seed=2,
+                     sets=["env.barn_fraction=0.25", "hidden=64", "sac.batch_size=128"])
+    assert c.env.speeds == (0.5,) and c.sac.total_steps == 1000 and c.seed == 2
+    assert c.env.barn_fraction == 0.25 and c.hidden == 64 and c.sac.batch_size == 128
+    assert not c.reward.use_env
+    assert build_config("drl_nsuo") == agent_config("drl_nsuo")  # defaults = the shipped run
+    with pytest.raises(ConfigError, match="barn_fracton"):
+        build_config("drl_nsuo", sets=["env.barn_fracton=1"])
+    with pytest.raises(UserError, match="unknown section"):
+        build_config("drl_nsuo", sets=["nope.x=1"])
+    with pytest.raises(UserError, match="--speed"):
+        build_config("drl_nsuo", speeds=["fast"])
+
+
+def test_train_cli_registered():
+    from barn_eval.cli import build_parser
+
+    args = build_parser().parse_args(["train", "ipaprec", "--steps", "10", "--seed", "1"])
+    assert args.agent == "ipaprec" and args.steps == 10 and args.seed == 1
