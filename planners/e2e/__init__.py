@@ -1,0 +1,9 @@
+"""E2E: the BARN challenge's end-to-end TD3 baseline, as a barn-eval planner.
+
+Importing this package does not import torch; the planner loads it (and its
+weights) at the first ``reset``. Train with ``python -m planners.e2e.train``.
+"""
+
+from planners.e2e.planner import E2EConfig, E2EPlanner, WeightsError
+
+__all__ = ["E2EConfig", "E2EPlanner", "WeightsError"]

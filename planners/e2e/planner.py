@@ -1,0 +1,143 @@
+"""The E2EPlanner: the trained TD3 actor's deterministic action at 5 Hz.
+
+Each control step the scan, the goal in the robot frame and the previous action
+make one frame (planners.e2e.obs); the last 4 frames go to the actor; its tanh
+action maps to v = vmax (0.75 a0 + 0.25) (vmax = the run's maximal speed) and
+w = 3.14 a1. The goal is the episode goal itself: Table I lists E2E without a
+global path, and navfn's plan always ends at that goal when it finds one (the
+challenge's "last point of the global plan").
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import ClassVar
+
+import numpy as np
+
+from barn_eval.api import EpisodeContext, Observation, Planner, PlannerConfig, PlannerError
+
+from .obs import E2EObsSpec, FrameStack, action_to_command, frame
+
+try:  # one error class for every learned planner when helper D's package is there
+    from planners.drl_nsuo import WeightsError
+except ImportError:  # pragma: no cover - planners.drl_nsuo absent
+    class WeightsError(RuntimeError):
+        """A weights file is missing, unreadable or made for another planner."""
+
+WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
+WEIGHTS_FORMAT = "barn-eval-e2e-weights-v1"  # also written by train.py
+REGEN = "python -m planners.e2e.train"
+
+
+@dataclass(frozen=True)
+class E2EConfig(PlannerConfig):
+    control_rate: float = 5.0  # Hz, the rate the policy was trained at (the challenge's 0.2 s per action)
+    weights: str = ""  # path of the .pt weights file; "" = the shipped weights/e2e.pt
+
+    def validate(self) -> None:
+        if not (math.isfinite(self.control_rate) and self.control_rate > 0):
+            raise ValueError(f"E2EConfig.control_rate must be a positive number of Hz, got {self.control_rate!r}")
+
+
+def load_blob(path: Path, fmt: str, keys: tuple[str, ...], regen: str) -> dict:
+    """The checked weights dict at ``path`` (torch.load with weights_only=True) or WeightsError."""
+    import torch
+
+    if not path.is_file():
+        raise WeightsError(f"{path}: no such weights file; regenerate it with '{regen}'")
+    try:
+        blob = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as e:  # noqa: BLE001 - any unreadable file gets the same clear message
+        first = (str(e).splitlines() or [""])[0][:120]
+        raise WeightsError(f"{path}: not a readable weights file ({type(e).__name__}: {first}); "
+                           f"regenerate it with '{regen}'") from None
+    if not isinstance(blob, dict) or blob.get("format") != fmt:
+        got = blob.get("format") if isinstance(blob, dict) else type(blob).__name__
+        raise WeightsError(f"{path}: weights format {got!r}, expected {fmt!r}; regenerate it with '{regen}'")
+    for key in keys:
+        if key not in blob:
+            raise WeightsError(f"{path}: weights file lacks {key!r}; regenerate it with '{regen}'")
+    return blob
+
+
+class E2EPlanner(Planner):
+    """The BARN challenge's end-to-end TD3 baseline (no global path)."""
+
+    name: ClassVar[str] = "e2e"
+    Config: ClassVar[type[PlannerConfig]] = E2EConfig
+    uses_global_path: ClassVar[bool] = False
+    learned: ClassVar[bool] = True
+    default_control_rate: ClassVar[float] = 5.0
+
+    def __init__(self, config: E2EConfig | None = None):
+        super().__init__(config)
+        self.weights_path = Path(self.config.weights) if self.config.weights else WEIGHTS_DIR / "e2e.pt"
+        if not self.weights_path.is_file():
+            raise WeightsError(f"{self.weights_path}: no such weights file; regenerate it with '{REGEN}'")
+        self._actor = None
+        self._blob = None
+
+    def _load(self) -> None:
+        import torch
+
+        from .network import Actor, E2ENetSpec
+
+        blob = load_blob(self.weights_path, WEIGHTS_FORMAT, ("actor", "net", "obs", "control_rate"), REGEN)
+        try:
+            net = blob["net"]
+            spec = E2ENetSpec(obs_dim=int(net["obs_dim"]), act_dim=int(net["act_dim"]),
+                              hidden=tuple(int(h) for h in net["hidden"]))
+            obs_spec = E2EObsSpec(**blob["obs"])
+            actor = Actor(spec)
+            actor.load_state_dict(blob["actor"])
+        except (TypeError, ValueError, RuntimeError, KeyError) as e:
+            raise WeightsError(f"{self.weights_path}: weights do not fit the E2E actor "
+                               f"({(str(e).splitlines() or [''])[0][:160]}); regenerate it with '{REGEN}'") from None
+        if spec.obs_dim != obs_spec.dim or spec.act_dim != 2:
+            raise WeightsError(f"{self.weights_path}: network input {spec.obs_dim} but observation size "
+                               f"{obs_spec.dim}; regenerate it with '{REGEN}'")
+        trained = float(blob["control_rate"])
+        if abs(trained - self.control_rate) > 1e-9:
+            raise WeightsError(f"{self.weights_path}: trained at {trained:g} Hz, configured control_rate "
+                               f"{self.control_rate:g} Hz; set control_rate={trained:g}")
+        actor.eval()
+        torch.set_num_threads(1)
+        self._torch, self._actor, self._spec, self._blob = torch, actor, obs_spec, blob
+
+    def reset(self, ctx: EpisodeContext) -> None:
+        super().reset(ctx)
+        if self._actor is None:
+            self._load()
+        self._stack = FrameStack(self._spec)
+        self._prev = np.zeros(2)
+        self._started = False
+        self._wlim = float(ctx.robot.max_w)
+
+    def observe(self, obs: Observation) -> np.ndarray:
+        """The stacked observation of this step (also advances the frame stack)."""
+        try:
+            f = frame(self._spec, obs.ranges, obs.goal_robot, self._prev)
+        except ValueError as e:
+            raise PlannerError(f"{self.name}: {e}") from None
+        if not self._started:
+            self._started = True
+            return self._stack.reset(f)
+        return self._stack.push(f)
+
+    def act(self, obs: Observation) -> tuple[float, float]:
+        x = self.observe(obs)
+        with self._torch.no_grad():
+            a = self._actor(self._torch.from_numpy(x)[None])[0].numpy().astype(np.float64)
+        if not np.all(np.isfinite(a)):
+            raise PlannerError(f"{self.name}: the network produced a non-finite action {a}")
+        self._prev = a
+        return action_to_command(a, self.ctx.max_speed, self._spec.w_scale, self._wlim)
+
+    def info(self) -> dict:
+        if self._blob is None:
+            return {"weights": str(self.weights_path)}
+        return {"weights": str(self.weights_path), "meta": json.loads(self._blob.get("meta", "{}"))}

@@ -1,0 +1,146 @@
+"""Training robots for the E2E and DRL-VO trainers: BARN-like worlds of ``worlds/train``.
+
+Each :class:`NavRobot` drives one simulated robot (barn_eval.sim.Simulator) in a
+world drawn from the training set (generated with another seed than the test
+set; ``worlds/barn300`` is refused). An episode starts at the BARN start with
+probability ``start_prob``, else at a random point of the leading
+``path_frac`` of the world's collision-free reference path (``path_centers``),
+heading along the path plus uniform noise, so that the agent also sees the
+later, harder parts of a world early in training. The goal is the world's goal;
+success is the protocol's SUCCESS_RADIUS, checked after every physics step as in
+barn_eval.episode, and so is contact. Each trainer builds its own observation
+and reward on top of the (crashed, reached, progress) the robot reports.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from barn_eval import protocol as P
+from barn_eval.sim import SimError, Simulator
+from barn_eval.specs import LidarSpec, RobotSpec
+from barn_eval.world import World, WorldError, resolve_world_set
+
+FORBIDDEN_SETS = ("barn300",)  # the test set: never trained on
+
+
+@dataclass(frozen=True)
+class WorldsConfig:
+    """Where training episodes happen."""
+
+    world_set: str = "train"  # world set name under worlds/ or a folder (never the test set barn300)
+    world_ids: tuple[int, ...] = ()  # subset of the set; () = all
+    start_prob: float = 0.5  # chance an episode starts at the BARN start (else on the reference path)
+    path_frac: float = 0.7  # random starts lie on this leading fraction of the reference path
+    yaw_noise: float = 0.5  # rad, uniform +- noise on the heading of a random start
+    speeds: tuple[float, ...] = (0.5, 1.0)  # m/s, the run's maximal speed is drawn from these per episode
+
+    def __post_init__(self):
+        if Path(self.world_set).name in FORBIDDEN_SETS:
+            raise ValueError(f"WorldsConfig.world_set {self.world_set!r} is the test set; train on 'train'")
+        if not 0.0 <= self.start_prob <= 1.0:
+            raise ValueError(f"WorldsConfig.start_prob must be in [0, 1], got {self.start_prob}")
+        if not 0.0 < self.path_frac <= 1.0:
+            raise ValueError(f"WorldsConfig.path_frac must be in (0, 1], got {self.path_frac}")
+        if not self.speeds or any(not (s > 0) for s in self.speeds):
+            raise ValueError(f"WorldsConfig.speeds must be positive m/s values, got {self.speeds!r}")
+
+
+def load_train_worlds(cfg: WorldsConfig) -> list[World]:
+    """The training worlds (refusing the test set)."""
+    ws = resolve_world_set(cfg.world_set)
+    if ws.name in FORBIDDEN_SETS or ws.root.name in FORBIDDEN_SETS:
+        raise WorldError(f"{ws.root}: {ws.name!r} is the test set; never train on it")
+    ids = cfg.world_ids or tuple(ws.ids)
+    return [ws.load(i) for i in ids]
+
+
+class NavRobot:
+    """One training robot: a simulator per world it visits and its episode state."""
+
+    def __init__(self, cfg: WorldsConfig, worlds: list[World], rng: np.random.Generator,
+                 robot: RobotSpec, lidar: LidarSpec, control_rate: float, max_steps: int):
+        if not worlds:
+            raise ValueError("NavRobot needs at least one world")
+        self.cfg, self.worlds, self.rng = cfg, worlds, rng
+        self.robot, self.lidar = robot, lidar
+        period = 1.0 / (control_rate * P.PHYSICS_DT)
+        if abs(period - round(period)) > 1e-6:
+            raise ValueError(f"control_rate {control_rate} Hz is not a whole number of {P.PHYSICS_DT} s steps")
+        self.period = int(round(period))
+        self.max_steps = int(max_steps)
+        self._sims: dict[str, Simulator] = {}
+        self.world: World | None = None
+
+    def _sim(self, world: World) -> Simulator:
+        sim = self._sims.get(world.name)
+        if sim is None:
+            sim = Simulator(world, robot=self.robot, lidar=self.lidar, seed=0)
+            self._sims[world.name] = sim
+        return sim
+
+    def reset(self) -> None:
+        cfg, rng = self.cfg, self.rng
+        world = self.worlds[int(rng.integers(len(self.worlds)))]
+        sim = self._sim(world)
+        self.from_start = True
+        placed = False
+        path = world.path_centers()
+        if rng.random() >= cfg.start_prob and len(path) >= 3:
+            k_max = max(1, int(cfg.path_frac * (len(path) - 1)))
+            for _ in range(20):
+                k = int(rng.integers(0, k_max))
+                d = path[k + 1] - path[k]
+                yaw = math.atan2(d[1], d[0]) + rng.uniform(-cfg.yaw_noise, cfg.yaw_noise)
+                try:
+                    sim.reset((float(path[k][0]), float(path[k][1]), yaw))
+                except SimError:
+                    continue
+                if sim.clearance() >= 0.02:
+                    placed, self.from_start = True, False
+                    break
+        if not placed:
+            sim.reset(world.start)
+        self.world, self.sim = world, sim
+        self.goal = np.array(world.goal, dtype=np.float64)
+        self.vmax = float(cfg.speeds[int(rng.integers(len(cfg.speeds)))])
+        self.steps = 0
+        self.dist = self.goal_dist()
+        self.scan = sim.scan()
+
+    def goal_dist(self) -> float:
+        p = self.sim.pose
+        return math.hypot(self.goal[0] - p[0], self.goal[1] - p[1])
+
+    def goal_robot(self) -> np.ndarray:
+        x, y, yaw = self.sim.pose
+        dx, dy = self.goal[0] - x, self.goal[1] - y
+        c, s = math.cos(yaw), math.sin(yaw)
+        return np.array([c * dx + s * dy, -s * dx + c * dy])
+
+    def step(self, v: float, w: float) -> tuple[bool, bool, float]:
+        """Hold (v, w) for one control period -> (crashed, reached, progress m)."""
+        sim = self.sim
+        sim.command(float(np.clip(v, -self.vmax, self.vmax)), float(w))
+        crashed = reached = False
+        gx, gy, r2 = self.goal[0], self.goal[1], P.SUCCESS_RADIUS ** 2
+        for _ in range(self.period):
+            if sim.step():
+                crashed = True
+                break
+            p = sim.pose
+            if (p[0] - gx) ** 2 + (p[1] - gy) ** 2 <= r2:
+                reached = True
+                break
+        self.scan = sim.scan()
+        d_prev, self.dist = self.dist, self.goal_dist()
+        self.steps += 1
+        return crashed, reached, d_prev - self.dist
+
+    @property
+    def truncated(self) -> bool:
+        return self.steps >= self.max_steps
