@@ -48,21 +48,20 @@ class MoveBaseConfig(PlannerConfig):
 
     def validate(self) -> None:
         super().validate()
-        name = type(self).__name__
         pos = ("control_rate", "resolution", "obstacle_range", "raytrace_range", "cost_scaling",
                "local_size", "global_size", "plan_horizon")
         for f in pos:
             v = getattr(self, f)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise ValueError(f"{name}.{f} must be a positive number, got {v!r}")
+                raise ValueError(f"{f} must be a positive number, got {v!r}")
         for f in ("planner_rate", "blocked_replan_period", "plan_margin", "footprint_padding", "inflation_radius"):
             v = getattr(self, f)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
-                raise ValueError(f"{name}.{f} must be a number >= 0, got {v!r}")
+                raise ValueError(f"{f} must be a number >= 0, got {v!r}")
         if self.footprint not in FOOTPRINTS:
-            raise ValueError(f"{name}.footprint: unknown preset {self.footprint!r}; valid: {sorted(FOOTPRINTS)}")
+            raise ValueError(f"footprint: unknown preset {self.footprint!r}; valid: {sorted(FOOTPRINTS)}")
         if self.local_size < 4 * self.resolution:
-            raise ValueError(f"{name}.local_size {self.local_size} m is too small for cells of {self.resolution} m")
+            raise ValueError(f"local_size {self.local_size} m is too small for cells of {self.resolution} m")
 
 
 def padded_corners(cfg: MoveBaseConfig) -> np.ndarray:
@@ -124,7 +123,7 @@ class MoveBase:
         self.local: Costmap | None = None
         self.global_: Costmap | None = None
         self.navfn: NavFn | None = None
-        self.plan: np.ndarray | None = None  # world (k, 2), robot first, goal last
+        self.plan: np.ndarray | None = None  # world (k, 2), robot first, goal last, <= 1 cell apart
         self.plan_ok = False  # whether self.plan came from navfn (else straight-line stand-in)
         self.n_plans = 0
         self.n_plan_failures = 0
@@ -175,10 +174,10 @@ class MoveBase:
         if path is None:
             self.n_plan_failures += 1
             if self.plan is None:
-                self.plan = np.vstack([pose[:2], self.goal])
+                self.plan = densify(np.vstack([pose[:2], self.goal]), self.cfg.resolution)
                 self.plan_ok = False
             return False
-        self.plan = path
+        self.plan = densify(path, self.cfg.resolution)  # consecutive points <= one cell apart
         self.plan_ok = True
         return True
 
@@ -196,7 +195,7 @@ class MoveBase:
 
     def plan_blocked(self, pose: np.ndarray) -> bool:
         """Whether the plan within the local map crosses an inscribed or lethal local cell."""
-        pts = densify(self.local_plan(pose, horizon=self.cfg.local_size / 2), self.cfg.resolution)
+        pts = self.local_plan(pose, horizon=self.cfg.local_size / 2)
         ix, iy = self.local.world_to_map(pts[:, 0], pts[:, 1])
         ok = self.local.in_map(ix, iy)
         if not np.any(ok):

@@ -40,7 +40,7 @@ import numpy as np
 from numba import njit
 
 from barn_eval.api import EpisodeContext, Observation, Planner
-from planners._movebase import F, MoveBase, MoveBaseConfig, densify
+from planners._movebase import F, MoveBase, MoveBaseConfig
 
 
 @dataclass(frozen=True)
@@ -69,25 +69,24 @@ class DWAConfig(MoveBaseConfig):
 
     def validate(self) -> None:
         super().validate()
-        name = type(self).__name__
         for f in ("max_vel_x", "max_vel_theta", "acc_lim_x", "acc_lim_theta", "sim_time", "sim_granularity",
                   "angular_sim_granularity"):
             v = getattr(self, f)
             if not (math.isfinite(v) and v > 0):
-                raise ValueError(f"{name}.{f} must be positive, got {v!r}")
+                raise ValueError(f"{f} must be positive, got {v!r}")
         for f in ("min_vel_x", "min_in_place_vel_theta", "pdist_scale", "gdist_scale", "occdist_scale",
                   "heading_lookahead", "escape_reset_dist", "escape_reset_theta", "oscillation_reset_dist"):
             v = getattr(self, f)
             if not (math.isfinite(v) and v >= 0):
-                raise ValueError(f"{name}.{f} must be >= 0, got {v!r}")
+                raise ValueError(f"{f} must be >= 0, got {v!r}")
         if self.min_vel_x > self.max_vel_x:
-            raise ValueError(f"{name}: min_vel_x {self.min_vel_x} exceeds max_vel_x {self.max_vel_x}")
+            raise ValueError(f"min_vel_x {self.min_vel_x} exceeds max_vel_x {self.max_vel_x}")
         if self.vx_samples < 1:
-            raise ValueError(f"{name}.vx_samples must be >= 1, got {self.vx_samples}")
+            raise ValueError(f"vx_samples must be >= 1, got {self.vx_samples}")
         if self.vtheta_samples < 2:
-            raise ValueError(f"{name}.vtheta_samples must be >= 2, got {self.vtheta_samples}")
+            raise ValueError(f"vtheta_samples must be >= 2, got {self.vtheta_samples}")
         if not (math.isfinite(self.escape_vel) and self.escape_vel <= 0):
-            raise ValueError(f"{name}.escape_vel must be <= 0 (a backup speed), got {self.escape_vel!r}")
+            raise ValueError(f"escape_vel must be <= 0 (a backup speed), got {self.escape_vel!r}")
 
 
 # ----------------------------------------------------------------------------
@@ -335,7 +334,7 @@ class DWAPlanner(Planner):
             self._pdist = np.empty(lc.cost.shape, dtype=np.float64)
             self._gdist = np.empty(lc.cost.shape, dtype=np.float64)
             self._queue = np.empty(lc.nx * lc.ny, dtype=np.int64)
-        plan = densify(self.mb.local_plan(pose), self.config.resolution)
+        plan = self.mb.local_plan(pose)  # already densified to one cell
         ix, iy = lc.world_to_map(plan[:, 0], plan[:, 1])
         inside = lc.in_map(ix, iy)
         # setTargetCells: plan cells in the map, until the plan leaves the map

@@ -85,21 +85,20 @@ class EBandConfig(MoveBaseConfig):
 
     def validate(self) -> None:
         super().validate()
-        name = type(self).__name__
         for f in ("min_relative_overlap", "costmap_weight", "max_vel_lin", "max_vel_th", "k_prop",
                   "bubble_velocity_multiplier", "rotation_threshold_multiplier", "tiny_bubble_expansion"):
             v = getattr(self, f)
             if not (math.isfinite(v) and v > 0):
-                raise ValueError(f"{name}.{f} must be positive, got {v!r}")
+                raise ValueError(f"{f} must be positive, got {v!r}")
         for f in ("tiny_bubble_distance", "internal_force_gain", "external_force_gain",
                   "equilibrium_relative_overshoot", "significant_force", "min_vel_lin", "slow_down_distance"):
             v = getattr(self, f)
             if not (math.isfinite(v) and v >= 0):
-                raise ValueError(f"{name}.{f} must be >= 0, got {v!r}")
+                raise ValueError(f"{f} must be >= 0, got {v!r}")
         if self.num_iterations < 0 or self.equilibrium_max_recursion_depth < 0:
-            raise ValueError(f"{name}: num_iterations and equilibrium_max_recursion_depth must be >= 0")
+            raise ValueError("num_iterations and equilibrium_max_recursion_depth must be >= 0")
         if self.max_bubbles < 8:
-            raise ValueError(f"{name}.max_bubbles must be >= 8, got {self.max_bubbles}")
+            raise ValueError(f"max_bubbles must be >= 8, got {self.max_bubbles}")
 
 
 # ----------------------------------------------------------------------------

@@ -3,7 +3,9 @@
 Exactly two values differ from :mod:`planners.dwa`: ``max_vel_x`` 0.5 -> 1.0
 and ``vx_samples`` 6 -> 12. The linear speed is still capped at the run's
 maximal speed, so at 0.5 m/s what remains different is the denser sampling of
-the velocity window.
+the velocity window (with ``use_run_speed``, inherited from DWA, the linear
+limit is the run's speed; ``use_run_speed=false`` gives min(1.0, run speed),
+the same at the benchmark's 0.5 and 1.0 m/s).
 """
 
 from __future__ import annotations
@@ -17,7 +19,6 @@ from planners.dwa import DWAConfig, DWAPlanner
 @dataclass(frozen=True)
 class FastDWAConfig(DWAConfig):
     max_vel_x: float = F(1.0, "m/s, forward speed limit (capped at the run's maximal speed)")
-    use_run_speed: bool = F(False, "use the run's maximal speed as max_vel_x instead of min(max_vel_x, run speed)")
     vx_samples: int = F(12, "number of linear velocity samples")
 
 

@@ -1,0 +1,180 @@
+"""``barn-eval planners`` (list every planner) and ``barn-eval run`` (one episode, its verdict, a picture).
+
+    barn-eval planners [--json]
+    barn-eval run --planner NAME --world SET:ID --speed 0.5 [--seed S] [--png out.png]
+                  [--planner-config file.toml] [--set key=value ...] [--lidar paper|ust10] [--json]
+
+The planner config is built strictly (unknown keys and bad values are errors
+naming the valid keys): first the TOML file (flat ``key = value`` lines, or a
+``[NAME]`` table for the planner), then each ``--set`` on top.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+
+from barn_eval import registry
+from barn_eval.config import ConfigError, load_toml, parse_overrides
+
+
+class UserError(ValueError):
+    """Bad command-line input (the message says what to write instead)."""
+
+
+# ----------------------------------------------------------------------------
+# barn-eval planners
+# ----------------------------------------------------------------------------
+def _fmt_default(v) -> str:
+    if isinstance(v, float):
+        return f"{v:g}"
+    return repr(v) if isinstance(v, str) else str(v)
+
+
+def cmd_planners(args) -> int:
+    rows = registry.describe()
+    if args.json:
+        out = []
+        for r in rows:
+            r = dict(r)
+            if "fields" in r:
+                r["fields"] = [{"name": n, "type": t, "default": d, "help": h} for n, t, d, h in r["fields"]]
+            out.append(r)
+        print(json.dumps(out, indent=1, default=str))
+        return 0
+    for r in rows:
+        if not r["ok"]:
+            print(f"{r['name']}  BROKEN ({r['source']}, {r['target']}): {r['error']}")
+            print()
+            continue
+        print(f"{r['name']}  control {r['control_rate_hz']:g} Hz, global path: "
+              f"{'yes' if r['uses_global_path'] else 'no'}, learned: {'yes' if r['learned'] else 'no'}"
+              f"  [{r['source']}, {r['target']}]")
+        for name, tp, default, help_ in r["fields"]:
+            text = f"    {name} ({tp}) = {_fmt_default(default)}"
+            print(f"{text:<52s} {help_}" if help_ else text)
+        print()
+    return 0
+
+
+# ----------------------------------------------------------------------------
+# barn-eval run
+# ----------------------------------------------------------------------------
+def planner_overrides(name: str, config_file: str | None, sets: list[str] | None) -> dict:
+    """The config dict of ``name`` from a TOML file and ``--set`` items (typed later by config.build)."""
+    values: dict = {}
+    if config_file:
+        data = load_toml(config_file)
+        if isinstance(data.get(name), dict):
+            data = data[name]
+        nested = [k for k, v in data.items() if isinstance(v, dict)]
+        if nested:
+            raise ConfigError(f"{config_file}: table(s) {nested} are not config fields of {name!r}; "
+                              f"write flat 'key = value' lines or one [{name}] table")
+        values.update(data)
+    values.update(parse_overrides(sets))
+    return values
+
+
+def _speed(s: str) -> float:
+    try:
+        v = float(s)
+    except ValueError:
+        raise UserError(f"--speed {s!r} is not a number of m/s (e.g. 0.5 or 1.0)") from None
+    if not (math.isfinite(v) and v > 0):
+        raise UserError(f"--speed must be a positive number of m/s, got {s}")
+    return v
+
+
+def load_one_world(ref: str):
+    from barn_eval.world import WorldError, parse_world_ref, resolve_world_set
+
+    set_name, ids = parse_world_ref(ref)
+    if ids is None or len(ids) != 1:
+        raise WorldError(f"--world {ref!r} must name one world, as SET:ID (e.g. barn300:17)")
+    return resolve_world_set(set_name).load(ids[0])
+
+
+def draw_episode_png(world, result, path: str, title: str) -> None:
+    """The world, the driven trajectory and the verdict, as a PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from barn_eval.render import draw_trajectory, draw_world
+
+    fig, ax = plt.subplots(figsize=(5, 8))
+    try:
+        draw_world(ax, world, title=title)
+        xy = result.trajectory.pose[:, :2]
+        if len(xy):
+            draw_trajectory(ax, xy, label=result.status.value, color="#ff8f00")
+            ax.plot(xy[-1, 0], xy[-1, 1], "o", color="#ff8f00", ms=4, zorder=6)
+            ax.legend(loc="lower right", fontsize=8)
+        fig.savefig(path, dpi=120, bbox_inches="tight")
+    finally:
+        plt.close(fig)
+
+
+def cmd_run(args) -> int:
+    from barn_eval.episode import EpisodeOptions, run_episode
+    from barn_eval.specs import lidar_preset
+
+    speed = _speed(args.speed)
+    if args.seed is not None and args.seed < 0:
+        raise UserError(f"--seed must be >= 0, got {args.seed}")
+    seed = 0 if args.seed is None else args.seed
+    lidar = lidar_preset(args.lidar)
+    overrides = planner_overrides(args.planner, args.planner_config, args.set)
+    planner = registry.make(args.planner, overrides)  # KeyError lists valid names, ConfigError the keys
+    world = load_one_world(args.world)
+    opts = EpisodeOptions(lidar=lidar, record_trajectory=True)
+    result = run_episode(world, planner, max_speed=speed, seed=seed, options=opts)
+    out = {
+        "planner": args.planner,
+        "world": world.name,
+        "speed": speed,
+        "seed": seed,
+        "lidar": args.lidar,
+        "status": result.status.value,
+        "time_s": round(result.time_s, 3),
+        "distance_m": round(result.distance_m, 3),
+        "min_clearance_m": round(result.min_clearance_m, 4),
+        "planner_ms_mean": round(result.planner_ms_mean, 4),
+        "error": result.error,
+    }
+    if args.json:
+        print(json.dumps(out))
+    else:
+        line = (f"{world.name}  {args.planner} @ {speed:g} m/s (seed {seed}, lidar {args.lidar}): "
+                f"{result.status.value.upper()} after {result.time_s:.2f} s, {result.distance_m:.2f} m driven, "
+                f"min clearance {result.min_clearance_m:.3f} m, act {result.planner_ms_mean:.2f} ms mean")
+        print(line)
+        if result.error:
+            print(f"  error: {result.error}")
+    if args.png:
+        draw_episode_png(world, result, args.png,
+                         f"{world.name}: {args.planner} @ {speed:g} m/s -> {result.status.value}")
+        if not args.json:
+            print(f"  wrote {args.png}", file=sys.stderr)
+    return 0
+
+
+def add_commands(subparsers) -> None:
+    p = subparsers.add_parser("planners", help="list every planner: rate, global path, learned, config fields")
+    p.add_argument("--json", action="store_true", help="print a JSON list")
+    p.set_defaults(func=cmd_planners)
+
+    r = subparsers.add_parser("run", help="run one episode of a planner in one world and print the verdict")
+    r.add_argument("--planner", required=True, help="planner name (see 'barn-eval planners')")
+    r.add_argument("--world", required=True, help="one world as SET:ID, e.g. barn300:17 or barn_real_sample:1")
+    r.add_argument("--speed", required=True, help="maximal linear speed of the run, m/s (0.5 or 1.0 in the paper)")
+    r.add_argument("--seed", type=int, default=None, help="episode seed (default 0)")
+    r.add_argument("--png", default=None, help="draw the trajectory on the map into this PNG file")
+    r.add_argument("--planner-config", default=None, help="TOML file of planner config fields")
+    r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override one config field")
+    r.add_argument("--lidar", default="paper", choices=["paper", "ust10"], help="LiDAR preset")
+    r.add_argument("--json", action="store_true", help="print the verdict as one JSON object")
+    r.set_defaults(func=cmd_run)
