@@ -9,13 +9,18 @@ the east arm until the robot is in the junction. SRob1, a 0.6 x 0.4 m rectangle
 y = 7 at a constant 1.7 m/s, through the junction, to the west end.
 
 Timing ("guaranteed to encounter SRob0 at the corner"): each planner first runs
-the static corner (no SRob1); the time t* its centre first crosses y =
-``meet_y`` (it enters the junction) calibrates SRob1 so it reaches the junction
-centre x = 0 at t* + offset, for each offset in ``offsets``. The collision rate
-of a planner is over those runs. The change-rate trace is the static run's
-per-control-step v_c (barn_eval.change_rate, recorded by the episode loop);
-"through the corner" = the control steps with the robot centre within
-``corner_radius`` of the corner (1, 6).
+the static corner (no SRob1). Its path there fixes SRob1's lane: the height y*
+at which the robot's centre passes x = ``lane_x`` in the east arm (its own
+lane after the turn); and its timing: SRob1 crosses the junction centre x = 0
+at t* + offset, t* the moment the robot's centre first reached y = ``meet_y``
+(entering the junction), for each offset in ``offsets``. So SRob1 sweeps the
+corner along the robot's own lane just as the robot turns in: a planner that
+drove its static path unchanged meets it at the corner; one that slows down or
+keeps a wide view has room to let it pass. The collision rate of a planner is
+over those runs. The change-rate trace is the static run's per-control-step
+v_c (barn_eval.change_rate, recorded by the episode loop); "through the
+corner" = the control steps with the robot centre within ``corner_radius`` of
+the corner (1, 6).
 
     python -m planners.drl_nsuo.corner --planners drl_nsuo ipaprec --speed 0.5 --out DIR
 """
@@ -37,7 +42,6 @@ from barn_eval.world import World
 
 WALL = 0.1  # m, wall thickness
 CORNER = (1.0, 6.0)  # the closed corner the robot turns round
-JUNCTION_X = 0.0  # m, x where SRob1 crosses the robot's corridor
 
 
 @dataclass(frozen=True)
@@ -45,11 +49,13 @@ class CornerConfig:
     srob_speed: float = 1.7  # m/s, SRob1's constant speed (the paper's)
     srob_length: float = 0.6  # m, SRob1 along its travel
     srob_width: float = 0.4  # m
-    srob_lane_y: float = 7.0  # m, SRob1's lane (the horizontal corridor's centre line)
+    lane_margin: float = 0.05  # m, SRob1's lane keeps this far from the corridor walls
     srob_x_start_max: float = 9.5  # m, SRob1 waits at most this far east
     srob_x_end: float = -5.5  # m, SRob1's last waypoint
-    meet_y: float = 6.0  # m, the calibration time t* is when the robot centre first reaches this y
-    offsets: tuple = (-1.0, -0.5, 0.0, 0.5, 1.0)  # s, SRob1 reaches x = 0 at t* + offset
+    meet_y: float = 6.0  # m, t* is when the static run's robot centre first reaches this y
+    lane_x: float = 1.5  # m, SRob1's lane is the static run's y where the robot passes this x
+    meet_x: float = 0.0  # m, SRob1's centre crosses this x (the junction centre) at t* + offset
+    offsets: tuple = tuple(np.round(np.arange(-1.0, 1.51, 0.25), 2).tolist())  # s, 11 timings
     corner_radius: float = 1.5  # m, "through the corner": robot centre within this of CORNER
     seed: int = 0  # episode seed
 
@@ -77,22 +83,24 @@ def corner_world() -> World:
                  params={"kind": "corner", "corner": list(CORNER)})
 
 
-def srob1(cfg: CornerConfig, arrive_t: float) -> MovingObstacle:
-    """SRob1 timed to reach the junction (x = 0) at ``arrive_t`` seconds."""
+def srob1(cfg: CornerConfig, arrive_t: float, meet_x: float, lane_y: float) -> MovingObstacle:
+    """SRob1 driving west along y = lane_y, its centre at (meet_x, lane_y) at ``arrive_t`` s."""
+    half = 0.5 * cfg.srob_width + WALL / 2 + cfg.lane_margin
+    lane_y = min(max(lane_y, 6.0 + half), 8.0 - half)
     arrive_t = max(arrive_t, 0.0)
-    x0 = min(cfg.srob_x_start_max, JUNCTION_X + cfg.srob_speed * arrive_t)
-    start_time = arrive_t - (x0 - JUNCTION_X) / cfg.srob_speed
+    x0 = min(cfg.srob_x_start_max, meet_x + cfg.srob_speed * arrive_t)
+    start_time = arrive_t - (x0 - meet_x) / cfg.srob_speed
     return MovingObstacle(
-        waypoints=((x0, cfg.srob_lane_y), (cfg.srob_x_end, cfg.srob_lane_y)),
+        waypoints=((x0, lane_y), (cfg.srob_x_end, lane_y)),
         speed=cfg.srob_speed, shape="rectangle", length=cfg.srob_length, width=cfg.srob_width,
         mode="once", start_time=max(0.0, start_time), name="SRob1")
 
 
-def crossing_time(result, y: float) -> float:
-    """First recorded time the robot centre reached ``y`` (nan if never)."""
+def first_pose(result, axis: int, value: float):
+    """(t, pose) of the first recorded pose with pose[axis] >= value (None if never)."""
     tr = result.trajectory
-    idx = np.nonzero(tr.pose[:, 1] >= y)[0]
-    return float(tr.t[idx[0]]) if len(idx) else float("nan")
+    idx = np.nonzero(tr.pose[:, axis] >= value)[0]
+    return (float(tr.t[idx[0]]), tr.pose[idx[0]]) if len(idx) else None
 
 
 def corner_rates(result, cfg: CornerConfig) -> np.ndarray:
@@ -104,19 +112,22 @@ def corner_rates(result, cfg: CornerConfig) -> np.ndarray:
     return result.change_rate[near]
 
 
-def run_corner(planner_name: str, speed: float, cfg: CornerConfig = CornerConfig()) -> dict:
+def run_corner(planner_name: str, speed: float, cfg: CornerConfig = CornerConfig(),
+               overrides: dict | None = None) -> dict:
     """Static calibration run, then one run per offset with SRob1; -> a summary dict with traces."""
     from barn_eval import registry
 
     world = corner_world()
-    planner = registry.make(planner_name)
+    planner = registry.make(planner_name, overrides)
     static = run_episode(world, planner, max_speed=speed, seed=cfg.seed)
-    t_star = crossing_time(static, cfg.meet_y)
+    entered = first_pose(static, 1, cfg.meet_y)
+    turned = first_pose(static, 0, cfg.lane_x)
+    t_star = entered[0] if entered else static.time_s  # never entered: time it to the episode's end
+    y_star = float(turned[1][1]) if turned else 7.0  # never turned: the corridor's centre line
     rates = corner_rates(static, cfg)
     runs = []
     for off in cfg.offsets:
-        base = t_star if math.isfinite(t_star) else 0.0
-        mob = srob1(cfg, base + off)
+        mob = srob1(cfg, t_star + off, cfg.meet_x, y_star)
         res = run_episode(world, planner, max_speed=speed, seed=cfg.seed,
                           options=EpisodeOptions(moving=(mob,)))
         runs.append({"offset_s": off, "status": res.status.value, "time_s": res.time_s,
@@ -126,7 +137,7 @@ def run_corner(planner_name: str, speed: float, cfg: CornerConfig = CornerConfig
     n_col = sum(r["status"] == "collision" for r in runs)
     return {
         "planner": planner_name, "speed": speed,
-        "static_status": static.status.value, "static_time_s": static.time_s, "t_star_s": t_star,
+        "static_status": static.status.value, "static_time_s": static.time_s, "t_star_s": t_star, "y_star_m": y_star,
         "corner_mean_change_rate": float(np.mean(rates)) if len(rates) else float("nan"),
         "corner_mean_abs_dev": float(np.mean(np.abs(rates - 1.0))) if len(rates) else float("nan"),
         "corner_max_change_rate": float(np.max(rates)) if len(rates) else float("nan"),
@@ -185,12 +196,16 @@ def main(argv=None) -> int:
     p.add_argument("--planners", nargs="+", default=["drl_nsuo", "ipaprec"])
     p.add_argument("--speed", type=float, nargs="+", default=[0.5, 1.0])
     p.add_argument("--out", default=None, help="folder for corner.json, corner_runs.csv, corner.png")
+    p.add_argument("--weights-dir", default=None,
+                   help="take drl_nsuo/ipaprec weights <name>.pt from this folder")
     a = p.parse_args(argv)
     cfg = CornerConfig()
     out = []
     for speed in a.speed:
         for name in a.planners:
-            sm = run_corner(name, speed, cfg)
+            ov = ({"weights": str(Path(a.weights_dir) / f"{name}.pt")}
+                  if a.weights_dir and name in ("drl_nsuo", "ipaprec") else None)
+            sm = run_corner(name, speed, cfg, ov)
             out.append(sm)
             print(f"{name:10s} {speed:.1f} m/s  static {sm['static_status']:9s} "
                   f"corner mean v_c {sm['corner_mean_change_rate']:.3f}  |v_c-1| "
