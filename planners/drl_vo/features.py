@@ -1,0 +1,69 @@
+"""What the DRL-VO-style agent perceives each step, shared by the planner and its trainer.
+
+A :class:`Perception` owns the episode's move_base machinery
+(planners._movebase.MoveBase: scan-built local and global costmaps and a navfn
+global plan, replanned at ``planner_rate``), the scan history and the
+velocity-obstacle heading, and turns one step's raw inputs into the flat
+observation of planners.drl_vo.obs.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from barn_eval.api import EpisodeContext, Observation
+from planners._movebase import MoveBase, MoveBaseConfig
+
+from .obs import (
+    DRLVOObsSpec,
+    ScanHistory,
+    assemble,
+    best_free_heading,
+    pure_pursuit,
+    sector_features,
+    tracks_in_robot_frame,
+    velocity_maps,
+)
+
+PLANNER_RATE = 0.5  # Hz, navfn replanning (move_base's planner_frequency; the classical planners use 1 Hz)
+BLOCKED_REPLAN_PERIOD = 1.0  # s, at most one extra replan per second when the plan crosses an inscribed cell
+PLAN_MARGIN = 2.0  # m, navfn searches the start-goal box grown by this (the whole map if it has no path)
+
+
+def movebase_config(control_rate: float) -> MoveBaseConfig:
+    """The costmaps of the BARN move_base (scan-built, 0.05 m, inflation 0.30 m); navfn at the rates above
+    (chosen so that training at 5 Hz spends less time in navfn than in the simulator)."""
+    return MoveBaseConfig(control_rate=control_rate, planner_rate=PLANNER_RATE,
+                          blocked_replan_period=BLOCKED_REPLAN_PERIOD, plan_margin=PLAN_MARGIN)
+
+
+@dataclass
+class Step:
+    obs: np.ndarray  # flat observation
+    subgoal: np.ndarray  # (2,) robot frame, m
+    d_theta: float  # rad, |best free heading| (robot heading = 0); pi when nothing is free
+    min_range: float  # m, nearest scan return
+
+
+class Perception:
+    def __init__(self, spec: DRLVOObsSpec, ctx: EpisodeContext, control_rate: float):
+        self.spec, self.ctx = spec, ctx
+        self.mb = MoveBase(movebase_config(control_rate), ctx)
+        self.history = ScanHistory(spec)
+
+    def step(self, obs: Observation) -> Step:
+        spec = self.spec
+        self.mb.update(obs)
+        pose = np.asarray(obs.pose, dtype=np.float64)
+        lidar = self.history.push(sector_features(spec, obs.ranges))
+        subgoal = pure_pursuit(self.mb.plan, pose, spec.lookahead)
+        maps = velocity_maps(spec, obs.tracks, pose)
+        x = assemble(spec, lidar, subgoal, obs.velocity, self.ctx.max_speed, maps)
+        goal_angle = math.atan2(subgoal[1], subgoal[0])
+        best = best_free_heading(goal_angle, tracks_in_robot_frame(obs.tracks, pose), self.ctx.max_speed)
+        d_theta = math.pi if math.isnan(best) else abs(best)
+        r = np.asarray(obs.ranges, dtype=np.float64)
+        return Step(x, subgoal, d_theta, float(np.min(r)) if len(r) else math.inf)

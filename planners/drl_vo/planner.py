@@ -1,0 +1,104 @@
+"""The DRLVOPlanner: the trained PPO policy's mean action at 5 Hz on the DRL-VO-style inputs.
+
+Each control step the Perception (planners.drl_vo.features) folds the scan into
+the costmaps, refreshes the navfn plan when due, picks the pure-pursuit
+sub-goal 2 m ahead and builds the observation (scan history sectors, velocity
+maps of the tracked moving obstacles, sub-goal, velocity); the policy's mean
+action maps to v in [0, vmax] (vmax = the run's maximal speed) and
+w in [-2, 2] rad/s.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import ClassVar
+
+import numpy as np
+
+from barn_eval.api import EpisodeContext, Observation, Planner, PlannerConfig, PlannerError
+from planners.e2e.planner import WeightsError, load_blob
+
+from .features import Perception
+from .obs import DRLVOObsSpec, action_to_command
+
+WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
+WEIGHTS_FORMAT = "barn-eval-drl-vo-weights-v1"  # also written by train.py
+REGEN = "python -m planners.drl_vo.train"
+
+
+@dataclass(frozen=True)
+class DRLVOConfig(PlannerConfig):
+    control_rate: float = 5.0  # Hz, the rate the policy was trained at (DRL-VO: 20 Hz)
+    weights: str = ""  # path of the .pt weights file; "" = the shipped weights/drl_vo.pt
+
+    def validate(self) -> None:
+        if not (math.isfinite(self.control_rate) and self.control_rate > 0):
+            raise ValueError(f"DRLVOConfig.control_rate must be a positive number of Hz, got {self.control_rate!r}")
+
+
+class DRLVOPlanner(Planner):
+    """DRL-VO-style PPO local planner following a navfn global path."""
+
+    name: ClassVar[str] = "drl_vo"
+    Config: ClassVar[type[PlannerConfig]] = DRLVOConfig
+    uses_global_path: ClassVar[bool] = True
+    learned: ClassVar[bool] = True
+    wants_tracks: ClassVar[bool] = True
+    default_control_rate: ClassVar[float] = 5.0
+
+    def __init__(self, config: DRLVOConfig | None = None):
+        super().__init__(config)
+        self.weights_path = Path(self.config.weights) if self.config.weights else WEIGHTS_DIR / "drl_vo.pt"
+        if not self.weights_path.is_file():
+            raise WeightsError(f"{self.weights_path}: no such weights file; regenerate it with '{REGEN}'")
+        self._model = None
+        self._blob = None
+
+    def _load(self) -> None:
+        import torch
+
+        from .network import ActorCritic, DRLVONetSpec
+
+        blob = load_blob(self.weights_path, WEIGHTS_FORMAT, ("model", "net", "obs", "control_rate"), REGEN)
+        try:
+            spec = DRLVOObsSpec(**blob["obs"])
+            model = ActorCritic(spec, DRLVONetSpec(**blob["net"]))
+            model.load_state_dict(blob["model"])
+        except (TypeError, ValueError, RuntimeError, KeyError) as e:
+            raise WeightsError(f"{self.weights_path}: weights do not fit the DRL-VO network "
+                               f"({(str(e).splitlines() or [''])[0][:160]}); regenerate it with '{REGEN}'") from None
+        trained = float(blob["control_rate"])
+        if abs(trained - self.control_rate) > 1e-9:
+            raise WeightsError(f"{self.weights_path}: trained at {trained:g} Hz, configured control_rate "
+                               f"{self.control_rate:g} Hz; set control_rate={trained:g}")
+        model.eval()
+        torch.set_num_threads(1)
+        self._torch, self._model, self._spec, self._blob = torch, model, spec, blob
+
+    def reset(self, ctx: EpisodeContext) -> None:
+        super().reset(ctx)
+        if self._model is None:
+            self._load()
+        self.perception = Perception(self._spec, ctx, self.control_rate)
+        self.last = None
+
+    def act(self, obs: Observation) -> tuple[float, float]:
+        try:
+            st = self.perception.step(obs)
+        except ValueError as e:
+            raise PlannerError(f"{self.name}: {e}") from None
+        self.last = st
+        with self._torch.no_grad():
+            a = self._model.mean(self._torch.from_numpy(st.obs)[None])[0].numpy().astype(np.float64)
+        if not np.all(np.isfinite(a)):
+            raise PlannerError(f"{self.name}: the network produced a non-finite action {a}")
+        v, w = action_to_command(a, self.ctx.max_speed, self._spec.w_max)
+        return v, float(np.clip(w, -self.ctx.robot.max_w, self.ctx.robot.max_w))
+
+    def info(self) -> dict:
+        if self._blob is None:
+            return {"weights": str(self.weights_path)}
+        return {"weights": str(self.weights_path), "meta": json.loads(self._blob.get("meta", "{}"))}
