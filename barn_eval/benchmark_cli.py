@@ -44,6 +44,9 @@ def add_commands(sub) -> None:
     b.add_argument("--ray-address", default=None,
                    help="Ray cluster to join (default: $RAY_ADDRESS, else a local Ray with --workers CPUs)")
     b.add_argument("--resume", action="store_true", help="continue the benchmark in DIR, running only missing episodes")
+    b.add_argument("--retry-errors", action="store_true",
+                   help="with --resume: run again the episodes that ended in status error (e.g. a planner "
+                   "whose weights were missing then)")
     b.add_argument("--lidar", default="paper", help="LiDAR preset: paper (1080 beams) or ust10 (default: paper)")
     b.add_argument("--clock", choices=[c.value for c in P.ClockStart], default=P.DEFAULT_CLOCK_START.value,
                    help="when the episode clock starts: zero, or moved (the challenge's 0.1 m rule)")
@@ -109,7 +112,7 @@ def cmd_benchmark(args) -> int:
     lidar_preset(cfg.lidar)  # unknown preset -> KeyError naming the valid ones
     s = run_benchmark(cfg, args.out, resume=args.resume, workers=args.workers, executor=args.executor,
                       ray_address=args.ray_address, episode_wall_s=args.episode_wall_limit,
-                      progress=not args.quiet)
+                      progress=not args.quiet, retry_errors=args.retry_errors)
     rate = s.ran / s.wall_s if s.wall_s > 0 else float("nan")
     counts = ", ".join(f"{k} {v}" for k, v in s.status_counts.items())
     print(f"benchmark: {s.total} episodes in {s.out} ({s.ran} run now, {s.resumed_from} already there) "

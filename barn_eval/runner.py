@@ -315,7 +315,9 @@ def package_versions() -> dict[str, str]:
 
 
 def planner_metadata(names: Sequence[str], cfg: BenchmarkConfig) -> dict[str, dict]:
-    """Per planner: its class attributes and full resolved config (or the import error)."""
+    """Per planner: its class attributes, full resolved config, and whether it can be constructed
+    (a planner that fails to import or load, e.g. missing weights, is recorded with the error: its
+    episodes become error rows and the run goes on). Bad ``--set`` overrides raise ConfigError."""
     from barn_eval import registry
     from barn_eval.config import build
 
@@ -323,26 +325,32 @@ def planner_metadata(names: Sequence[str], cfg: BenchmarkConfig) -> dict[str, di
     for name in names:
         try:
             cls = registry.get(name)
-            config = build(cls.Config, cfg.overrides_for(name))
-            meta[name] = {
-                "ok": True,
-                "target": registry.entries()[name].target,
-                "learned": bool(cls.learned),
-                "uses_global_path": bool(cls.uses_global_path),
-                "config": _jsonable(dataclasses.asdict(config)),
-            }
-        except KeyError:
-            raise
-        except Exception as e:  # a broken planner becomes error rows, the run goes on
-            meta[name] = {"ok": False, "error": _one_line(f"{type(e).__name__}: {e}")}
+        except Exception as e:
+            meta[name] = {"ok": False, "config": None, "error": _one_line(f"{type(e).__name__}: {e}")}
+            continue
+        config = build(cls.Config, cfg.overrides_for(name))
+        entry = {
+            "ok": True,
+            "target": registry.entries()[name].target,
+            "learned": bool(cls.learned),
+            "uses_global_path": bool(cls.uses_global_path),
+            "config": _jsonable(dataclasses.asdict(config)),
+        }
+        try:
+            cls(config).close()
+        except Exception as e:
+            entry.update(ok=False, error=_one_line(f"{type(e).__name__}: {e}"))
+        meta[name] = entry
     return meta
 
 
-def _comparable(run_meta: dict) -> dict:
-    """The parts of run.json that must match for a resume."""
+def _comparable(run_meta: dict, skip: Sequence[str] = ()) -> dict:
+    """The parts of run.json that must match for a resume (planners in ``skip`` not compared)."""
+    planners = {n: m for n, m in run_meta["planners"].items() if n not in skip}
     return {
         "config": run_meta["config"],
-        "planner_configs": {n: m.get("config") for n, m in run_meta["planners"].items()},
+        "planner_configs": {n: m.get("config") for n, m in planners.items()},
+        "planner_loaded": {n: bool(m.get("ok")) for n, m in planners.items()},
         "world_set_hash": run_meta["world_set"]["hash"],
         "metric_version": run_meta["metric_version"],
     }
@@ -779,8 +787,13 @@ def resolve_config(cfg: BenchmarkConfig) -> tuple[BenchmarkConfig, WorldSet]:
 
 def run_benchmark(cfg: BenchmarkConfig, out: str | os.PathLike, *, resume: bool = False, workers: int | None = None,
                   executor: str = "local", ray_address: str | None = None, episode_wall_s: float = 900.0,
-                  episode_fn: str = DEFAULT_EPISODE_FN, progress: bool = True, stream=None) -> RunSummary:
-    """Run (or continue) the benchmark ``cfg`` into folder ``out``."""
+                  episode_fn: str = DEFAULT_EPISODE_FN, progress: bool = True, stream=None,
+                  retry_errors: bool = False) -> RunSummary:
+    """Run (or continue) the benchmark ``cfg`` into folder ``out``.
+
+    With ``resume``, only episodes missing from ``out/episodes.csv`` run; with ``retry_errors`` as
+    well, episodes that ended in status ``error`` are run again (e.g. after a planner's weights
+    were trained)."""
     from barn_eval import registry
 
     t0 = time.monotonic()
@@ -820,14 +833,24 @@ def run_benchmark(cfg: BenchmarkConfig, out: str | os.PathLike, *, resume: bool 
         if not run_path.exists():
             raise BenchmarkError(f"{out}: {EPISODES_NAME} without {RUN_JSON_NAME}; cannot check its configuration")
         old = json.loads(run_path.read_text())
-        diff = _differences(_comparable(old), _comparable(meta))
+        changed = [n for n in meta["planners"]
+                   if bool(old["planners"].get(n, {}).get("ok")) != bool(meta["planners"][n].get("ok"))]
+        diff = _differences(_comparable(old, changed if retry_errors else ()),
+                            _comparable(meta, changed if retry_errors else ()))
         if diff:
+            hint = (" (a planner that failed to load there loads now: pass --retry-errors to re-run its "
+                    "error episodes)" if any(d.startswith("planner_loaded.") for d in diff) else "")
             raise BenchmarkError(
-                f"{out} holds a benchmark of another configuration ({'; '.join(diff)}); "
+                f"{out} holds a benchmark of another configuration ({'; '.join(diff)}){hint}; "
                 f"use another --out, or the same options to resume it"
             )
         history = old.get("history", [])
         existing = read_episode_file(ep_path, repair=True) if ep_path.exists() else []
+        if retry_errors:
+            kept = [r for r in existing if r["status"] != "error"]
+            if len(kept) != len(existing):
+                write_episode_file(ep_path, kept)  # atomic: a kill now loses nothing but the errors
+            existing = kept
     out.mkdir(parents=True, exist_ok=True)
 
     keys = episode_keys(cfg, ws.name)

@@ -96,10 +96,21 @@ class BrokenImportPlanner(GoodPlanner):
         raise ImportError("fake_broken needs a module that is not installed")
 
 
+class WeightsPlanner(GoodPlanner):
+    """Loads only when its 'weights' exist (here: FAKE_WEIGHTS=1), like a learned planner before training."""
+
+    name = "fake_weights"
+
+    def __init__(self, config=None):
+        if os.environ.get("FAKE_WEIGHTS") != "1":
+            raise FileNotFoundError("no weights for fake_weights; train it first")
+        super().__init__(config)
+
+
 FAKES = {
     "fake_good": GoodPlanner, "fake_bad": BadPlanner, "fake_raising": RaisingPlanner,
     "fake_nan": NaNPlanner, "fake_sleepy": SleepyPlanner, "fake_stuck": StuckPlanner,
-    "fake_dying": DyingPlanner, "fake_broken": BrokenImportPlanner,
+    "fake_dying": DyingPlanner, "fake_broken": BrokenImportPlanner, "fake_weights": WeightsPlanner,
 }
 
 

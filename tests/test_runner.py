@@ -267,3 +267,20 @@ def test_a_world_without_reference_path_is_refused(tmp_path):
     cfg = BenchmarkConfig(world_set=str(ws.root), worlds=(0,), planners=("fake_good",), runs=1)
     with pytest.raises(BenchmarkError, match="world 0 of set 'nopath' has no reference path"):
         run_benchmark(cfg, tmp_path / "o", episode_fn=FAKE, progress=False)
+
+
+def test_retry_errors_reruns_a_planner_that_loads_now(tmp_path, tiny, monkeypatch):
+    cfg = _cfg(tiny, planners=("fake_good", "fake_weights"), runs=1)
+    monkeypatch.delenv("FAKE_WEIGHTS", raising=False)
+    run_benchmark(cfg, tmp_path / "a", workers=2, episode_fn=FAKE, progress=False)
+    rows = _rows(tmp_path / "a")
+    assert {r["status"] for r in rows if r["planner"] == "fake_weights"} == {"error"}
+    assert "no weights for fake_weights" in rows[-1]["error"]
+    monkeypatch.setenv("FAKE_WEIGHTS", "1")
+    with pytest.raises(BenchmarkError, match=r"planner_loaded\.fake_weights: false there, true now.*--retry-errors"):
+        run_benchmark(cfg, tmp_path / "a", resume=True, workers=2, episode_fn=FAKE, progress=False)
+    s = run_benchmark(cfg, tmp_path / "a", resume=True, retry_errors=True, workers=2, episode_fn=FAKE,
+                      progress=False)
+    assert (s.resumed_from, s.ran) == (8, 8)
+    run_benchmark(cfg, tmp_path / "fresh", workers=2, episode_fn=FAKE, progress=False)
+    assert (tmp_path / "a" / "episodes.csv").read_bytes() == (tmp_path / "fresh" / "episodes.csv").read_bytes()
