@@ -35,7 +35,7 @@ worlds: $(STAMP)
 	$(BIN)/barn-eval worlds generate --seed 1 --out worlds/train --force
 
 benchmark: $(STAMP)
-	$(BIN)/barn-eval benchmark --protocol paper --out results/paper --resume
+	$(BIN)/barn-eval benchmark --protocol paper --out results/paper --resume --retry-errors
 	$(BIN)/barn-eval report results/paper --out results
 
 results: $(STAMP)

@@ -845,6 +845,10 @@ def run_benchmark(cfg: BenchmarkConfig, out: str | os.PathLike, *, resume: bool 
                 f"use another --out, or the same options to resume it"
             )
         history = old.get("history", [])
+        if old.get("git_commit") != meta["git_commit"] and progress:
+            print(f"barn-eval benchmark: warning: {out} was started at commit {old.get('git_commit')}, this is "
+                  f"{meta['git_commit']}; the episodes already there are kept (start a fresh --out if planner "
+                  f"code changed)", file=stream or sys.stderr)
         existing = read_episode_file(ep_path, repair=True) if ep_path.exists() else []
         if retry_errors:
             kept = [r for r in existing if r["status"] != "error"]
