@@ -666,7 +666,7 @@ class Progress:
         self.enabled = enabled
         self.tty = enabled and hasattr(self.stream, "isatty") and self.stream.isatty()
         self.t0 = time.monotonic()
-        self.last = 0.0
+        self.last = self.t0
         self.errors = 0
         self.every = max(1, (total - already) // 20)
 

@@ -284,3 +284,24 @@ def test_retry_errors_reruns_a_planner_that_loads_now(tmp_path, tiny, monkeypatc
     assert (s.resumed_from, s.ran) == (8, 8)
     run_benchmark(cfg, tmp_path / "fresh", workers=2, episode_fn=FAKE, progress=False)
     assert (tmp_path / "a" / "episodes.csv").read_bytes() == (tmp_path / "fresh" / "episodes.csv").read_bytes()
+
+
+def test_progress_is_a_bar_on_a_terminal_and_plain_lines_in_logs():
+    import io
+
+    from barn_eval.runner import Progress
+
+    class Tty(io.StringIO):
+        def isatty(self):
+            return True
+
+    tty, log = Tty(), io.StringIO()
+    bar, plain = Progress(40, 0, stream=tty), Progress(40, 0, stream=log)
+    for i in range(40):
+        bar.update("error" if i == 0 else "success")
+        plain.update("success")
+    bar.close()
+    assert tty.getvalue().startswith("\r[") and "40/40 episodes" in tty.getvalue() and "1 errors" in tty.getvalue()
+    lines = log.getvalue().splitlines()
+    assert len(lines) == 20 and all(line.startswith("benchmark: ") for line in lines)  # every 2 of 40
+    assert lines[-1].startswith("benchmark: 40/40 episodes") and "left" in lines[-1]
