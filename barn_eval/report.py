@@ -75,7 +75,7 @@ class _Table:
     def flags(self, method: str, planner: str | None) -> tuple:
         if planner is not None:
             m = self.results.planners.get(planner, {})
-            if m.get("ok"):
+            if "learned" in m:  # class attributes, known even when the planner failed to load
                 return m.get("learned"), m.get("uses_global_path")
         pr = paper_row(method)
         return (pr.drl, pr.global_path) if pr else (None, None)
