@@ -305,3 +305,17 @@ def test_progress_is_a_bar_on_a_terminal_and_plain_lines_in_logs():
     lines = log.getvalue().splitlines()
     assert len(lines) == 20 and all(line.startswith("benchmark: ") for line in lines)  # every 2 of 40
     assert lines[-1].startswith("benchmark: 40/40 episodes") and "left" in lines[-1]
+
+
+def test_cli_set_overrides_a_planner_config_and_rejects_typos(tmp_path, capsys):
+    from barn_eval.cli import main
+
+    out = tmp_path / "s"
+    assert main(["benchmark", "--worlds", "barn300:0", "--planners", "fake_seeker", "--speeds", "1.0", "--out",
+                 str(out), "--workers", "1", "--quiet", "--set", "fake_seeker.skill=0.9"]) == 0
+    meta = json.loads((out / "run.json").read_text())
+    assert meta["planners"]["fake_seeker"]["config"] == {"skill": 0.9}
+    assert meta["config"]["planner_overrides"] == {"fake_seeker": {"skill": "0.9"}}
+    assert main(["benchmark", "--worlds", "barn300:0", "--planners", "fake_seeker", "--out", str(tmp_path / "t"),
+                 "--set", "fake_seeker.skil=0.9"]) == 2
+    assert "unknown key 'skil' (did you mean 'skill'?)" in capsys.readouterr().err
