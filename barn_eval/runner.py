@@ -431,7 +431,15 @@ def run_one(payload: dict, key_tuple: tuple) -> tuple[tuple, dict[str, str], dic
     seed = episode_seed(c["seed"], key.world_set, key.world, key.run, key.speed)
     world = st.worlds.get(key.world)
     if world is None:
-        world = st.worlds[key.world] = WorldSet.open(payload["world_root"]).load(key.world)
+        shipped = payload.get("world_npz", {}).get(str(key.world))
+        if shipped is not None:  # Ray: the worlds travel with the payload (other nodes lack worlds/)
+            from barn_eval.world import World
+
+            with np.load(io.BytesIO(shipped), allow_pickle=False) as z:
+                world = World.from_arrays({k: z[k] for k in z.files}, source=f"world {key.world} (shipped)")
+        else:
+            world = WorldSet.open(payload["world_root"]).load(key.world)
+        st.worlds[key.world] = world
     ref = float(world.path_length)
 
     def error_row(msg: str) -> dict[str, str]:
@@ -902,6 +910,7 @@ def run_benchmark(cfg: BenchmarkConfig, out: str | os.PathLike, *, resume: bool 
         # world-major order: every planner progresses together (a fair ETA); the file is sorted at the end
         tasks = [k.as_tuple() for k in sorted(todo, key=lambda k: (k.world, k.run, k.speed, k.planner))]
         if executor == "ray":
+            payload["world_npz"] = {str(w): _npz_bytes(ws.load(w).to_arrays()) for w in cfg.worlds}
             results = run_ray(payload, tasks, workers, episode_wall_s, ray_address)
         else:
             results = run_local(payload, tasks, workers, episode_wall_s)
