@@ -139,7 +139,7 @@ def test_kill_9_mid_run_then_resume_loses_and_doubles_nothing(tmp_path, tiny):
         f"run_benchmark({cfg_py}, {str(tmp_path / 'k')!r}, resume=True, workers=2, episode_fn={FAKE!r},"
         " progress=False)\n"
     )
-    env = dict(os.environ, PYTHONPATH=str(TESTS), FAKE_EPISODE_SLEEP="0.05")
+    env = dict(os.environ, PYTHONPATH=str(TESTS), FAKE_EPISODE_SLEEP="0.1")
     proc = subprocess.Popen([sys.executable, "-c", script], env=env, start_new_session=True)
     ep = tmp_path / "k" / "episodes.csv"
     deadline = time.monotonic() + 60
