@@ -104,7 +104,8 @@ class _Table:
 def _provenance(results: Results) -> list[str]:
     """One line per benchmark folder: its protocol, worlds and runs, and how it was run (from run.json)."""
     lines = []
-    for d, meta in zip(results.dirs, results.runs):
+    counts = results.counts or [(0, 0)] * len(results.runs)
+    for d, meta, (have, want) in zip(results.dirs, results.runs, counts):
         c = meta["config"]
         ws = meta["world_set"]
         hist = meta.get("history") or [{}]
@@ -125,6 +126,8 @@ def _provenance(results: Results) -> list[str]:
                 f"{last.get('workers', '?')} {last.get('executor', '?')} workers); command `{last.get('command', '?')}`."
                 if wall > 0 else ""
             )
+        if want and have < want:
+            line += f" **Incomplete: {have} of {want} episodes** (episodes run world by world, so the planners cover about the same worlds so far)."
         lines.append(line)
     return lines
 

@@ -158,6 +158,7 @@ class Results:
     planners: dict[str, dict]  # planner metadata (learned, uses_global_path, ...)
     world_metrics: dict[tuple[str, int], dict[str, float]] = field(default_factory=dict)
     dirs: list[Path] = field(default_factory=list)
+    counts: list[tuple[int, int]] = field(default_factory=list)  # per folder: (episodes there, episodes of its matrix)
 
     @property
     def speeds(self) -> list[float]:
@@ -170,7 +171,7 @@ class Results:
 
 def load_results(dirs: Sequence[str | Path]) -> Results:
     """Read DIR/episodes.csv, DIR/run.json and DIR/worlds.csv of each folder; refuse mixing."""
-    episodes, runs, planners, wm = [], [], {}, {}
+    episodes, runs, planners, wm, counts = [], [], {}, {}, []
     seen: dict = {}
     versions: dict[str, str] = {}
     for d in map(Path, dirs):
@@ -195,6 +196,7 @@ def load_results(dirs: Sequence[str | Path]) -> Results:
         rows = read_episode_file(ep_path)
         c = meta.get("config", {})
         expected = len(c.get("planners", [])) * len(c.get("speeds", [])) * len(c.get("worlds", [])) * c.get("runs", 0)
+        counts.append((len(rows), expected))
         if expected and len(rows) < expected:
             print(f"barn-eval report: warning: {d} is incomplete ({len(rows)} of {expected} episodes); "
                   f"finish it with 'barn-eval benchmark ... --out {d} --resume'", file=sys.stderr)
@@ -212,7 +214,7 @@ def load_results(dirs: Sequence[str | Path]) -> Results:
                     m = {k: float(v) for k, v in r.items() if k not in ("world_set", "world", "content_hash")}
                     wm[(r["world_set"], int(r["world"]))] = m
     episodes.sort(key=lambda e: (e.planner, e.speed, e.world_set, e.world, e.run))
-    return Results(episodes, runs, planners, wm, [Path(d) for d in dirs])
+    return Results(episodes, runs, planners, wm, [Path(d) for d in dirs], counts)
 
 
 # ----------------------------------------------------------------------------
