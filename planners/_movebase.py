@@ -154,7 +154,9 @@ class MoveBase:
         self.global_.update_scan((sx, sy), ranges, wa, lid.range_min, lid.range_max)
         t = float(obs.time)
         due = t >= self._next_plan_t
-        if not due and self.plan is not None and t - self._last_blocked_t >= self.cfg.blocked_replan_period:
+        # a blocked plan replans early, unless the last replan failed already (then only at planner_rate:
+        # a failed search floods the whole map)
+        if (not due and self.plan_ok and t - self._last_blocked_t >= self.cfg.blocked_replan_period):
             if self.plan_blocked(pose):
                 self._last_blocked_t = t
                 due = True

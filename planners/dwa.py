@@ -27,7 +27,12 @@ Each control step (20 Hz):
 5. Nothing valid: back up at ``escape_vel`` (escape mode: no forward samples
    until the robot has moved ``escape_reset_dist`` or turned
    ``escape_reset_theta``); a backup whose own rollout is impossible (-2) stops
-   the robot instead. Alternating in-place rotations flag the direction stuck
+   the robot instead. base_local_planner backs up even when the backup's
+   footprint hits a lethal cell (-1); here, unless ``blind_backup``, it then
+   backs up only if the first 2 x ``escape_reset_dist`` of the backup are
+   collision-free, and stops otherwise (so a boxed-in robot waits instead of
+   reversing into what is behind it, which its 270 deg LiDAR may never have
+   seen). Alternating in-place rotations flag the direction stuck
    until the robot has moved ``oscillation_reset_dist``.
 """
 
@@ -66,6 +71,8 @@ class DWAConfig(MoveBaseConfig):
     escape_reset_dist: float = F(0.10, "m, escape mode ends after moving this far")
     escape_reset_theta: float = F(math.pi / 4, "rad, or after turning this much")
     oscillation_reset_dist: float = F(0.05, "m, stuck-rotation flags reset after moving this far")
+    blind_backup: bool = F(False, "back up even when the backup's first escape_reset_dist hits a lethal cell "
+                                  "(base_local_planner does); false stops instead")
 
     def validate(self) -> None:
         super().validate()
@@ -448,6 +455,18 @@ class DWAPlanner(Planner):
         if costs[kb] == -2.0:
             self.last_choice = "stop"
             return 0.0, 0.0
+        if costs[kb] == -1.0 and not cfg.blind_backup:
+            # is the first escape_reset_dist of the backup free? (a short rollout of the same sample)
+            short = np.empty(1)
+            horizon = 2.0 * cfg.escape_reset_dist / abs(cfg.escape_vel) if cfg.escape_vel else 0.0
+            if horizon > 0:
+                score_rollouts(lc.cost, ox, oy, lc.resolution, self._pdist, self._gdist, mb.corners, x, y, th,
+                               v, w, sv[kb:], sw[kb:], cfg.acc_lim_x, cfg.acc_lim_theta, horizon,
+                               cfg.sim_granularity, cfg.angular_sim_granularity, 0.0, 0.0, 0.0, short,
+                               np.zeros((1, 3)))
+            if horizon <= 0 or short[0] == -1.0:
+                self.last_choice = "stop"
+                return 0.0, 0.0
         self.last_choice = "backup"
         return float(cfg.escape_vel), 0.0
 

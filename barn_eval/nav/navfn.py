@@ -188,6 +188,10 @@ class NavFn:
                 raise ValueError(f"navfn: {name} cell {(a, b)} is off the map {(nx, ny)}")
         if costs[gi, gj] >= COST_OBS:
             return None
+        # the start gets a potential only through a 4-neighbour: all forbidden -> no path (known without the flood)
+        if all(not (0 <= a < nx and 0 <= b < ny) or costs[a, b] >= COST_OBS
+               for a, b in ((si - 1, sj), (si + 1, sj), (si, sj - 1), (si, sj + 1))):
+            return None
         costs = costs.copy()
         costs[si, sj] = COST_NEUTRAL  # navfn_ros clears the robot's cell
         pot = self._pot[: nx * ny].reshape(nx, ny)
