@@ -107,9 +107,6 @@ def cmd_benchmark(args) -> int:
         runs=args.runs, seed=args.seed, protocol=args.protocol, lidar=args.lidar, clock_start=args.clock,
         act_budget_s=args.act_budget, planner_overrides=overrides, trace_worlds=tuple(args.trace_worlds),
     )
-    from barn_eval.specs import lidar_preset
-
-    lidar_preset(cfg.lidar)  # unknown preset -> KeyError naming the valid ones
     s = run_benchmark(cfg, args.out, resume=args.resume, workers=args.workers, executor=args.executor,
                       ray_address=args.ray_address, episode_wall_s=args.episode_wall_limit,
                       progress=not args.quiet, retry_errors=args.retry_errors)

@@ -803,9 +803,11 @@ def run_benchmark(cfg: BenchmarkConfig, out: str | os.PathLike, *, resume: bool 
     well, episodes that ended in status ``error`` are run again (e.g. after a planner's weights
     were trained)."""
     from barn_eval import registry
+    from barn_eval.specs import lidar_preset
 
     t0 = time.monotonic()
     out = Path(out)
+    lidar_preset(cfg.lidar)  # an unknown preset: KeyError naming the valid ones
     cfg, ws = resolve_config(cfg)
     for name in cfg.planners:
         if name not in registry.names():
