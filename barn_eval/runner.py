@@ -465,7 +465,7 @@ def run_one(payload: dict, key_tuple: tuple) -> tuple[tuple, dict[str, str], dic
         if st.episode_fn is None:
             st.episode_fn = _resolve(payload["episode_fn"])
         record = key.world in payload["trace_worlds"]
-        options = _episode_options(payload, record) if payload["episode_fn"] == DEFAULT_EPISODE_FN else None
+        options = _episode_options(payload, record)
         res = st.episode_fn(world, planner, max_speed=key.speed, seed=seed, options=options)
         status = P.Status(res.status).value
     except Exception as e:
