@@ -58,6 +58,9 @@ def add_commands(sub) -> None:
                    help="worlds whose trajectories are stored for the plots (default: 207 if run, else the first)")
     b.add_argument("--episode-wall-limit", type=float, default=900.0,
                    help="a worker stuck this many seconds on one episode is killed, episode = error (default: 900)")
+    b.add_argument("--no-timing", action="store_true",
+                   help="write planner_ms_mean (the one wall-clock column) as nan, so reruns are byte-identical "
+                   "in every column")
     b.add_argument("--quiet", action="store_true", help="no progress output")
     b.set_defaults(func=cmd_benchmark)
 
@@ -109,7 +112,7 @@ def cmd_benchmark(args) -> int:
     )
     s = run_benchmark(cfg, args.out, resume=args.resume, workers=args.workers, executor=args.executor,
                       ray_address=args.ray_address, episode_wall_s=args.episode_wall_limit,
-                      progress=not args.quiet, retry_errors=args.retry_errors)
+                      progress=not args.quiet, retry_errors=args.retry_errors, timing=not args.no_timing)
     rate = s.ran / s.wall_s if s.wall_s > 0 else float("nan")
     counts = ", ".join(f"{k} {v}" for k, v in s.status_counts.items())
     print(f"benchmark: {s.total} episodes in {s.out} ({s.ran} run now, {s.resumed_from} already there) "

@@ -476,7 +476,8 @@ def run_one(payload: dict, key_tuple: tuple) -> tuple[tuple, dict[str, str], dic
     try:
         row = make_row(key, seed, ref, status=status, time_s=res.time_s, distance_m=res.distance_m,
                        min_clearance_m=res.min_clearance_m, mean_change_rate=mean_cr,
-                       planner_ms_mean=res.planner_ms_mean, error=res.error)
+                       planner_ms_mean=res.planner_ms_mean if payload.get("timing", True) else float("nan"),
+                       error=res.error)
     except Exception as e:  # e.g. a "success" without a finite time: the record itself is broken
         return key_tuple, error_row(f"bad episode record: {type(e).__name__}: {e}"), None
     trace = None
@@ -796,12 +797,16 @@ def resolve_config(cfg: BenchmarkConfig) -> tuple[BenchmarkConfig, WorldSet]:
 def run_benchmark(cfg: BenchmarkConfig, out: str | os.PathLike, *, resume: bool = False, workers: int | None = None,
                   executor: str = "local", ray_address: str | None = None, episode_wall_s: float = 900.0,
                   episode_fn: str = DEFAULT_EPISODE_FN, progress: bool = True, stream=None,
-                  retry_errors: bool = False) -> RunSummary:
+                  retry_errors: bool = False, timing: bool = True) -> RunSummary:
     """Run (or continue) the benchmark ``cfg`` into folder ``out``.
 
     With ``resume``, only episodes missing from ``out/episodes.csv`` run; with ``retry_errors`` as
     well, episodes that ended in status ``error`` are run again (e.g. after a planner's weights
-    were trained)."""
+    were trained).
+
+    ``planner_ms_mean`` is the one measured (wall-clock) column: it varies with the machine's load.
+    With ``timing=False`` it is written as nan, and then two runs are byte-identical in every column
+    (with timing on, every other column is)."""
     from barn_eval import registry
     from barn_eval.specs import lidar_preset
 
@@ -884,6 +889,7 @@ def run_benchmark(cfg: BenchmarkConfig, out: str | os.PathLike, *, resume: bool 
     for tw in cfg.trace_worlds:  # the traced worlds themselves, so plots never depend on worlds/ staying put
         ws.load(tw).save(out / TRACES_DIR / trace_world_filename(tw))
     history.append({"started_utc": datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ"), "workers": workers,
+                    "timing": bool(timing),
                     "executor": executor, "resumed_from": len(existing), "to_run": len(todo),
                     "git_commit": meta["git_commit"], "command": " ".join([Path(sys.argv[0]).name, *sys.argv[1:]])})
     meta["history"] = history
@@ -895,6 +901,7 @@ def run_benchmark(cfg: BenchmarkConfig, out: str | os.PathLike, *, resume: bool 
         "config": meta["config"],
         "world_root": str(ws.root),
         "episode_fn": episode_fn,
+        "timing": bool(timing),
         "trace_worlds": list(cfg.trace_worlds),
         "path_lengths": path_lengths,
         "sys_path": [p for p in sys.path if p],

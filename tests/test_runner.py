@@ -88,6 +88,21 @@ def test_rerun_is_byte_identical_and_worker_count_changes_nothing(tmp_path, tiny
     assert (tmp_path / "a" / "episodes.csv").read_text().splitlines()[0] == ",".join(COLUMNS)
 
 
+def test_real_episodes_are_byte_identical_with_1_and_2_workers(tmp_path):
+    cfg = BenchmarkConfig(world_set="barn300", worlds=(0, 75, 207), planners=("fake_seeker", "fake_cautious"),
+                          speeds=(1.0,), runs=1)
+    run_benchmark(cfg, tmp_path / "one", workers=1, progress=False, timing=False)
+    run_benchmark(cfg, tmp_path / "two", workers=2, progress=False, timing=False)
+    run_benchmark(cfg, tmp_path / "timed", workers=2, progress=False)  # planner_ms_mean measured
+    a, b = (tmp_path / "one" / "episodes.csv").read_bytes(), (tmp_path / "two" / "episodes.csv").read_bytes()
+    assert a == b and a.count(b"\n") == 7
+    trace = "fake_seeker__1.0__barn300__207__0.npz"
+    assert (tmp_path / "one" / "traces" / trace).read_bytes() == (tmp_path / "two" / "traces" / trace).read_bytes()
+    timed, untimed = _rows(tmp_path / "timed"), _rows(tmp_path / "one")
+    assert all(float(r["planner_ms_mean"]) > 0 for r in timed)
+    assert [{**r, "planner_ms_mean": "nan"} for r in timed] == untimed  # every other column identical
+
+
 def test_run_json_records_provenance(tmp_path, tiny):
     run_benchmark(_cfg(tiny), tmp_path / "a", workers=1, episode_fn=FAKE, progress=False)
     meta = json.loads((tmp_path / "a" / "run.json").read_text())
