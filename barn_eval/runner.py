@@ -7,8 +7,9 @@ the order. Finished episodes are appended to ``DIR/episodes.csv`` and flushed on
 by one; a run killed at any moment (even ``kill -9``) continues with
 ``--resume``: a partial last line is dropped and only the missing episodes run.
 When the matrix is complete the file is rewritten sorted by identity, so two runs
-with the same configuration give byte-identical files whatever the number of
-workers or the executor.
+with the same configuration give identical files whatever the number of workers
+or the executor: byte for byte, apart from ``planner_ms_mean`` (measured wall
+time; ``timing=False`` writes it as nan and makes the files byte-identical).
 
 Workers are processes (``spawn``); each loads a world once and constructs a
 planner once per (planner, config) and reuses them for all its episodes. A
