@@ -20,6 +20,7 @@ from barn_eval.scoring import Results, Summary, load_results, paired, per_world,
 from barn_eval.world import atomic_write_text
 
 NOT_RUN = "not run"
+FOCUS_PLANNER = "drl_nsuo"  # table.md lists its paired comparisons (the paper's method); paired.csv has all
 PAPER_ONLY = "paper (not run here)"
 DASH = "—"
 
@@ -183,13 +184,17 @@ def table_md(results: Results) -> str:
             f"{_num(s.planner_ms_mean, 2)} |"
         )
     pairs = paired(results)
+    focus = [p for p in pairs if FOCUS_PLANNER in (p.a, p.b)]
     if pairs:
+        scope = (f"{FOCUS_PLANNER} against each other planner (every pair: `paired.csv`)"
+                 if focus and len(focus) < len(pairs) else "every pair")
         out += ["", "## Paired comparisons (same worlds, runs and speed)", "",
-                "Score difference A - B with a bootstrap 95 % interval over worlds; successes of one planner "
-                "where the other failed; exact McNemar p-value on those discordant pairs.", "",
+                f"{scope[0].upper()}{scope[1:]}: score difference A - B with a bootstrap 95 % interval over worlds; "
+                "successes of one planner where the other failed; exact McNemar p-value on those discordant pairs.",
+                "",
                 "| Speed | A | B | Episodes | Score A - B [95% CI] | A only succeeded | B only succeeded | McNemar p |",
                 "|---|---|---|---|---|---|---|---|"]
-        for p in pairs:
+        for p in focus or pairs:
             out.append(f"| {_speed_label(p.speed)} | {p.a} | {p.b} | {p.n} | {p.mean_diff:+.4f}{_ci(p.diff_ci)} | "
                        f"{p.a_only_success} | {p.b_only_success} | {p.p_mcnemar:.3g} |")
     errs = [s for s in summarize(results) if s.rates["error"].k]
