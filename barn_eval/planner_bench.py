@@ -2,8 +2,10 @@
 
 Each planner drives one episode (its own decisions, the real episode loop) in
 each benchmark world; every ``act()`` call is timed with ``perf_counter``.
-Reported per planner: median, 90th percentile and mean of the call time, its
-control period, and whether the median is under the target (the issue's
+Reported per planner: median, 90th percentile and mean of the wall time of a
+call, the median CPU time of a call (this process only: the honest number on a
+busy machine), its control period, and whether the wall median is under the
+target (the issue's
 targets: each planner well under its control period; DWA under 5 ms at 20 Hz).
 The first call of every episode is left out of the statistics (one-time
 lazy set-up such as loading weights); planners that fail to load are listed
@@ -29,7 +31,8 @@ class _Timed:
 
     def __init__(self, inner):
         self.inner = inner
-        self.times: list[float] = []
+        self.times: list[float] = []  # wall seconds per call
+        self.cpu: list[float] = []  # CPU seconds of this process per call (robust to a busy machine)
 
     def __getattr__(self, name):
         return getattr(self.inner, name)
@@ -39,11 +42,14 @@ class _Timed:
         return self.inner.reset(ctx)
 
     def act(self, obs):
+        c = time.process_time()
         t = time.perf_counter()
         out = self.inner.act(obs)
         dt = time.perf_counter() - t
+        dc = time.process_time() - c
         if not self._first:
             self.times.append(dt)
+            self.cpu.append(dc)
         self._first = False
         return out
 
@@ -83,6 +89,7 @@ def bench(names: list[str], world_ref: str, speed: float, max_time: float) -> li
                 break
         else:
             ms = np.asarray(timed.times) * 1e3
+            cpu_ms = np.asarray(timed.cpu) * 1e3
             period = 1e3 / planner.control_rate
             target = TARGET_MS.get(name, period)
             med = float(np.median(ms)) if len(ms) else float("nan")
@@ -91,6 +98,7 @@ def bench(names: list[str], world_ref: str, speed: float, max_time: float) -> li
                 "median_ms": round(med, 4),
                 "p90_ms": round(float(np.percentile(ms, 90)), 4) if len(ms) else float("nan"),
                 "mean_ms": round(float(np.mean(ms)), 4) if len(ms) else float("nan"),
+                "cpu_median_ms": round(float(np.median(cpu_ms)), 4) if len(ms) else float("nan"),
                 "control_period_ms": round(period, 3), "target_ms": target,
                 "meets_target": bool(med < target),
                 "statuses": statuses, "wall_s": round(time.perf_counter() - t0, 2),
@@ -112,7 +120,7 @@ def main(args) -> int:
             print(f"{r['planner']:<10s} FAILED: {r['error']}")
             continue
         print(f"{r['planner']:<10s} act median {r['median_ms']:.3f} ms  p90 {r['p90_ms']:.3f} ms  "
-              f"mean {r['mean_ms']:.3f} ms  ({r['calls']} calls; period {r['control_period_ms']:g} ms, "
+              f"mean {r['mean_ms']:.3f} ms  cpu median {r['cpu_median_ms']:.3f} ms  ({r['calls']} calls; period {r['control_period_ms']:g} ms, "
               f"target < {r['target_ms']:g} ms: {'met' if r['meets_target'] else 'NOT met'})  "
               f"episodes {','.join(r['statuses'])}")
     return 0

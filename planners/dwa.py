@@ -20,8 +20,12 @@ Each control step (20 Hz):
    rollout is invalid (-1) when the footprint perimeter touches a lethal cell or
    leaves the map, and impossible (-2) when its end cell is unreachable in the
    distance grids. Cost = pdist_scale * path_dist + gdist_scale * goal_dist
-   (cells; x resolution with ``meter_scoring``) + occdist_scale x the highest
-   footprint / centre cost along the rollout. The lowest cost wins; an in-place
+   (cells) + occdist_scale x the highest footprint / centre cost along the
+   rollout; with ``meter_scoring`` all three scales are multiplied by the
+   resolution, as TrajectoryPlannerROS does (0.0375, 0.05, 0.005). (Leaving
+   occdist_scale unscaled, 0.1 per cost unit, makes one cell of cost 177 on the
+   footprint worth 350 cells of goal distance: the robot then spins in place in
+   front of every gap; ``scale_occdist`` = false reproduces that reading.) The lowest cost wins; an in-place
    rotation wins when it costs no more and brings the point ``heading_lookahead``
    ahead of its end closer to the goal, unless that direction is flagged stuck.
 5. Nothing valid: back up at ``escape_vel`` (escape mode: no forward samples
@@ -65,7 +69,8 @@ class DWAConfig(MoveBaseConfig):
     pdist_scale: float = F(0.75, "weight of the distance to the path")
     gdist_scale: float = F(1.0, "weight of the distance to the local goal")
     occdist_scale: float = F(0.1, "weight of the highest footprint cost")
-    meter_scoring: bool = F(True, "distances in metres (scales x resolution) instead of cells")
+    meter_scoring: bool = F(True, "multiply pdist/gdist(/occdist) scales by the resolution")
+    scale_occdist: bool = F(True, "meter_scoring also scales occdist_scale (TrajectoryPlannerROS does)")
     heading_lookahead: float = F(0.325, "m, look-ahead of in-place rotations")
     escape_vel: float = F(-0.5, "m/s, backup speed when nothing is valid")
     escape_reset_dist: float = F(0.10, "m, escape mode ends after moving this far")
@@ -404,7 +409,7 @@ class DWAPlanner(Planner):
         score_rollouts(lc.cost, ox, oy, lc.resolution, self._pdist, self._gdist, mb.corners, x, y, th, v, w,
                        sv, sw, cfg.acc_lim_x, cfg.acc_lim_theta, cfg.sim_time, cfg.sim_granularity,
                        cfg.angular_sim_granularity, cfg.pdist_scale * scale, cfg.gdist_scale * scale,
-                       cfg.occdist_scale, costs, ends)
+                       cfg.occdist_scale * (scale if cfg.scale_occdist else 1.0), costs, ends)
         self.last_costs, self.last_samples = costs, np.column_stack([sv, sw])
         best = -1
         for k in range(n_fwd):

@@ -36,8 +36,9 @@ vmax is the run's maximal speed.
 2D substitutes (where eband_local_planner leaves the robot stuck or relies on
 ROS plumbing): the robot's own bubble is given at least ``tiny_bubble_expansion``
 radius (the robot standing in an inscribed cell would otherwise invalidate
-every band), and when no bubble connects to it the robot heads for the rest of
-the band; a bubble right after the robot that it has already passed (the robot is
+every band), the plan points right after it that share its inscribed zone are
+skipped, and when no bubble connects to it the robot heads for the rest of the
+band; a bubble right after the robot that it has already passed (the robot is
 inside it and beyond it along the band) is dropped; a band that cannot be connected (a
 plan point in collision, or a gap no midpoint can fill, typically where the
 plan crosses space cleared but not yet marked) keeps its connected part up to
@@ -298,6 +299,16 @@ class EBandPlanner(Planner):
             cfg.tiny_bubble_distance, cfg.max_bubbles)
         return np.column_stack([xs[:m], ys[:m], rs[:m]]), ok
 
+    def _refine_from_robot(self, band):
+        """Refine; a broken band keeps its connected part up to the break. Broken right at the robot (it
+        stands too close to an obstacle for any bubble to connect): the robot heads for the rest of the
+        band, refined among itself."""
+        full, _ = self._refine(band)
+        if len(full) < 2 and len(band) >= 2:
+            rest, _ = self._refine(band[1:])
+            full = np.vstack([band[:1], rest])
+        return full
+
     def _band_from_plan(self, pose):
         """convertPlanToBand: bubbles on the plan points within the horizon; a point in collision breaks it."""
         pts = self.mb.local_plan(pose)
@@ -311,12 +322,16 @@ class EBandPlanner(Planner):
         r = np.array([self._radius(x, y) for x, y in pts]) if len(pts) else np.zeros(0)
         band = np.column_stack([pts, r])
         band[0, 2] = max(band[0, 2], self.config.tiny_bubble_expansion)
+        # plan points next to a robot standing in an inscribed cell are in collision too: skip them
+        ok_after = np.nonzero(band[1:, 2] > 0)[0]
+        if len(ok_after) and ok_after[0] > 0:
+            band = np.vstack([band[:1], band[1 + int(ok_after[0]):]])
         bad = np.nonzero(band[1:, 2] <= 0)[0]
         if len(bad):  # a plan point in collision: the band ends before it
             band = band[: 1 + int(bad[0])]
         if len(band) < 2:
             return None
-        band, ok = self._refine(band)
+        band = self._refine_from_robot(band)
         return band if len(band) >= 2 else None
 
     def _attach_robot(self, band, pose):
@@ -348,13 +363,7 @@ class EBandPlanner(Planner):
         band = self._attach_robot(self.band, pose)
         if len(band) < 2:
             band = np.vstack([band, [mb.goal[0], mb.goal[1], max(self._radius(*mb.goal), cfg.tiny_bubble_expansion)]])
-        full, ok = self._refine(band)  # a broken band keeps its connected part up to the break
-        if len(full) < 2 and len(band) >= 2:
-            # broken right at the robot (it stands too close to an obstacle for any bubble):
-            # head for the rest of the band, connected among itself
-            rest, ok = self._refine(band[1:])
-            full = np.vstack([band[:1], rest])
-        band = full
+        band = self._refine_from_robot(band)
         if len(band) < 2:
             return False
         lc = mb.local
@@ -365,7 +374,7 @@ class EBandPlanner(Planner):
                           cfg.internal_force_gain, cfg.external_force_gain, cfg.tiny_bubble_expansion,
                           cfg.min_relative_overlap, cfg.significant_force, cfg.equilibrium_relative_overshoot,
                           cfg.equilibrium_max_recursion_depth)
-            band, ok = self._refine(np.column_stack([xs, ys, rs]))
+            band = self._refine_from_robot(np.column_stack([xs, ys, rs]))
             if len(band) < 2:
                 return False
         self.band = band
