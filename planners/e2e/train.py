@@ -56,7 +56,7 @@ CONTROL_RATE = 5.0  # Hz, the challenge's E2E holds each command 0.2 s
 
 @dataclass(frozen=True)
 class TD3Config:
-    total_steps: int = 120_000  # environment transitions (all robots together)
+    total_steps: int = 70_000  # environment transitions (all robots together); the shipped weights
     n_envs: int = 8  # robots stepped together
     max_steps: int = 400  # control steps per episode (the challenge's limit)
     learning_starts: int = 3_000  # transitions of uniform random actions first
