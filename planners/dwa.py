@@ -107,38 +107,56 @@ class DWAConfig(MoveBaseConfig):
 @njit(cache=True)
 def grid_distance(cost, seeds_x, seeds_y, out, queue):
     """MapGrid: 4-connected BFS distance (cells) from the seed cells; inscribed/lethal/unknown cells get
-    nx*ny (obstacle) and are not expanded; unreached cells keep nx*ny + 1."""
+    nx*ny (obstacle) and are not expanded; unreached cells keep nx*ny + 1. (Flat indexing, unrolled.)"""
     nx, ny = cost.shape
-    obstacle = float(nx * ny)
-    out[:, :] = obstacle + 1.0
+    n = nx * ny
+    c = cost.ravel()
+    o = out.ravel()
+    obstacle = float(n)
+    unreached = obstacle + 1.0
+    for k in range(n):
+        o[k] = unreached
     head = 0
     tail = 0
     for k in range(seeds_x.shape[0]):
         i = seeds_x[k]
         j = seeds_y[k]
-        if 0 <= i < nx and 0 <= j < ny and cost[i, j] != 255 and out[i, j] != 0.0:
-            out[i, j] = 0.0
-            queue[tail] = i * ny + j
-            tail += 1
-    di = (-1, 1, 0, 0)
-    dj = (0, 0, -1, 1)
+        if 0 <= i < nx and 0 <= j < ny:
+            idx = i * ny + j
+            if c[idx] != 255 and o[idx] != 0.0:
+                o[idx] = 0.0
+                queue[tail] = idx
+                tail += 1
     while head < tail:
         idx = queue[head]
         head += 1
+        d = o[idx] + 1.0
         i = idx // ny
         j = idx - i * ny
-        d = out[i, j] + 1.0
-        for k in range(4):
-            a = i + di[k]
-            b = j + dj[k]
-            if a < 0 or b < 0 or a >= nx or b >= ny or out[a, b] <= obstacle:
-                continue  # visited (a distance or the obstacle mark)
-            if cost[a, b] >= 253:
-                out[a, b] = obstacle
-                continue
-            out[a, b] = d
-            queue[tail] = a * ny + b
-            tail += 1
+        for m in range(4):
+            if m == 0:
+                if i == 0:
+                    continue
+                a = idx - ny
+            elif m == 1:
+                if i == nx - 1:
+                    continue
+                a = idx + ny
+            elif m == 2:
+                if j == 0:
+                    continue
+                a = idx - 1
+            else:
+                if j == ny - 1:
+                    continue
+                a = idx + 1
+            if o[a] == unreached:
+                if c[a] >= 253:
+                    o[a] = obstacle
+                else:
+                    o[a] = d
+                    queue[tail] = a
+                    tail += 1
 
 
 @njit(cache=True)
@@ -200,26 +218,22 @@ def footprint_cost(cost, ox, oy, res, corners, x, y, th):
     return best
 
 
-BLOCK = 8  # cells per side of the coarse "any non-zero cost" blocks that let rollouts skip free space
-
-
 @njit(cache=True)
-def cost_blocks(cost, b):
-    """blk[p, q] = True when block (p, q) of b x b cells holds any non-zero cost."""
+def nonzero_table(cost):
+    """Summed-area table of (cost != 0): sat[i, j] = number of non-zero cells in cost[:i, :j]."""
     nx, ny = cost.shape
-    bx = (nx + b - 1) // b
-    by = (ny + b - 1) // b
-    blk = np.zeros((bx, by), dtype=np.bool_)
+    sat = np.zeros((nx + 1, ny + 1), dtype=np.int32)
     for i in range(nx):
-        p = i // b
+        row = 0
         for j in range(ny):
             if cost[i, j] != 0:
-                blk[p, j // b] = True
-    return blk
+                row += 1
+            sat[i + 1, j + 1] = sat[i, j + 1] + row
+    return sat
 
 
 @njit(cache=True)
-def _all_free(blk, b, ox, oy, res, nx, ny, x, y, r):
+def _all_free(sat, ox, oy, res, nx, ny, x, y, r):
     """True if every cell within the square of half-side r around (x, y) is on the map and costs 0."""
     i0 = int(math.floor((x - r - ox) / res))
     i1 = int(math.floor((x + r - ox) / res))
@@ -227,11 +241,7 @@ def _all_free(blk, b, ox, oy, res, nx, ny, x, y, r):
     j1 = int(math.floor((y + r - oy) / res))
     if i0 < 0 or j0 < 0 or i1 >= nx or j1 >= ny:
         return False
-    for p in range(i0 // b, i1 // b + 1):
-        for q in range(j0 // b, j1 // b + 1):
-            if blk[p, q]:
-                return False
-    return True
+    return sat[i1 + 1, j1 + 1] - sat[i0, j1 + 1] - sat[i1 + 1, j0] + sat[i0, j0] == 0
 
 
 @njit(cache=True)
@@ -246,11 +256,11 @@ def score_rollouts(cost, ox, oy, res, pdist, gdist, corners, x, y, th, vx, vth, 
                    acc_x, acc_th, sim_time, sim_gran, ang_gran, pscale, gscale, oscale, out_cost, out_end):
     """generateTrajectory for every sample; out_cost: >= 0 cost, -1 footprint hit, -2 unreachable end.
 
-    A pose whose whole circumscribing square lies in zero-cost blocks scores footprint cost 0 without
-    rasterising the footprint (the same value, found faster)."""
+    A pose whose whole circumscribing square holds only zero-cost cells (a summed-area-table query)
+    scores footprint cost 0 without rasterising the footprint (the same value, found faster)."""
     nx, ny = cost.shape
     impossible = float(nx * ny)
-    blk = cost_blocks(cost, BLOCK)
+    sat = nonzero_table(cost)
     rc = 0.0
     for k in range(corners.shape[0]):
         rc = max(rc, math.hypot(corners[k, 0], corners[k, 1]))
@@ -274,7 +284,7 @@ def score_rollouts(cost, ox, oy, res, pdist, gdist, corners, x, y, th, vx, vth, 
             if ci < 0 or cj < 0 or ci >= nx or cj >= ny:
                 result = -1.0
                 break
-            if _all_free(blk, BLOCK, ox, oy, res, nx, ny, xi, yi, rc):
+            if _all_free(sat, ox, oy, res, nx, ny, xi, yi, rc):
                 fc = 0
             else:
                 fc = footprint_cost(cost, ox, oy, res, corners, xi, yi, ti)
