@@ -64,11 +64,13 @@ class MoveBaseConfig(PlannerConfig):
             raise ValueError(f"local_size {self.local_size} m is too small for cells of {self.resolution} m")
 
 
-def padded_corners(cfg: MoveBaseConfig) -> np.ndarray:
-    """(4, 2) corners of the padded costmap footprint in the robot frame, counter-clockwise."""
+def padded_corners(cfg: MoveBaseConfig, padding: float | None = None) -> np.ndarray:
+    """(4, 2) corners of the padded costmap footprint in the robot frame, counter-clockwise
+    (``padding`` overrides cfg.footprint_padding)."""
     fp = footprint_preset(cfg.footprint)
-    hx = fp.length / 2 + cfg.footprint_padding
-    hy = fp.width / 2 + cfg.footprint_padding
+    pad = cfg.footprint_padding if padding is None else padding
+    hx = fp.length / 2 + pad
+    hy = fp.width / 2 + pad
     return np.array([[hx, hy], [-hx, hy], [-hx, -hy], [hx, -hy]], dtype=np.float64)
 
 

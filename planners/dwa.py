@@ -33,10 +33,11 @@ Each control step (20 Hz):
    ``escape_reset_theta``); a backup whose own rollout is impossible (-2) stops
    the robot instead. base_local_planner backs up even when the backup's
    footprint hits a lethal cell (-1); here, unless ``blind_backup``, it then
-   backs up only if the first 2 x ``escape_reset_dist`` of the backup are
-   collision-free, and stops otherwise (so a boxed-in robot waits instead of
-   reversing into what is behind it, which its 270 deg LiDAR may never have
-   seen). Alternating in-place rotations flag the direction stuck
+   backs up only if the unpadded footprint stays off lethal cells over the
+   first 2 x ``escape_reset_dist`` of the backup, and stops otherwise (so a
+   boxed-in robot waits instead of reversing into what is behind it, which its
+   270 deg LiDAR may never have seen; a robot whose padded footprint merely
+   grazes an obstacle still backs out, as in base_local_planner). Alternating in-place rotations flag the direction stuck
    until the robot has moved ``oscillation_reset_dist``.
 """
 
@@ -49,7 +50,7 @@ import numpy as np
 from numba import njit
 
 from barn_eval.api import EpisodeContext, Observation, Planner
-from planners._movebase import F, MoveBase, MoveBaseConfig
+from planners._movebase import F, MoveBase, MoveBaseConfig, padded_corners
 
 
 @dataclass(frozen=True)
@@ -76,8 +77,8 @@ class DWAConfig(MoveBaseConfig):
     escape_reset_dist: float = F(0.10, "m, escape mode ends after moving this far")
     escape_reset_theta: float = F(math.pi / 4, "rad, or after turning this much")
     oscillation_reset_dist: float = F(0.05, "m, stuck-rotation flags reset after moving this far")
-    blind_backup: bool = F(False, "back up even when the backup's first escape_reset_dist hits a lethal cell "
-                                  "(base_local_planner does); false stops instead")
+    blind_backup: bool = F(False, "back up even when the unpadded footprint would hit a lethal cell within "
+                                  "2 x escape_reset_dist (base_local_planner backs up blindly); false stops")
 
     def validate(self) -> None:
         super().validate()
@@ -105,12 +106,14 @@ class DWAConfig(MoveBaseConfig):
 # numba kernels
 # ----------------------------------------------------------------------------
 @njit(cache=True)
-def grid_distance(cost, seeds_x, seeds_y, out, queue):
+def grid_distance(cost, seeds_x, seeds_y, out, queue, within):
     """MapGrid: 4-connected BFS distance (cells) from the seed cells; inscribed/lethal/unknown cells get
-    nx*ny (obstacle) and are not expanded; unreached cells keep nx*ny + 1. (Flat indexing, unrolled.)"""
+    nx*ny (obstacle) and are not expanded, unless marked in ``within`` (the cells under the robot, which
+    findBestPath exempts in the path map); unreached cells keep nx*ny + 1. (Flat indexing.)"""
     nx, ny = cost.shape
     n = nx * ny
     c = cost.ravel()
+    wr = within.ravel()
     o = out.ravel()
     obstacle = float(n)
     unreached = obstacle + 1.0
@@ -151,12 +154,39 @@ def grid_distance(cost, seeds_x, seeds_y, out, queue):
                     continue
                 a = idx + 1
             if o[a] == unreached:
-                if c[a] >= 253:
+                if c[a] >= 253 and wr[a] == 0:
                     o[a] = obstacle
                 else:
                     o[a] = d
                     queue[tail] = a
                     tail += 1
+
+
+@njit(cache=True)
+def mark_footprint_cells(mask, ox, oy, res, corners, x, y, th):
+    """mask = 1 on the cells of the filled footprint at (x, y, th): cell centres inside the rectangle
+    ``corners`` (robot frame, centred) plus the cells of its corners (getFootprintCells with fill)."""
+    nx, ny = mask.shape
+    c = math.cos(th)
+    s = math.sin(th)
+    hx = 0.0
+    hy = 0.0
+    for k in range(corners.shape[0]):
+        hx = max(hx, abs(corners[k, 0]))
+        hy = max(hy, abs(corners[k, 1]))
+    r = math.hypot(hx, hy) + res
+    i0 = max(0, int(math.floor((x - r - ox) / res)))
+    i1 = min(nx - 1, int(math.floor((x + r - ox) / res)))
+    j0 = max(0, int(math.floor((y - r - oy) / res)))
+    j1 = min(ny - 1, int(math.floor((y + r - oy) / res)))
+    for i in range(i0, i1 + 1):
+        px = ox + (i + 0.5) * res - x
+        for j in range(j0, j1 + 1):
+            py = oy + (j + 0.5) * res - y
+            u = c * px + s * py
+            v = -s * px + c * py
+            if abs(u) <= hx + 0.5 * res and abs(v) <= hy + 0.5 * res:
+                mask[i, j] = 1
 
 
 @njit(cache=True)
@@ -313,7 +343,9 @@ def score_rollouts(cost, ox, oy, res, pdist, gdist, corners, x, y, th, vx, vth, 
 def _warm_up() -> None:
     cost = np.zeros((16, 16), dtype=np.uint8)
     d = np.zeros((16, 16))
-    grid_distance(cost, np.array([3]), np.array([3]), d, np.empty(256, dtype=np.int64))
+    grid_distance(cost, np.array([3]), np.array([3]), d, np.empty(256, dtype=np.int64), np.zeros((16, 16), np.uint8))
+    mark_footprint_cells(np.zeros((16, 16), np.uint8), 0.0, 0.0, 0.05, np.array([[0.1, 0.1], [-0.1, 0.1],
+                         [-0.1, -0.1], [0.1, -0.1]]), 0.4, 0.4, 0.3)
     corners = np.array([[0.1, 0.1], [-0.1, 0.1], [-0.1, -0.1], [0.1, -0.1]])
     score_rollouts(cost, 0.0, 0.0, 0.05, d, d, corners, 0.4, 0.4, 0.0, 0.0, 0.0, np.array([0.1]), np.array([0.0]),
                    10.0, 20.0, 0.1, 0.02, 0.02, 1.0, 1.0, 1.0, np.zeros(1), np.zeros((1, 3)))
@@ -335,6 +367,7 @@ class DWAPlanner(Planner):
         super().reset(ctx)
         cfg: DWAConfig = self.config
         self.mb = MoveBase(cfg, ctx)
+        self._bare = padded_corners(cfg, padding=0.0)  # the footprint without padding (backup check)
         self.vmax = float(ctx.max_speed) if cfg.use_run_speed else min(cfg.max_vel_x, float(ctx.max_speed))
         self.vmin = min(cfg.min_vel_x, self.vmax)
         self.sim_period = 1.0 / cfg.control_rate
@@ -356,6 +389,12 @@ class DWAPlanner(Planner):
             self._pdist = np.empty(lc.cost.shape, dtype=np.float64)
             self._gdist = np.empty(lc.cost.shape, dtype=np.float64)
             self._queue = np.empty(lc.nx * lc.ny, dtype=np.int64)
+            self._within = np.zeros(lc.cost.shape, dtype=np.uint8)
+            self._nowhere = np.zeros(lc.cost.shape, dtype=np.uint8)
+        self._within[:] = 0
+        ox, oy = lc.origin
+        mark_footprint_cells(self._within, ox, oy, lc.resolution, self.mb.corners, float(pose[0]), float(pose[1]),
+                             float(pose[2]))
         plan = self.mb.local_plan(pose)  # already densified to one cell
         ix, iy = lc.world_to_map(plan[:, 0], plan[:, 1])
         inside = lc.in_map(ix, iy)
@@ -367,8 +406,8 @@ class DWAPlanner(Planner):
             ix, iy = ix[first:last], iy[first:last]
         else:
             ix, iy = ix[:0], iy[:0]
-        grid_distance(lc.cost, ix, iy, self._pdist, self._queue)
-        grid_distance(lc.cost, ix[-1:], iy[-1:], self._gdist, self._queue)
+        grid_distance(lc.cost, ix, iy, self._pdist, self._queue, self._within)  # path map: robot cells exempt
+        grid_distance(lc.cost, ix[-1:], iy[-1:], self._gdist, self._queue, self._nowhere)
 
     def _samples(self, v, w, goal_dist):
         cfg: DWAConfig = self.config
@@ -399,6 +438,7 @@ class DWAPlanner(Planner):
             rot_raw.append(th)
         sv.append(cfg.escape_vel)  # the backup, scored with the rest
         sw.append(0.0)
+        self._dth = dth
         return np.array(sv), np.array(sw), n_fwd, np.array(rot_raw)
 
     def act(self, obs: Observation) -> tuple[float, float]:
@@ -431,6 +471,8 @@ class DWAPlanner(Planner):
             k = n_fwd + i
             if costs[k] < 0 or not (best < 0 or costs[k] <= costs[best]):
                 continue
+            if not (rot_raw[i] > self._dth or rot_raw[i] < -self._dth):
+                continue  # base_local_planner skips the rotation samples next to w = 0
             ex, ey, et = ends[k]
             ax = ex + cfg.heading_lookahead * math.cos(et)
             ay = ey + cfg.heading_lookahead * math.sin(et)
@@ -447,14 +489,16 @@ class DWAPlanner(Planner):
         if best >= 0:
             bv, bw = float(sv[best]), float(sw[best])
             if not bv > 0:
+                # (the flag names are base_local_planner's: two cycles of rotation one way without moving
+                # mark it "stuck", which then vetoes the rotations the other way)
                 if bw < 0:
                     if self.rotating_right:
                         self.stuck_right = True
-                    self.rotating_left = True
+                    self.rotating_right = True
                 elif bw > 0:
                     if self.rotating_left:
                         self.stuck_left = True
-                    self.rotating_right = True
+                    self.rotating_left = True
                 self.prev_xy = xy.copy()
             self._oscillation_reset(xy)
             self._escape_reset(pose)
@@ -475,7 +519,7 @@ class DWAPlanner(Planner):
             short = np.empty(1)
             horizon = 2.0 * cfg.escape_reset_dist / abs(cfg.escape_vel) if cfg.escape_vel else 0.0
             if horizon > 0:
-                score_rollouts(lc.cost, ox, oy, lc.resolution, self._pdist, self._gdist, mb.corners, x, y, th,
+                score_rollouts(lc.cost, ox, oy, lc.resolution, self._pdist, self._gdist, self._bare, x, y, th,
                                v, w, sv[kb:], sw[kb:], cfg.acc_lim_x, cfg.acc_lim_theta, horizon,
                                cfg.sim_granularity, cfg.angular_sim_granularity, 0.0, 0.0, 0.0, short,
                                np.zeros((1, 3)))

@@ -21,8 +21,9 @@ P = CostmapParams(inscribed_radius=0.265)
 CORNERS = np.array([[0.31, 0.265], [-0.31, 0.265], [-0.31, -0.265], [0.31, -0.265]])
 
 
-def _slow_bfs(cost, seeds):
+def _slow_bfs(cost, seeds, within=None):
     nx, ny = cost.shape
+    within = np.zeros(cost.shape, bool) if within is None else within
     obstacle, unreached = nx * ny, nx * ny + 1
     out = np.full(cost.shape, float(unreached))
     q = deque()
@@ -33,7 +34,7 @@ def _slow_bfs(cost, seeds):
         i, j = q.popleft()
         for a, b in ((i - 1, j), (i + 1, j), (i, j - 1), (i, j + 1)):
             if 0 <= a < nx and 0 <= b < ny and out[a, b] == unreached:
-                if cost[a, b] >= 253:
+                if cost[a, b] >= 253 and not within[a, b]:
                     out[a, b] = obstacle
                 else:
                     out[a, b] = out[i, j] + 1
@@ -49,9 +50,25 @@ def test_grid_distance_matches_slow_bfs(seed):
     for s in seeds:
         cost[s] = 0
     out = np.empty(cost.shape)
-    grid_distance(cost, np.array([s[0] for s in seeds]), np.array([s[1] for s in seeds]), out,
-                  np.empty(cost.size, dtype=np.int64))
+    sx, sy = np.array([s[0] for s in seeds]), np.array([s[1] for s in seeds])
+    q = np.empty(cost.size, dtype=np.int64)
+    grid_distance(cost, sx, sy, out, q, np.zeros(cost.shape, np.uint8))
     assert np.array_equal(out, _slow_bfs(cost, seeds))
+    # cells under the robot are exempt from being obstacles in the path map
+    within = np.zeros(cost.shape, np.uint8)
+    within[10:16, 8:14] = 1
+    grid_distance(cost, sx, sy, out, q, within)
+    assert np.array_equal(out, _slow_bfs(cost, seeds, within.astype(bool)))
+
+
+def test_footprint_cells_cover_the_rectangle():
+    from planners.dwa import mark_footprint_cells
+
+    m = np.zeros((40, 40), np.uint8)
+    mark_footprint_cells(m, 0.0, 0.0, 0.05, CORNERS, 1.0, 1.0, 0.0)
+    ii, jj = np.nonzero(m)
+    # 0.62 x 0.53 m at 0.05 m: cell centres within half a cell of it
+    assert (ii.min(), ii.max(), jj.min(), jj.max()) == (13, 26, 14, 25)
 
 
 def test_footprint_cost_edges_only_and_lethal_invalidates():
