@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import ClassVar
 
@@ -31,8 +31,10 @@ REGEN = "python -m planners.drl_vo.train"
 
 @dataclass(frozen=True)
 class DRLVOConfig(PlannerConfig):
-    control_rate: float = 5.0  # Hz, the rate the policy was trained at (DRL-VO: 20 Hz)
-    weights: str = ""  # path of the .pt weights file; "" = the shipped weights/drl_vo.pt
+    control_rate: float = field(default=5.0, metadata={"help": "Hz, the rate the policy was trained at "
+                                                                "(DRL-VO: 20 Hz)"})
+    weights: str = field(default="", metadata={"help": "path of the .pt weights file; '' = the shipped "
+                                                       "planners/drl_vo/weights/drl_vo.pt"})
 
     def validate(self) -> None:
         if not (math.isfinite(self.control_rate) and self.control_rate > 0):

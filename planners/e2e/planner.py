@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import ClassVar
 
@@ -35,8 +35,10 @@ REGEN = "python -m planners.e2e.train"
 
 @dataclass(frozen=True)
 class E2EConfig(PlannerConfig):
-    control_rate: float = 5.0  # Hz, the rate the policy was trained at (the challenge's 0.2 s per action)
-    weights: str = ""  # path of the .pt weights file; "" = the shipped weights/e2e.pt
+    control_rate: float = field(default=5.0, metadata={"help": "Hz, the rate the policy was trained at "
+                                                                "(the challenge's 0.2 s per action)"})
+    weights: str = field(default="", metadata={"help": "path of the .pt weights file; '' = the shipped "
+                                                       "planners/e2e/weights/e2e.pt"})
 
     def validate(self) -> None:
         if not (math.isfinite(self.control_rate) and self.control_rate > 0):
