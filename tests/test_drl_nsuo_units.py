@@ -54,10 +54,10 @@ def test_r_env_hand_values():
 
 def test_r_nav_and_r_speed():
     cfg = RewardConfig()
-    assert r_nav(cfg, 5.0, 4.9, False, False) == pytest.approx(0.25)  # 2.5 * 0.1
-    assert r_nav(cfg, 5.0, 5.2, False, False) == pytest.approx(-0.5)
-    assert r_nav(cfg, 1.0, 0.4, True, False) == 15.0
-    assert r_nav(cfg, 1.0, 0.4, True, True) == -15.0  # a crash wins
+    assert r_nav(cfg, 5.0, 4.9, False, False) == pytest.approx(1.0)  # 10 * 0.1
+    assert r_nav(cfg, 5.0, 5.2, False, False) == pytest.approx(-2.0)
+    assert r_nav(cfg, 1.0, 0.4, True, False) == 60.0
+    assert r_nav(cfg, 1.0, 0.4, True, True) == -60.0  # a crash wins
     assert r_speed(cfg, 0.4, 1.5, 1.5) == pytest.approx(0.2)
     assert r_speed(cfg, 0.4, 2.0, 1.5) == 0.0
     assert r_speed(RewardConfig(use_speed=False), 0.4, 1.5, 1.5) == 0.0
@@ -70,9 +70,9 @@ def test_step_reward_sum_and_ipaprec():
               range_max=30.0, v=0.5, c=1.5, first_c=1.5)
     r = step_reward(RewardConfig(), **kw)
     assert r.v_c == pytest.approx(1.5)
-    assert r.total == pytest.approx(0.25 - 0.85 + 0.25)
+    assert r.total == pytest.approx(1.0 - 0.85 + 0.25)
     ip = step_reward(RewardConfig(use_env=False, use_speed=False), **kw)
-    assert ip.total == pytest.approx(0.25) and ip.env == 0.0 and ip.speed == 0.0
+    assert ip.total == pytest.approx(1.0) and ip.env == 0.0 and ip.speed == 0.0
 
 
 def test_reward_config_rejects_bad_constants():

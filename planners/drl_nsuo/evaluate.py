@@ -1,7 +1,7 @@
 """Evaluate drl_nsuo / ipaprec weights on a world set through barn_eval.episode.run_episode.
 
     python -m planners.drl_nsuo.evaluate --planner drl_nsuo --worlds barn300:0-99 --speed 0.5 1.0 \
-        [--weights FILE] [--csv OUT.csv]
+        [--weights FILE] [--csv OUT.csv]      (--worlds barn300:paper = the benchmark's 100-world draw)
 
 Prints SR / CR / TO per speed (the BARN protocol of barn_eval.episode: success
 within protocol.SUCCESS_RADIUS, any contact a collision, TIMEOUT_S), and writes
@@ -24,9 +24,16 @@ def evaluate(planner_name: str, world_ref: str, speeds, weights: str = "", csv_p
              quiet: bool = False) -> dict:
     from barn_eval import registry
 
-    set_name, ids = parse_world_ref(world_ref)
-    ws = resolve_world_set(set_name)
-    ids = ws.ids if ids is None else ids
+    if world_ref.endswith(":paper"):  # the benchmark's draw of the paper's 100 random worlds
+        from barn_eval.runner import paper_world_ids
+
+        set_name = world_ref[: -len(":paper")]
+        ws = resolve_world_set(set_name)
+        ids = list(paper_world_ids(ws.ids))
+    else:
+        set_name, ids = parse_world_ref(world_ref)
+        ws = resolve_world_set(set_name)
+        ids = ws.ids if ids is None else ids
     planner = registry.make(planner_name, {"weights": weights} if weights else None)
     opts = EpisodeOptions(record_trajectory=False)
     rows = []

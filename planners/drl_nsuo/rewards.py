@@ -11,6 +11,20 @@
 - r_speed = speed_gain * v while c equals the curriculum's first value (1.5), else 0.
 
 IPAPRec, the distance-based baseline, uses r_nav alone (``use_env = use_speed = False``).
+
+Why r_nav is Long et al.'s (15, -15, 2.5) times 4 here. r_env pays +0.1 c per
+step for standing still (v_c = 1) and, measured in worlds/train, about
+-0.0 to -0.3 c per step for driving at 0.5-1.0 m/s (turning on the spot at
+1.5 rad/s: about -0.5 c). With the unscaled values a step of progress earns
+2.5 * 0.1 m = 0.25, so from c = 2 on waiting out the clock pays more than
+driving (0.1 c/(1 - gamma) = 25 at c = 2.5): our first full run with them
+completed the curriculum (c = 2.5 reached at 31k steps, 0.92 success there)
+but then slowed down, and its network timed out in 20-24 % of barn300 worlds
+0-99 (SR 69 % / 75 % at 0.5 / 1.0 m/s). Scaling r_nav by 4 (the same as
+scaling c by 1/4, which the paper does fix) keeps driving worth more than
+waiting at every stage while r_env still dominates the spiky steps (v_c = 3 at
+a corner costs 1.2 c). The original values stay one --set away
+(reward.r_reach=15 reward.r_crash=-15 reward.nav_gain=2.5).
 """
 
 from __future__ import annotations
@@ -27,9 +41,11 @@ from barn_eval.change_rate import change_rate
 class RewardConfig:
     """Every constant of the reward, named."""
 
-    r_reach: float = 15.0  # reward on reaching the goal (the paper gives none; Long et al. 2018's value)
-    r_crash: float = -15.0  # reward on a collision
-    nav_gain: float = 2.5  # the paper's c1 of r_nav: reward per metre of progress towards the goal
+    # r_nav's three constants (the paper gives no values): Long et al. 2018's 15 / -15 / 2.5 scaled
+    # by NAV_SCALE = 4, see the module docstring for why.
+    r_reach: float = 15.0 * 4  # reward on reaching the goal
+    r_crash: float = -15.0 * 4  # reward on a collision
+    nav_gain: float = 2.5 * 4  # the paper's c1 of r_nav: reward per metre of progress towards the goal
     use_env: bool = True  # add r_env (False for IPAPRec)
     cr_c1: float = 1.0  # change rate baseline offset c1
     cr_c2: float = 10.0  # change rate scaling factor c2
