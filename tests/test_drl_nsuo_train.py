@@ -87,8 +87,10 @@ def test_smoke_training_improves_return(tmp_path):
     with open(tmp_path / "ipaprec_log.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     first, last = rows[0], rows[-1]
-    assert float(last["mean_return"]) > float(first["mean_return"]) + 5.0, (first, last)
-    assert float(last["success_rate"]) > float(first["success_rate"]) + 0.1
+    # the first row is mostly uniform-random episodes (return ~ -30: collisions at -60);
+    # after ~2,500 updates it drives towards the goal without crashing
+    assert float(last["mean_return"]) > float(first["mean_return"]) + 15.0, (first, last)
+    assert float(last["collision_rate"]) < float(first["collision_rate"]) - 0.3, (first, last)
     for name in ("ipaprec.pt", "ipaprec_final.pt", "ipaprec_events.json", "ipaprec_config.json",
                  "ipaprec_curve.png"):
         assert (tmp_path / name).is_file(), name
