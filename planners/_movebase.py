@@ -90,6 +90,18 @@ def densify(path: np.ndarray, step: float) -> np.ndarray:
 
 
 _WARM = False
+_NAVFN: dict[tuple[int, int, bool], NavFn] = {}
+
+
+def _navfn_for(nx: int, ny: int, allow_unknown: bool) -> NavFn:
+    """One NavFn (and its ~50 MB of search buffers) per grid size per process, reused by every episode
+    (planners run one at a time in a process; a plan depends only on the costs, not on the buffers)."""
+    key = (nx, ny, allow_unknown)
+    if key not in _NAVFN:
+        if len(_NAVFN) >= 4:
+            _NAVFN.clear()
+        _NAVFN[key] = NavFn(nx, ny, allow_unknown)
+    return _NAVFN[key]
 
 
 def warm_up_nav() -> None:
@@ -139,7 +151,7 @@ class MoveBase:
         span = float(np.max(np.abs(pose[:2] - self.goal))) + 2 * cfg.raytrace_range + 2.0
         size = max(cfg.global_size, span)
         self.global_ = Costmap(size, size, (mid[0], mid[1]), self.params)
-        self.navfn = NavFn(self.global_.nx, self.global_.ny, cfg.allow_unknown)
+        self.navfn = _navfn_for(self.global_.nx, self.global_.ny, cfg.allow_unknown)
 
     def update(self, obs: Observation) -> None:
         """Fold one scan into both costmaps, re-inflate the local map, replan when due."""
