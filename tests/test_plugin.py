@@ -71,3 +71,35 @@ def test_entry_point_planner_is_listed_built_and_runs(plugin_dir, capsys):
 def test_unknown_planner_names_the_closest(plugin_dir):
     with pytest.raises(KeyError, match="Did you mean 'go_straight'"):
         registry.get("go_straigt")
+
+
+def test_runtime_registered_planner_that_misbehaves_ends_in_error():
+    from dataclasses import dataclass
+
+    from barn_eval.api import Planner, PlannerConfig
+
+    @dataclass(frozen=True)
+    class _Cfg(PlannerConfig):
+        control_rate: float = 20.0
+        fail: str = "nan"
+
+    class _Bad(Planner):
+        name = "tpl_bad"
+        Config = _Cfg
+
+        def act(self, obs):
+            if self.config.fail == "raise":
+                raise RuntimeError(f"boom at t={obs.time:.2f}")
+            return float("nan"), 0.0
+
+    registry.register("tpl_bad", _Bad)
+    try:
+        r = run_episode(corridor_world(), registry.make("tpl_bad"), max_speed=0.5, seed=0)
+        assert r.status == Status.ERROR and "nan" in r.error.lower()
+        r = run_episode(corridor_world(), registry.make("tpl_bad", {"fail": "raise"}), max_speed=0.5, seed=0)
+        assert r.status == Status.ERROR and "boom at t=0.00" in r.error
+        with pytest.raises(KeyError, match="already registered"):
+            registry.register("tpl_bad", _Bad)
+    finally:
+        registry.unregister("tpl_bad")
+    assert "tpl_bad" not in registry.names()
