@@ -26,12 +26,20 @@ def main() -> None:
     ap.add_argument("--speeds", default="0.5,1.0")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default="")
+    ap.add_argument("--lidar", default="paper", help="LiDAR preset (paper | ust10)")
+    ap.add_argument("--body", default="", help="collision body LENGTHxWIDTH in m (default: RobotSpec's)")
     a = ap.parse_args()
     set_name, ids = parse_world_ref(a.world)
     ws = resolve_world_set(set_name)
     ids = ids if ids is not None else ws.ids
     worlds = {i: ws.load(i) for i in ids}
-    opts = EpisodeOptions(record_trajectory=False)
+    from barn_eval.specs import Footprint, RobotSpec, lidar_preset
+
+    robot = RobotSpec()
+    if a.body:
+        length, width = (float(v) for v in a.body.lower().split("x"))
+        robot = RobotSpec(footprint=Footprint(length, width))
+    opts = EpisodeOptions(robot=robot, lidar=lidar_preset(a.lidar), record_trajectory=False)
     rows = []
     for speed in [float(s) for s in a.speeds.split(",")]:
         for name in a.planners.split(","):
@@ -55,7 +63,8 @@ def main() -> None:
                   f"wall {time.perf_counter() - t0:.0f}s", flush=True)
     if a.out:
         with open(a.out, "w") as f:
-            json.dump({"world": a.world, "seed": a.seed, "rows": rows}, f, indent=1)
+            json.dump({"world": a.world, "seed": a.seed, "lidar": a.lidar, "body": a.body or "default",
+                       "rows": rows}, f, indent=1)
 
 
 if __name__ == "__main__":
