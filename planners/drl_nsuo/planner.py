@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import ClassVar
 
@@ -31,9 +31,12 @@ class WeightsError(RuntimeError):
 
 @dataclass(frozen=True)
 class DRLNSUOConfig(PlannerConfig):
-    control_rate: float = 5.0  # Hz, the rate the policy was trained at
-    weights: str = ""  # path of the .pt weights file; "" = the shipped weights/<planner name>.pt
-    wmax: float = 0.0  # rad/s, angular speed limit of the action; 0 = the trained value (pi/2)
+    control_rate: float = field(default=5.0, metadata={
+        "help": "Hz, the rate the policy was trained at (the weights file must agree)"})
+    weights: str = field(default="", metadata={
+        "help": "path of the .pt weights file; '' = the shipped planners/drl_nsuo/weights/<name>.pt"})
+    wmax: float = field(default=0.0, metadata={
+        "help": "rad/s, angular speed limit of the action; 0 = the trained value (pi/2)"})
 
     def validate(self) -> None:
         if not (math.isfinite(self.control_rate) and self.control_rate > 0):
