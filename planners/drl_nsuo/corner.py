@@ -58,6 +58,8 @@ class CornerConfig:
     offsets: tuple = tuple(np.round(np.arange(-1.0, 1.51, 0.25), 2).tolist())  # s, 11 timings
     corner_radius: float = 1.5  # m, "through the corner": robot centre within this of CORNER
     seed: int = 0  # episode seed
+    # extra static runs for the change-rate statistic: start (x, y) in the vertical corridor
+    rate_starts: tuple = ((-0.5, 0.0), (0.5, 0.0), (0.0, 2.0), (-0.5, 2.0), (0.5, 2.0))
 
 
 def _wall(x0, y0, x1, y1):
@@ -66,8 +68,8 @@ def _wall(x0, y0, x1, y1):
     return (cx, cy, ln + WALL, WALL, math.atan2(y1 - y0, x1 - x0))
 
 
-def corner_world() -> World:
-    """The closed T-junction corner (box walls only)."""
+def corner_world(start: tuple = (0.0, 0.0)) -> World:
+    """The closed T-junction corner (box walls only), the robot at ``start`` heading +y."""
     boxes = [
         _wall(-1.0, -1.0, 1.0, -1.0),  # back
         _wall(-1.0, -1.0, -1.0, 6.0),  # vertical corridor, left
@@ -79,7 +81,7 @@ def corner_world() -> World:
         _wall(10.0, 6.0, 10.0, 8.0),  # east end
     ]
     return World(name="corner/env2", cylinders=np.zeros((0, 3)), boxes=np.array(boxes),
-                 start=(0.0, 0.0, math.pi / 2), goal=(6.0, 7.0),
+                 start=(float(start[0]), float(start[1]), math.pi / 2), goal=(6.0, 7.0),
                  params={"kind": "corner", "corner": list(CORNER)})
 
 
@@ -125,6 +127,11 @@ def run_corner(planner_name: str, speed: float, cfg: CornerConfig = CornerConfig
     t_star = entered[0] if entered else static.time_s  # never entered: time it to the episode's end
     y_star = float(turned[1][1]) if turned else 7.0  # never turned: the corridor's centre line
     rates = corner_rates(static, cfg)
+    pooled = [rates]
+    for st in cfg.rate_starts:
+        extra = run_episode(corner_world(st), planner, max_speed=speed, seed=cfg.seed)
+        pooled.append(corner_rates(extra, cfg))
+    pooled = np.concatenate(pooled)
     runs = []
     for off in cfg.offsets:
         mob = srob1(cfg, t_star + off, cfg.meet_x, y_star)
@@ -142,6 +149,9 @@ def run_corner(planner_name: str, speed: float, cfg: CornerConfig = CornerConfig
         "corner_mean_abs_dev": float(np.mean(np.abs(rates - 1.0))) if len(rates) else float("nan"),
         "corner_max_change_rate": float(np.max(rates)) if len(rates) else float("nan"),
         "episode_mean_change_rate": static.mean_change_rate,
+        "pooled_corner_mean_change_rate": float(np.mean(pooled)),
+        "pooled_corner_mean_abs_dev": float(np.mean(np.abs(pooled - 1.0))),
+        "pooled_n_steps": int(len(pooled)), "pooled_runs": 1 + len(cfg.rate_starts),
         "corner_mean_speed": float(np.mean(_corner_speeds(static, cfg))),
         "collision_rate": n_col / len(runs), "runs": runs,
         "trace_t": static.trajectory.t[1 : len(static.change_rate) + 1].tolist(),
@@ -210,7 +220,9 @@ def main(argv=None) -> int:
             print(f"{name:10s} {speed:.1f} m/s  static {sm['static_status']:9s} "
                   f"corner mean v_c {sm['corner_mean_change_rate']:.3f}  |v_c-1| "
                   f"{sm['corner_mean_abs_dev']:.3f}  max {sm['corner_max_change_rate']:.2f}  "
-                  f"corner v {sm['corner_mean_speed']:.2f}  collision rate {sm['collision_rate']:.2f} "
+                  f"corner v {sm['corner_mean_speed']:.2f}  | {sm['pooled_runs']} starts: mean v_c "
+                  f"{sm['pooled_corner_mean_change_rate']:.3f} |v_c-1| {sm['pooled_corner_mean_abs_dev']:.3f}"
+                  f"  | collision rate {sm['collision_rate']:.2f} "
                   f"({[r['status'][0] for r in sm['runs']]})", flush=True)
     if a.out:
         d = Path(a.out)
