@@ -54,7 +54,7 @@ CONTROL_RATE = 5.0  # Hz (DRL-VO: 20 Hz)
 
 @dataclass(frozen=True)
 class PPOConfig:
-    total_steps: int = 100_000  # environment transitions (all robots together)
+    total_steps: int = 50_176  # environment transitions (all robots together; 49 rollouts of 1024): the shipped weights
     n_envs: int = 8  # robots stepped together
     n_steps: int = 128  # steps per robot per rollout
     max_steps: int = 400  # control steps per episode
