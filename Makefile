@@ -34,8 +34,14 @@ worlds: $(STAMP)
 	$(BIN)/barn-eval worlds generate --seed 0 --out worlds/barn300 --force
 	$(BIN)/barn-eval worlds generate --seed 1 --out worlds/train --force
 
+# The paper's protocol, every registered planner, both speeds. It runs into $(BENCH_OUT) (resumable:
+# an interrupted `make benchmark` continues where it stopped), then that episode file becomes
+# results/paper and the tables and plots are regenerated from it.
+BENCH_OUT ?= runs/paper
 benchmark: $(STAMP)
-	$(BIN)/barn-eval benchmark --protocol paper --out results/paper --resume --retry-errors
+	$(BIN)/barn-eval benchmark --protocol paper --out $(BENCH_OUT) --resume --retry-errors
+	rm -rf results/paper.new && cp -r $(BENCH_OUT) results/paper.new
+	rm -rf results/paper && mv results/paper.new results/paper
 	$(BIN)/barn-eval report results/paper --out results
 
 results: $(STAMP)
