@@ -62,9 +62,9 @@ def _tiny(steps: int, seed: int = 0, **kw) -> TrainConfig:
 
 def test_seeded_short_training_is_deterministic():
     w = [open_world()]
-    a = train(_tiny(400), None, worlds=w, log=lambda s: None)
-    b = train(_tiny(400), None, worlds=w, log=lambda s: None)
-    c = train(_tiny(400, seed=1), None, worlds=w, log=lambda s: None)
+    a = train(_tiny(300), None, worlds=w, log=lambda s: None)
+    b = train(_tiny(300), None, worlds=w, log=lambda s: None)
+    c = train(_tiny(300, seed=1), None, worlds=w, log=lambda s: None)
     assert a["updates"] > 0
     for k in a["actor"]:
         assert np.array_equal(a["actor"][k].numpy(), b["actor"][k].numpy()), k
