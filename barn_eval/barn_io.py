@@ -163,7 +163,7 @@ def recover_hidden(visible: np.ndarray, source: str = "<grid>") -> np.ndarray:
     """
     visible = np.asarray(visible, dtype=bool)
     n_r, n_c = visible.shape
-    labels = _label8(~visible)
+    labels = G.label_regions(~visible, connectivity=8)
     grid = visible.copy()
     for lab in range(1, labels.max() + 1):
         group = labels == lab
@@ -179,32 +179,6 @@ def recover_hidden(visible: np.ndarray, source: str = "<grid>") -> np.ndarray:
     if not np.array_equal(grid & ~G.hidden_cells(grid), visible):
         raise WorldError(f"{source}: no occupancy grid reproduces these cylinders")
     return grid
-
-
-def _label8(mask: np.ndarray) -> np.ndarray:
-    rows, cols = mask.shape
-    labels = np.zeros(mask.shape, dtype=np.int32)
-    nxt = 0
-    for r0 in range(rows):
-        for c0 in range(cols):
-            if not mask[r0, c0] or labels[r0, c0]:
-                continue
-            nxt += 1
-            labels[r0, c0] = nxt
-            stack = [(r0, c0)]
-            while stack:
-                r, c = stack.pop()
-                for rr in (r - 1, r, r + 1):
-                    for cc in (c - 1, c, c + 1):
-                        if (
-                            0 <= rr < rows
-                            and 0 <= cc < cols
-                            and mask[rr, cc]
-                            and not labels[rr, cc]
-                        ):
-                            labels[rr, cc] = nxt
-                            stack.append((rr, cc))
-    return labels
 
 
 def load_path_file(path: str | os.PathLike) -> np.ndarray:

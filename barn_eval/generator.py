@@ -137,8 +137,15 @@ def cspace(grid: np.ndarray, radius: int = P.CSPACE_RADIUS_CELLS) -> np.ndarray:
     return out
 
 
-def label_regions(free: np.ndarray) -> np.ndarray:
-    """4-connected components of ``free`` cells: labels 1..k, 0 on blocked cells (row-major discovery order)."""
+_NEIGHBOURS = {
+    4: ((-1, 0), (1, 0), (0, -1), (0, 1)),
+    8: tuple((dr, dc) for dr in (-1, 0, 1) for dc in (-1, 0, 1) if dr or dc),
+}
+
+
+def label_regions(free: np.ndarray, connectivity: int = 4) -> np.ndarray:
+    """Connected components (4- or 8-connected) of ``free`` cells: labels 1..k, 0 elsewhere (row-major discovery order)."""
+    steps = _NEIGHBOURS[connectivity]
     free = np.asarray(free, dtype=bool)
     rows, cols = free.shape
     labels = np.zeros((rows, cols), dtype=np.int32)
@@ -152,7 +159,8 @@ def label_regions(free: np.ndarray) -> np.ndarray:
             stack = [(r0, c0)]
             while stack:
                 r, c = stack.pop()
-                for rr, cc in ((r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1)):
+                for dr, dc in steps:
+                    rr, cc = r + dr, c + dc
                     if 0 <= rr < rows and 0 <= cc < cols and free[rr, cc] and not labels[rr, cc]:
                         labels[rr, cc] = nxt
                         stack.append((rr, cc))
