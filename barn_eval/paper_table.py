@@ -42,7 +42,10 @@ PAPER_ROWS: tuple[PaperRow, ...] = (
              True, False),
 )
 PAPER_SPEEDS = (0.5, 1.0)  # m/s
-PAPER_NOTE = "E2E was trained on the test environments (paper's note)."
+PAPER_NOTE = ("Paper: E2E was trained on the test environments. barn-eval: the learned planners (E2E, "
+              "DRL-VO-style, DRL-NSUO, IPAPRec) were trained on worlds/train, disjoint from the test set "
+              "worlds/barn300 but from the same generator; DRL-VO here is a DRL-VO-style planner trained "
+              "by barn-eval (see planners/drl_vo/README.md).")
 
 # registry name of a barn-eval planner -> the paper's method name
 PLANNER_METHOD = {
