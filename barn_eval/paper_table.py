@@ -43,7 +43,8 @@ PAPER_ROWS: tuple[PaperRow, ...] = (
 )
 PAPER_SPEEDS = (0.5, 1.0)  # m/s
 PAPER_NOTE = ("Paper: E2E was trained on the test environments. barn-eval: the learned planners (E2E, "
-              "DRL-VO-style, DRL-NSUO, IPAPRec) were trained on worlds/train, disjoint from the test set "
+              "DRL-VO-style, DRL-NSUO, IPAPRec) were trained on worlds/train (DRL-NSUO and IPAPRec also in random "
+              "10 x 10 m rooms), disjoint from the test set "
               "worlds/barn300 but from the same generator; DRL-VO here is a DRL-VO-style planner trained "
               "by barn-eval (see planners/drl_vo/README.md).")
 
