@@ -127,5 +127,5 @@ class Planner(abc.ABC):
     def act(self, obs: Observation) -> tuple[float, float]:
         """Return the command (v [m/s], w [rad/s])."""
 
-    def close(self) -> None:
+    def close(self) -> None:  # noqa: B027 - an optional hook, a no-op by default
         """Release resources (optional)."""
