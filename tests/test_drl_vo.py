@@ -73,7 +73,7 @@ def test_velocity_obstacle_heading():
 
 
 def test_reward_hand_values():
-    cfg = RewardConfig(scale=1.0)
+    cfg = RewardConfig(scale=1.0, heading_penalty_only=False)  # DRL-VO's own form
     r = step_reward(cfg, 20.0, reached=False, crashed=False, truncated=False, dist_then=5.0, dist_now=4.5,
                     min_range=0.5, w=1.5, d_theta=0.0)
     assert r == pytest.approx(3.2 * 0.5 - 0.2 * 0.4 - 0.1 * 1.5 + 0.6 * math.pi / 6)
@@ -81,6 +81,13 @@ def test_reward_hand_values():
     r5 = step_reward(cfg, 5.0, reached=False, crashed=False, truncated=False, dist_then=5.0, dist_now=4.5,
                      min_range=0.5, w=1.5, d_theta=0.0)
     assert r5 == pytest.approx(4 * r)
+    # the default clips the heading term at 0: facing the free heading earns nothing, facing away costs
+    clipped = RewardConfig(scale=1.0)
+    assert step_reward(clipped, 20.0, reached=False, crashed=False, truncated=False, dist_then=5.0,
+                       dist_now=5.0, min_range=2.0, w=0.0, d_theta=0.0) == 0.0
+    assert step_reward(clipped, 20.0, reached=False, crashed=False, truncated=False, dist_then=5.0,
+                       dist_now=5.0, min_range=2.0, w=0.0, d_theta=math.pi / 2) == pytest.approx(
+        0.6 * (math.pi / 6 - math.pi / 2))
     g = step_reward(cfg, 20.0, reached=True, crashed=False, truncated=False, dist_then=1.0, dist_now=1.0,
                     min_range=2.0, w=0.0, d_theta=math.pi / 6)
     assert g == pytest.approx(20.0)

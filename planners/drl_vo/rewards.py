@@ -10,6 +10,12 @@ At a control rate f the per-step (non-terminal) terms are multiplied by
 20 / f so that their value per second matches DRL-VO's, and the progress window
 is round(0.5 f) steps (at least 1). ``scale`` multiplies the whole reward for
 the learner (value targets of order 1); it does not change the optimum.
+
+Deviation (default): the heading term is clipped at 0 (``heading_penalty_only``),
+so it only penalises facing away from the free heading: with DRL-VO's positive
+form PPO learned, after ~110k transitions, to stand still facing the sub-goal
+and collect it until the step limit (training success 0.76 -> 0.12, timeouts
+0 -> 0.62).
 """
 
 from __future__ import annotations
@@ -30,6 +36,9 @@ class RewardConfig:
     spin: float = -0.1  # x |w| when |w| > spin_threshold
     spin_threshold: float = 1.0  # rad/s
     heading: float = 0.6  # x (pi/6 - |d_theta|)
+    heading_penalty_only: bool = True  # clip the heading term at 0: no reward for merely facing the sub-goal
+    # (DRL-VO's positive form, False, was reward-hacked here: after ~110k steps the agent stood still facing
+    # the sub-goal until the step limit; see weights/run2_150k_heading_reward_train.png)
     reference_rate: float = 20.0  # Hz, DRL-VO's step rate the per-step weights refer to
     scale: float = 0.1  # multiplies the total
 
@@ -49,7 +58,8 @@ def step_reward(cfg: RewardConfig, rate: float, *, reached: bool, crashed: bool,
         r += k * cfg.near * (cfg.near_range - min_range)
     if abs(w) > cfg.spin_threshold:
         r += k * cfg.spin * abs(w)
-    r += k * cfg.heading * (math.pi / 6 - abs(d_theta))
+    h = k * cfg.heading * (math.pi / 6 - abs(d_theta))
+    r += min(h, 0.0) if cfg.heading_penalty_only else h
     if reached:
         r += cfg.goal
     elif crashed:

@@ -54,7 +54,7 @@ CONTROL_RATE = 5.0  # Hz (DRL-VO: 20 Hz)
 
 @dataclass(frozen=True)
 class PPOConfig:
-    total_steps: int = 50_176  # environment transitions (all robots together; 49 rollouts of 1024): the shipped weights
+    total_steps: int = 100_352  # environment transitions (all robots together; 98 rollouts of 1024): the shipped weights
     n_envs: int = 8  # robots stepped together
     n_steps: int = 128  # steps per robot per rollout
     max_steps: int = 400  # control steps per episode
@@ -282,11 +282,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--n-envs", type=int, default=d.n_envs, help="robots stepped together")
     ap.add_argument("--world-set", default="train", help="training world set (never barn300)")
     ap.add_argument("--out", default=str(DEFAULT_OUT), help="folder for drl_vo.pt, drl_vo_train.csv/png")
+    ap.add_argument("--heading-positive", action="store_true",
+                    help="DRL-VO's unclipped heading term (default: clipped at 0, see planners.drl_vo.rewards)")
     a = ap.parse_args(argv)
     if a.seed < 0:
         ap.error("--seed must be >= 0")
     cfg = TrainConfig(ppo=PPOConfig(total_steps=a.steps, n_envs=a.n_envs),
-                      worlds=WorldsConfig(world_set=a.world_set), seed=a.seed)
+                      worlds=WorldsConfig(world_set=a.world_set), seed=a.seed,
+                      reward=RewardConfig(heading_penalty_only=not a.heading_positive))
     train(cfg, Path(a.out), log=lambda s: print(s, flush=True))
     print(f"wrote {Path(a.out) / 'drl_vo.pt'}", flush=True)
     return 0
