@@ -50,6 +50,8 @@ results: $(STAMP)
 train: $(STAMP)
 	$(BIN)/barn-eval train drl_nsuo
 	$(BIN)/barn-eval train ipaprec
+	$(BIN)/barn-eval train e2e
+	$(BIN)/barn-eval train drl_vo
 
 clean-venv:
 	rm -rf $(VENV)

@@ -1,7 +1,10 @@
-"""``barn-eval train drl_nsuo|ipaprec``: train a learned planner with the project's own trainer.
+"""``barn-eval train drl_nsuo|ipaprec|e2e|drl_vo``: train a learned planner with the project's own trainer.
 
-The defaults reproduce the shipped weights (planners/drl_nsuo/weights/); ``make
-train`` runs both agents. torch is imported only when the command runs.
+The defaults reproduce the shipped weights (``planners/*/weights/``); ``make
+train`` runs all four. ``e2e`` and ``drl_vo`` have trainers of their own
+(``planners/e2e/train.py``, ``planners/drl_vo/train.py``): ``--steps``, ``--seed``
+and ``--out`` are passed to them (their other options: ``python -m planners.e2e.train
+--help``). torch is imported only when the command runs.
 """
 
 from __future__ import annotations
@@ -14,16 +17,21 @@ class UserError(ValueError):
 
 
 TRAINABLE = ("drl_nsuo", "ipaprec")
+# agent -> the module whose main(argv) trains it (--steps, --seed, --out are forwarded)
+FORWARDED = {"e2e": "planners.e2e.train", "drl_vo": "planners.drl_vo.train"}
 
 
 def add_commands(subparsers) -> None:
     p = subparsers.add_parser(
-        "train", help="train drl_nsuo or ipaprec (SAC) and write its weights",
+        "train", help="train a learned planner (drl_nsuo, ipaprec, e2e, drl_vo) and write its weights",
         description="Train DRL-NSUO or its distance-only ablation IPAPRec with SAC. The defaults "
                     "reproduce the shipped weights: 200,000 steps, one policy conditioned on the "
                     "maximal speed (0.5 and 1.0 m/s), half the episodes in the paper's 10 x 10 m "
-                    "room and half in worlds/train.")
-    p.add_argument("agent", choices=TRAINABLE)
+                    "room and half in worlds/train. 'e2e' (TD3) and 'drl_vo' (PPO) run their own "
+                    "trainers (TD3 and PPO on worlds/train); --steps, --seed and --out are passed "
+                    "to them, their other options are in 'python -m planners.e2e.train --help' "
+                    "and 'python -m planners.drl_vo.train --help'.")
+    p.add_argument("agent", choices=TRAINABLE + tuple(FORWARDED))
     p.add_argument("--speed", action="append", default=None, metavar="M/S",
                    help="maximal speed(s) to train for (repeat or comma-separate; default 0.5,1.0: "
                         "one policy conditioned on the speed)")
@@ -107,7 +115,25 @@ def build_config(agent: str, *, speeds=None, steps=None, seed=0, sets=()):
     return cfg
 
 
+def _forward(args) -> int:
+    """Train e2e / drl_vo with their own trainer's main(argv)."""
+    import importlib
+
+    for flag, given in (("--speed", args.speed), ("--set", args.set), ("--quiet", args.quiet)):
+        if given:
+            raise UserError(f"{flag} is for drl_nsuo and ipaprec; the {args.agent} trainer's options are in "
+                            f"'python -m {FORWARDED[args.agent]} --help'")
+    argv = ["--seed", str(args.seed)]
+    if args.steps is not None:
+        argv += ["--steps", str(args.steps)]
+    if args.out is not None:
+        argv += ["--out", args.out]
+    return int(importlib.import_module(FORWARDED[args.agent]).main(argv) or 0)
+
+
 def _cmd_train(args) -> int:
+    if args.agent in FORWARDED:
+        return _forward(args)
     cfg = build_config(args.agent, speeds=args.speed, steps=args.steps, seed=args.seed,
                        sets=args.set)
     from planners.drl_nsuo.train import DEFAULT_OUT, train
