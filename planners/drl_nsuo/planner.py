@@ -17,16 +17,13 @@ from typing import ClassVar
 import numpy as np
 
 from barn_eval.api import EpisodeContext, Observation, Planner, PlannerConfig, PlannerError
+from barn_eval.weights import WeightsError, load_weights_blob
 
 from .obs import ObsSpec, action_to_command, build_observation
 
 WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
 WEIGHTS_FORMAT = "barn-eval-drl-nsuo-weights-v1"  # also written by train.py
 SPEED_TOL = 1e-6  # m/s
-
-
-class WeightsError(RuntimeError):
-    """A weights file is missing, unreadable or made for another sensor or speed."""
 
 
 @dataclass(frozen=True)
@@ -45,31 +42,18 @@ class DRLNSUOConfig(PlannerConfig):
             raise ValueError(f"wmax must be >= 0 rad/s (0 = trained value), got {self.wmax!r}")
 
 
+def _regen_cmd(agent: str) -> str:
+    return f"'barn-eval train {agent}' (or 'make train')"
+
+
 def _regen_hint(agent: str) -> str:
-    return f"regenerate it with 'barn-eval train {agent}' (or 'make train')"
+    return f"regenerate it with {_regen_cmd(agent)}"
 
 
 def load_weights(path: Path, agent: str) -> dict:
     """The checked weights blob of ``agent`` (raises WeightsError with the fix)."""
-    import torch
-
-    if not path.is_file():
-        raise WeightsError(f"{path}: no such weights file for {agent}; {_regen_hint(agent)}")
-    try:
-        blob = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as e:  # noqa: BLE001 - any unreadable file gets the same clear message
-        raise WeightsError(
-            f"{path}: not a readable weights file ({type(e).__name__}: {str(e).splitlines()[0][:120]}); "
-            f"{_regen_hint(agent)}"
-        ) from None
-    if not isinstance(blob, dict) or blob.get("format") != WEIGHTS_FORMAT:
-        got = blob.get("format") if isinstance(blob, dict) else type(blob).__name__
-        raise WeightsError(f"{path}: weights format {got!r}, expected {WEIGHTS_FORMAT!r}; "
-                           f"{_regen_hint(agent)}")
-    for key in ("actor", "net", "obs", "speeds", "wmax", "control_rate"):
-        if key not in blob:
-            raise WeightsError(f"{path}: weights file lacks {key!r}; {_regen_hint(agent)}")
-    return blob
+    return load_weights_blob(path, WEIGHTS_FORMAT, ("actor", "net", "obs", "speeds", "wmax", "control_rate"),
+                             _regen_cmd(agent))
 
 
 class DRLNSUOPlanner(Planner):

@@ -19,14 +19,9 @@ from typing import ClassVar
 import numpy as np
 
 from barn_eval.api import EpisodeContext, Observation, Planner, PlannerConfig, PlannerError
+from barn_eval.weights import WeightsError, load_weights_blob
 
 from .obs import E2EObsSpec, FrameStack, action_to_command, frame
-
-try:  # one error class for every learned planner when helper D's package is there
-    from planners.drl_nsuo import WeightsError
-except ImportError:  # pragma: no cover - planners.drl_nsuo absent
-    class WeightsError(RuntimeError):
-        """A weights file is missing, unreadable or made for another planner."""
 
 WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
 WEIGHTS_FORMAT = "barn-eval-e2e-weights-v1"  # also written by train.py
@@ -46,24 +41,8 @@ class E2EConfig(PlannerConfig):
 
 
 def load_blob(path: Path, fmt: str, keys: tuple[str, ...], regen: str) -> dict:
-    """The checked weights dict at ``path`` (torch.load with weights_only=True) or WeightsError."""
-    import torch
-
-    if not path.is_file():
-        raise WeightsError(f"{path}: no such weights file; regenerate it with '{regen}'")
-    try:
-        blob = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as e:  # noqa: BLE001 - any unreadable file gets the same clear message
-        first = (str(e).splitlines() or [""])[0][:120]
-        raise WeightsError(f"{path}: not a readable weights file ({type(e).__name__}: {first}); "
-                           f"regenerate it with '{regen}'") from None
-    if not isinstance(blob, dict) or blob.get("format") != fmt:
-        got = blob.get("format") if isinstance(blob, dict) else type(blob).__name__
-        raise WeightsError(f"{path}: weights format {got!r}, expected {fmt!r}; regenerate it with '{regen}'")
-    for key in keys:
-        if key not in blob:
-            raise WeightsError(f"{path}: weights file lacks {key!r}; regenerate it with '{regen}'")
-    return blob
+    """The checked weights dict at ``path`` or WeightsError naming ``regen``, the command that remakes it."""
+    return load_weights_blob(path, fmt, keys, f"'{regen}'")
 
 
 class E2EPlanner(Planner):

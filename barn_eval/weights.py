@@ -1,0 +1,39 @@
+"""Loading the weights files of learned planners: one checked loader, one error class.
+
+torch is imported only inside :func:`load_weights_blob`, so importing this module
+(and listing planners) stays cheap.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+class WeightsError(RuntimeError):
+    """A weights file is missing, unreadable or made for another planner, sensor or speed."""
+
+
+def load_weights_blob(path: Path, fmt: str, keys: tuple[str, ...], regen: str) -> dict:
+    """The dict saved at ``path`` (``torch.load(weights_only=True)``), checked for format ``fmt`` and ``keys``.
+
+    Every failure is a :class:`WeightsError` naming the file, the problem and ``regen``, the
+    command that regenerates the file.
+    """
+    import torch
+
+    path = Path(path)
+    if not path.is_file():
+        raise WeightsError(f"{path}: no such weights file; regenerate it with {regen}")
+    try:
+        blob = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as e:  # noqa: BLE001 - any unreadable file gets the same clear message
+        first = (str(e).splitlines() or [""])[0][:120]
+        raise WeightsError(f"{path}: not a readable weights file ({type(e).__name__}: {first}); "
+                           f"regenerate it with {regen}") from None
+    if not isinstance(blob, dict) or blob.get("format") != fmt:
+        got = blob.get("format") if isinstance(blob, dict) else type(blob).__name__
+        raise WeightsError(f"{path}: weights format {got!r}, expected {fmt!r}; regenerate it with {regen}")
+    for key in keys:
+        if key not in blob:
+            raise WeightsError(f"{path}: weights file lacks {key!r}; regenerate it with {regen}")
+    return blob
