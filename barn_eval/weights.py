@@ -37,3 +37,16 @@ def load_weights_blob(path: Path, fmt: str, keys: tuple[str, ...], regen: str) -
         if key not in blob:
             raise WeightsError(f"{path}: weights file lacks {key!r}; regenerate it with {regen}")
     return blob
+
+
+def save_weights_blob(path: Path, blob: dict) -> None:
+    """Write ``blob`` with ``torch.save`` atomically (a temporary name, then rename): no half-written weights."""
+    import os
+
+    import torch
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name("." + path.name + ".tmp")
+    torch.save(blob, tmp)
+    os.replace(tmp, path)

@@ -42,6 +42,8 @@ from pathlib import Path
 
 import numpy as np
 
+from barn_eval.weights import save_weights_blob
+
 from .curriculum import Curriculum, CurriculumConfig
 from .obs import ObsSpec
 from .rewards import RewardConfig
@@ -171,8 +173,6 @@ class ReplayBuffer:
 
 
 def save_weights(path: Path, actor, cfg: TrainConfig, net_spec, meta: dict) -> None:
-    import torch
-
     blob = {
         "format": WEIGHTS_FORMAT,
         "agent": cfg.agent,
@@ -186,10 +186,7 @@ def save_weights(path: Path, actor, cfg: TrainConfig, net_spec, meta: dict) -> N
         "versions": json.dumps(package_versions(), sort_keys=True),
         "meta": json.dumps(meta, sort_keys=True),
     }
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name("." + path.name + ".tmp")
-    torch.save(blob, tmp)
-    os.replace(tmp, path)
+    save_weights_blob(path, blob)
 
 
 LOG_FIELDS = ("step", "episodes", "success_rate", "collision_rate", "timeout_rate",

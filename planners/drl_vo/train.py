@@ -28,7 +28,6 @@ from __future__ import annotations
 import argparse
 import csv
 import json
-import os
 import platform
 import sys
 import time
@@ -40,6 +39,7 @@ import numpy as np
 
 from barn_eval.api import EpisodeContext, Observation
 from barn_eval.specs import RobotSpec, lidar_preset
+from barn_eval.weights import save_weights_blob
 from planners.e2e.train import plot_curve
 from planners.e2e.train_env import NavRobot, WorldsConfig, load_train_worlds
 
@@ -262,9 +262,7 @@ def save_outputs(cfg: TrainConfig, summary: dict, out: Path, name: str) -> None:
     blob = {"format": WEIGHTS_FORMAT, "model": summary["model"], "net": summary["net"].to_dict(),
             "obs": cfg.obs.to_dict(), "control_rate": CONTROL_RATE, "planner_rate": PLANNER_RATE,
             "speeds": [float(s) for s in cfg.worlds.speeds], "meta": json.dumps(meta)}
-    tmp = out / f".{name}.pt.tmp"
-    torch.save(blob, tmp)
-    os.replace(tmp, out / f"{name}.pt")
+    save_weights_blob(out / f"{name}.pt", blob)
     rows = summary["rows"]
     if rows:
         with open(out / f"{name}_train.csv", "w", newline="") as f:

@@ -34,7 +34,6 @@ from __future__ import annotations
 import argparse
 import csv
 import json
-import os
 import platform
 import sys
 import time
@@ -45,6 +44,7 @@ from pathlib import Path
 import numpy as np
 
 from barn_eval.specs import RobotSpec, lidar_preset
+from barn_eval.weights import save_weights_blob
 
 from .obs import E2EObsSpec, FrameStack, action_to_command, frame
 from .train_env import NavRobot, WorldsConfig, load_train_worlds
@@ -290,9 +290,7 @@ def save_outputs(cfg: TrainConfig, summary: dict, out: Path, name: str) -> None:
     blob = {"format": WEIGHTS_FORMAT, "actor": summary["actor"], "net": summary["net"].to_dict(),
             "obs": cfg.obs.to_dict(), "control_rate": CONTROL_RATE,
             "speeds": [float(s) for s in cfg.worlds.speeds], "meta": json.dumps(meta)}
-    tmp = out / f".{name}.pt.tmp"
-    torch.save(blob, tmp)
-    os.replace(tmp, out / f"{name}.pt")
+    save_weights_blob(out / f"{name}.pt", blob)
     rows = summary["rows"]
     if rows:
         with open(out / f"{name}_train.csv", "w", newline="") as f:
