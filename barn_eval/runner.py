@@ -33,7 +33,6 @@ import platform
 import subprocess
 import sys
 import time
-import zipfile
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
@@ -42,7 +41,7 @@ from pathlib import Path
 import numpy as np
 
 from barn_eval import protocol as P
-from barn_eval.world import WorldSet, atomic_write_text, resolve_world_set
+from barn_eval.world import WorldSet, atomic_write_text, npz_bytes, resolve_world_set
 
 EPISODES_NAME = "episodes.csv"
 RUN_JSON_NAME = "run.json"
@@ -726,18 +725,6 @@ class RunSummary:
     status_counts: dict
 
 
-def _npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:
-    buf = io.BytesIO()
-    with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED) as zf:
-        for k in sorted(arrays):
-            member = io.BytesIO()
-            np.lib.format.write_array(member, np.asanyarray(arrays[k]), allow_pickle=False)
-            info = zipfile.ZipInfo(k + ".npy", date_time=(1980, 1, 1, 0, 0, 0))
-            info.compress_type = zipfile.ZIP_DEFLATED
-            zf.writestr(info, member.getvalue())
-    return buf.getvalue()
-
-
 def trace_filename(key: EpisodeKey) -> str:
     return f"{key.planner}__{fmt_value(key.speed)}__{key.world_set}__{key.world:03d}__{key.run}.npz"
 
@@ -920,7 +907,7 @@ def run_benchmark(cfg: BenchmarkConfig, out: str | os.PathLike, *, resume: bool 
         # world-major order: every planner progresses together (a fair ETA); the file is sorted at the end
         tasks = [k.as_tuple() for k in sorted(todo, key=lambda k: (k.world, k.run, k.speed, k.planner))]
         if executor == "ray":
-            payload["world_npz"] = {str(w): _npz_bytes(ws.load(w).to_arrays()) for w in cfg.worlds}
+            payload["world_npz"] = {str(w): npz_bytes(ws.load(w).to_arrays()) for w in cfg.worlds}
             results = run_ray(payload, tasks, workers, episode_wall_s, ray_address)
         else:
             results = run_local(payload, tasks, workers, episode_wall_s)
@@ -930,7 +917,7 @@ def run_benchmark(cfg: BenchmarkConfig, out: str | os.PathLike, *, resume: bool 
                 if trace is not None:
                     p = out / TRACES_DIR / trace_filename(key)
                     tmp = p.with_suffix(".tmp")
-                    tmp.write_bytes(_npz_bytes(trace))
+                    tmp.write_bytes(npz_bytes(trace))
                     os.replace(tmp, p)
                 f.write(_csv_line(row))
                 f.flush()

@@ -185,7 +185,7 @@ class World:
     def save(self, path: str | os.PathLike) -> None:
         """Write atomically (temporary name, then rename) and deterministically."""
         path = Path(path)
-        _atomic_write_bytes(path, _npz_bytes(self.to_arrays()))
+        _atomic_write_bytes(path, npz_bytes(self.to_arrays()))
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> World:
@@ -200,7 +200,7 @@ class World:
         return cls.from_arrays(arrays, source=str(path))
 
 
-def _npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:
+def npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:
     """A byte-deterministic .npz (fixed zip timestamps, sorted member order)."""
     import io
     import zipfile

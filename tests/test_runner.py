@@ -338,7 +338,8 @@ def test_cli_set_overrides_a_planner_config_and_rejects_typos(tmp_path, capsys):
 
 def test_worlds_shipped_in_the_payload_need_no_world_folder(tiny):
     """What a Ray task on another node does: the world comes from the payload, not from worlds/."""
-    from barn_eval.runner import _npz_bytes, run_one
+    from barn_eval.runner import run_one
+    from barn_eval.world import npz_bytes
 
     cfg = _cfg(tiny).to_dict()
     base = {"config": cfg, "episode_fn": FAKE, "trace_worlds": [], "path_lengths": {},
@@ -346,5 +347,5 @@ def test_worlds_shipped_in_the_payload_need_no_world_folder(tiny):
     key = ("fake_good", 0.5, "tiny", 2, 0)
     ref = run_one(dict(base, id="from-disk", world_root=str(tiny.root)), key)
     shipped = run_one(dict(base, id="shipped", world_root="/nonexistent",
-                           world_npz={"2": _npz_bytes(tiny.load(2).to_arrays())}), key)
+                           world_npz={"2": npz_bytes(tiny.load(2).to_arrays())}), key)
     assert shipped[1] == ref[1] and ref[1]["ref_path_m"] == repr(tiny.load(2).path_length)
