@@ -33,7 +33,7 @@ from barn_eval.change_rate import change_rate_from_sums, scan_sum
 from barn_eval.protocol import ClockStart, Status
 from barn_eval.records import EpisodeResult, Trajectory
 from barn_eval.sim import MovingObstacle, Simulator
-from barn_eval.specs import LidarSpec, RobotSpec, lidar_preset
+from barn_eval.specs import LidarSpec, RobotSpec, SimProfile, lidar_preset, profile_preset
 from barn_eval.world import World
 
 
@@ -42,7 +42,8 @@ class EpisodeOptions:
     """How an episode runs (everything but world, planner, speed and seed)."""
 
     robot: RobotSpec = RobotSpec()  # body and limits of the simulated robot
-    lidar: LidarSpec = lidar_preset("paper")  # its LiDAR
+    lidar: LidarSpec | None = None  # its LiDAR (None: the profile's, else the paper's)
+    profile: SimProfile = profile_preset("ideal")  # how the simulated robot departs from an exact one
     clock_start: ClockStart = P.DEFAULT_CLOCK_START  # when the episode clock starts
     timeout_s: float = P.TIMEOUT_S  # s, episode time limit on the clock
     act_budget_s: float = 2.0  # s, wall-clock budget of one act() call; exceeded -> status error
@@ -52,14 +53,32 @@ class EpisodeOptions:
     def __post_init__(self):
         if not isinstance(self.robot, RobotSpec):
             raise TypeError(f"EpisodeOptions.robot must be a RobotSpec, got {type(self.robot).__name__}")
-        if not isinstance(self.lidar, LidarSpec):
-            raise TypeError(f"EpisodeOptions.lidar must be a LidarSpec, got {type(self.lidar).__name__}")
+        if not isinstance(self.profile, SimProfile):
+            raise TypeError(f"EpisodeOptions.profile must be a SimProfile, got {type(self.profile).__name__}")
+        object.__setattr__(self, "lidar", resolve_lidar(self.profile, self.lidar))
         object.__setattr__(self, "clock_start", ClockStart(self.clock_start))
         for name in ("timeout_s", "act_budget_s"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ValueError(f"EpisodeOptions.{name} must be a positive number of seconds, got {v!r}")
         object.__setattr__(self, "moving", tuple(self.moving))
+
+
+def resolve_lidar(profile: SimProfile, lidar: LidarSpec | str | None) -> LidarSpec:
+    """The LiDAR of an episode: the one asked for, else the profile's, else the paper's.
+
+    A profile that imposes a LiDAR (``gazebo``: the UST-10) refuses a different one."""
+    if isinstance(lidar, str):
+        lidar = lidar_preset(lidar)
+    if lidar is not None and not isinstance(lidar, LidarSpec):
+        raise TypeError(f"lidar must be a LidarSpec or a preset name, got {type(lidar).__name__}")
+    if profile.lidar is None:
+        return lidar_preset("paper") if lidar is None else lidar
+    own = lidar_preset(profile.lidar)
+    if lidar is not None and lidar != own:
+        raise ValueError(f"profile {profile.name!r} simulates the {profile.lidar!r} LiDAR; drop the LiDAR "
+                         f"option or choose profile 'ideal' for another sensor")
+    return own
 
 
 class _ActTimeout(BaseException):
@@ -108,7 +127,7 @@ def run_episode(world: World, planner: Planner, *, max_speed: float, seed: int,
     seed = int(seed)
     max_speed = float(max_speed)
 
-    sim = Simulator(world, opt.robot, opt.lidar, opt.moving, seed=seed)
+    sim = Simulator(world, opt.robot, opt.lidar, opt.moving, seed=seed, profile=opt.profile)
     sim.reset()  # raises SimError if the start is inside an obstacle
     dt = sim.dt
     lidar = opt.lidar
@@ -134,7 +153,8 @@ def run_episode(world: World, planner: Planner, *, max_speed: float, seed: int,
     dist = 0.0
     min_clear = sim.clearance()
     info: dict = {"world": world.name, "seed": seed, "max_speed": max_speed,
-                  "clock_start": opt.clock_start.value, "planner": getattr(planner, "name", "")}
+                  "clock_start": opt.clock_start.value, "planner": getattr(planner, "name", ""),
+                  "profile": opt.profile.name}
 
     def finish() -> EpisodeResult:
         k = sim.steps
@@ -193,17 +213,17 @@ def run_episode(world: World, planner: Planner, *, max_speed: float, seed: int,
     try:
         while status is None:
             # ---------------------------------------------------- control step
-            scan = sim.scan()
+            # what the planner is told: the scan and the pose it believes (the truth under `ideal`)
+            scan, (ox, oy, oyaw), (ov, ow) = sim.observe()
             s_now = scan_sum(scan, range_max=lidar.range_max)  # before act(): planners may modify obs.ranges
             if s_prev is not None:
                 rates.append(change_rate_from_sums(s_prev, s_now))
             s_prev = s_now
-            x, y, yaw = base.x, base.y, base.yaw
-            c, s = math.cos(yaw), math.sin(yaw)
-            dx, dy = gx - x, gy - y
+            c, s = math.cos(oyaw), math.sin(oyaw)
+            dx, dy = gx - ox, gy - oy
             obs = Observation(
-                ranges=scan, angles=angles, pose=np.array([x, y, yaw]),
-                velocity=np.array([base.v, base.w]), goal=goal,
+                ranges=scan, angles=angles, pose=np.array([ox, oy, oyaw]),
+                velocity=np.array([ov, ow]), goal=goal,
                 goal_robot=np.array([c * dx + s * dy, -s * dx + c * dy]), time=sim.time,
                 tracks=sim.tracks(lidar.range_max) if wants_tracks else None,
             )
@@ -235,15 +255,15 @@ def run_episode(world: World, planner: Planner, *, max_speed: float, seed: int,
             v = min(max(cmd[0], -max_speed), max_speed)
             w = cmd[1]
             sim.command(v, w)
-            if opt.record_trajectory:
+            if opt.record_trajectory:  # the truth
                 rec_t.append(sim.time)
-                rec_pose.append((x, y, yaw))
+                rec_pose.append((base.x, base.y, base.yaw))
                 rec_cmd.append((v, w))
-                rec_vel.append((base.v, base.w))
+                rec_vel.append(tuple(sim.velocity))
                 if has_moving:
                     rec_moving.append(sim.moving_states())
             # --------------------------------------------------- physics steps
-            for _ in range(period):
+            for _ in range(sim.control_period(period)):
                 px, py = base.x, base.y
                 hit = sim.step()
                 x, y = base.x, base.y
@@ -274,7 +294,7 @@ def run_episode(world: World, planner: Planner, *, max_speed: float, seed: int,
         rec_t.append(sim.time)
         rec_pose.append((base.x, base.y, base.yaw))
         rec_cmd.append(rec_cmd[-1] if rec_cmd else (0.0, 0.0))
-        rec_vel.append((base.v, base.w))
+        rec_vel.append(tuple(sim.velocity))
         if has_moving:
             rec_moving.append(sim.moving_states())
     return finish()

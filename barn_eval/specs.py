@@ -110,14 +110,16 @@ class LidarSpec:
 LIDAR_PRESETS = {
     # The DRL-NSUO paper's LiDAR: 270 deg, 0.25 deg (1080 beams), 30 m.
     "paper": LidarSpec(),
-    # The Gazebo Jackal's Hokuyo UST-10: 720 beams, 0.1-30 m, sigma 1 mm, 6.5 cm behind centre.
+    # The Gazebo Jackal's Hokuyo UST-10 (jackal_description hokuyo_ust10.urdf.xacro): 720 beams over
+    # 270 deg, 0.1-30 m, Gaussian noise sigma 1 mm; on the front mount, about 0.055 m ahead of the base
+    # centre (../shared/gazebo_dwa_calibration/README.md).
     "ust10": LidarSpec(
         fov=math.radians(270.0),
         n_beams=720,
         range_min=0.1,
         range_max=30.0,
         noise_std=0.001,
-        offset_x=-0.065,
+        offset_x=0.055,
     ),
 }
 
@@ -129,3 +131,135 @@ def lidar_preset(name: str) -> LidarSpec:
         raise KeyError(
             f"unknown LiDAR preset {name!r}; valid presets: {sorted(LIDAR_PRESETS)}"
         ) from None
+
+
+# ---------------------------------------------------------------------------
+# Simulator profiles
+# ---------------------------------------------------------------------------
+# Facts of the Gazebo Jackal of the BARN challenge. Sources: jackal_description/urdf/jackal.urdf.xacro
+# (geometry), jackal_control/config/control.yaml (jackal_velocity_controller), jackal.gazebo (hector IMU
+# plugin), accessories/hokuyo_ust10.urdf.xacro (the LiDAR), ../shared/gazebo_dwa_calibration/README.md.
+GAZEBO_CHASSIS = (0.0, 0.0, 0.42, 0.31)  # chassis collision box: centre x, y, length, width (m)
+GAZEBO_WHEELBASE = 0.262  # m, front-rear wheel axle distance (wheels at x = +-0.131)
+GAZEBO_TRACK = 0.37559  # m, left-right wheel distance (wheels at y = +-0.1878)
+GAZEBO_WHEEL_RADIUS = 0.098  # m
+GAZEBO_WHEEL_WIDTH = 0.040  # m
+
+
+def _gazebo_body() -> tuple[tuple[float, float, float, float], ...]:
+    wheels = tuple((sx * GAZEBO_WHEELBASE / 2, sy * GAZEBO_TRACK / 2, 2 * GAZEBO_WHEEL_RADIUS, GAZEBO_WHEEL_WIDTH)
+                   for sx in (1.0, -1.0) for sy in (1.0, -1.0))
+    return (GAZEBO_CHASSIS, *wheels)
+
+
+def _check_range(owner: str, name: str, v, lo: float, hi: float, lo_open: bool, hi_open: bool) -> None:
+    ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+    ok = ok and (v > lo if lo_open else v >= lo) and (v < hi if hi_open else v <= hi)
+    if not ok:
+        rng = f"{'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}"
+        raise ValueError(f"{owner}.{name} must be in {rng}, got {v!r}")
+
+
+@dataclass(frozen=True)
+class SimProfile:
+    """How the simulated robot departs from an exact unicycle: one frozen value per profile.
+
+    Every effect is a named field and can be turned off on its own (``None`` or 0); a profile
+    with every effect off is the ``ideal`` simulator step for step.
+    """
+
+    name: str
+    # body: rectangles (centre x, centre y, length, width) in the robot frame whose union is the
+    # collision shape; None = the RobotSpec footprint (the design card's 0.42 x 0.21 m box).
+    body: tuple[tuple[float, float, float, float], ...] | None = None
+    lidar: str | None = None  # LiDAR preset the profile imposes (None: the episode's own choice)
+    # drive: the skid-steer body's response after jackal_velocity_controller's limits
+    lag_v_s: float | None = None  # s, first-order time constant of the forward speed (None: obeyed at once)
+    lag_w_s: float | None = None  # s, first-order time constant of the yaw rate
+    turn_slip: float = 0.0  # fraction of the wheels' yaw rate the body loses by skidding, in [0, 1)
+    # odometry: what the planner is told of its own pose and velocity
+    odometry: bool = False  # planners see the odom-frame estimate (else the true pose)
+    wheel_slip: float = 0.0  # fraction of the wheels' forward speed the body loses, in [0, 1)
+    gyro_noise: float = 0.0  # rad/s, white noise of one gyro sample
+    gyro_drift: float = 0.0  # rad/s, stationary std of the gyro bias (Gauss-Markov)
+    gyro_drift_tau_s: float = 3600.0  # s, correlation time of the gyro bias
+    imu_rate_hz: float = 50.0  # Hz, gyro sample rate (sets the per-step noise)
+    gyro_weight: float = 1.0  # EKF weight of the gyro's yaw rate against the wheels', in [0, 1]
+    # timing
+    scan_rate_hz: float | None = None  # Hz, LiDAR update rate: scans are this old (None: taken at the tick)
+    plan_latency_s: float = 0.0  # s, from the scan's use to the command acting (move_base's planning time)
+    period_jitter_s: float = 0.0  # s, std of the control period's jitter
+
+    def __post_init__(self):
+        o = f"profile {self.name!r}"
+        if self.body is not None:
+            body = tuple(tuple(float(x) for x in r) for r in self.body)
+            if not body or any(len(r) != 4 or not all(math.isfinite(x) for x in r) or r[2] <= 0 or r[3] <= 0
+                               for r in body):
+                raise ValueError(f"{o}.body must be rectangles (cx, cy, length > 0, width > 0), got {self.body!r}")
+            object.__setattr__(self, "body", body)
+        if self.lidar is not None and self.lidar not in LIDAR_PRESETS:
+            raise ValueError(f"{o}.lidar: unknown preset {self.lidar!r}; valid: {sorted(LIDAR_PRESETS)}")
+        for f in ("lag_v_s", "lag_w_s"):
+            v = getattr(self, f)
+            if v is not None:
+                _check_range(o, f, v, 0.0, 5.0, True, False)
+        for f in ("turn_slip", "wheel_slip"):
+            _check_range(o, f, getattr(self, f), 0.0, 1.0, False, True)
+        for f in ("gyro_noise", "gyro_drift"):
+            _check_range(o, f, getattr(self, f), 0.0, 1.0, False, False)
+        _check_range(o, "gyro_drift_tau_s", self.gyro_drift_tau_s, 0.0, 1e7, True, False)
+        _check_range(o, "imu_rate_hz", self.imu_rate_hz, 0.0, 1e4, True, False)
+        _check_range(o, "gyro_weight", self.gyro_weight, 0.0, 1.0, False, False)
+        if self.scan_rate_hz is not None:
+            _check_range(o, "scan_rate_hz", self.scan_rate_hz, 0.0, 1e4, True, False)
+        _check_range(o, "plan_latency_s", self.plan_latency_s, 0.0, 1.0, False, False)
+        _check_range(o, "period_jitter_s", self.period_jitter_s, 0.0, 1.0, False, False)
+
+    @property
+    def exact_drive(self) -> bool:
+        return self.lag_v_s is None and self.lag_w_s is None and self.turn_slip == 0.0 and self.wheel_slip == 0.0
+
+    def replace(self, **fields) -> SimProfile:
+        """This profile with some fields changed (validated); unknown field names are an error."""
+        import dataclasses
+
+        names = {f.name for f in dataclasses.fields(self)}
+        bad = sorted(set(fields) - names)
+        if bad:
+            raise ValueError(f"profile {self.name!r} has no field {bad[0]!r}; fields: {', '.join(sorted(names))}")
+        return dataclasses.replace(self, **fields)
+
+
+# The fitted values of ``gazebo`` (lag, slip, latency, jitter) come from `scripts/calibrate.py` on
+# the challenge's Gazebo DWA log (results/calibration/); every other value from the sources above.
+PROFILES = {
+    "ideal": SimProfile("ideal"),
+    "gazebo": SimProfile(
+        "gazebo",
+        body=_gazebo_body(),  # chassis box + 4 wheels (jackal.urdf.xacro)
+        lidar="ust10",  # Hokuyo UST-10 on the front mount (hokuyo_ust10.urdf.xacro)
+        lag_v_s=0.10,  # fitted
+        lag_w_s=0.10,  # fitted
+        turn_slip=0.0,  # fitted
+        odometry=True,  # robot_localization EKF in the odom frame, no absolute correction
+        wheel_slip=0.0,  # fitted
+        gyro_noise=0.005,  # hector IMU rateGaussianNoise (jackal.gazebo)
+        gyro_drift=0.005,  # hector IMU rateDrift (jackal.gazebo)
+        gyro_drift_tau_s=3600.0,  # hector's default drift frequency, 1/3600 Hz
+        imu_rate_hz=50.0,  # hector IMU updateRate (jackal.gazebo)
+        # EKF: wheel yaw-rate variance 0.03 (control.yaml twist_covariance_diagonal) against the gyro's
+        # 0.005^2: the filter's gain on the gyro is 0.03 / (0.03 + 0.005^2)
+        gyro_weight=0.03 / (0.03 + 0.005**2),
+        scan_rate_hz=50.0,  # UST-10 update_rate (hokuyo_ust10.urdf.xacro)
+        plan_latency_s=0.03,  # fitted
+        period_jitter_s=0.0,  # fitted
+    ),
+}
+
+
+def profile_preset(name: str) -> SimProfile:
+    try:
+        return PROFILES[name]
+    except KeyError:
+        raise KeyError(f"unknown simulator profile {name!r}; valid profiles: {', '.join(PROFILES)}") from None

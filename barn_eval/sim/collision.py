@@ -64,27 +64,70 @@ def static_scene(world: World) -> StaticScene:
 
 
 class RobotCollider:
-    """The robot's fcl box against a static scene and moving obstacles."""
+    """The robot's fcl shape against a static scene and moving obstacles.
 
-    def __init__(self, world: World, footprint: Footprint):
+    The shape is the footprint box, or (``body``) a union of rectangles (cx, cy, length, width) in
+    the robot frame: then one fcl box bounding them all is tested first, and the parts only when
+    that bound is in contact (most steps touch nothing, so a step costs one broad-phase query).
+    """
+
+    def __init__(self, world: World, footprint: Footprint, body=None):
         self.scene = static_scene(world)
         self.has_static = bool(self.scene.objects)
-        self.box = fcl.CollisionObject(fcl.Box(footprint.length, footprint.width, HEIGHT), fcl.Transform())
-        self.bound = footprint.half_diagonal
         self._req = fcl.CollisionRequest()
+        if body is None:
+            self.box = fcl.CollisionObject(fcl.Box(footprint.length, footprint.width, HEIGHT), fcl.Transform())
+            self.bound = footprint.half_diagonal
+            self._parts = ()
+            self._off = (0.0, 0.0)
+            return
+        b = np.asarray(body, dtype=np.float64)
+        x0, x1 = float(np.min(b[:, 0] - b[:, 2] / 2)), float(np.max(b[:, 0] + b[:, 2] / 2))
+        y0, y1 = float(np.min(b[:, 1] - b[:, 3] / 2)), float(np.max(b[:, 1] + b[:, 3] / 2))
+        self._off = (0.5 * (x0 + x1), 0.5 * (y0 + y1))
+        self.box = fcl.CollisionObject(fcl.Box(x1 - x0, y1 - y0, HEIGHT), fcl.Transform())
+        self.bound = float(np.max(np.hypot(np.abs(b[:, 0]) + b[:, 2] / 2, np.abs(b[:, 1]) + b[:, 3] / 2)))
+        self._parts = tuple((fcl.CollisionObject(fcl.Box(float(r[2]), float(r[3]), HEIGHT), fcl.Transform()),
+                             float(r[0]), float(r[1])) for r in b)
+        self._pose = (0.0, 0.0, 0.0)
 
     def set_pose(self, x: float, y: float, yaw: float) -> None:
-        _set_pose(self.box, x, y, yaw)
+        if not self._parts:
+            _set_pose(self.box, x, y, yaw)
+            return
+        self._pose = (x, y, yaw)
+        c, s = math.cos(yaw), math.sin(yaw)
+        ox, oy = self._off
+        _set_pose(self.box, x + c * ox - s * oy, y + s * ox + c * oy, yaw)
+
+    def _place_parts(self) -> None:
+        x, y, yaw = self._pose
+        c, s = math.cos(yaw), math.sin(yaw)
+        for obj, px, py in self._parts:
+            _set_pose(obj, x + c * px - s * py, y + s * px + c * py, yaw)
+
+    def _static_hit(self, obj) -> bool:
+        cd = fcl.CollisionData(request=self._req)
+        self.scene.manager.collide(obj, cd, fcl.defaultCollisionCallback)
+        return bool(cd.result.is_collision)
 
     def hits_static(self) -> bool:
         if not self.has_static:
             return False
-        cd = fcl.CollisionData(request=self._req)
-        self.scene.manager.collide(self.box, cd, fcl.defaultCollisionCallback)
-        return bool(cd.result.is_collision)
+        if not self._static_hit(self.box):
+            return False
+        if not self._parts:
+            return True
+        self._place_parts()
+        return any(self._static_hit(obj) for obj, _, _ in self._parts)
 
     def hits_object(self, obj: fcl.CollisionObject) -> bool:
-        return fcl.collide(self.box, obj, self._req, fcl.CollisionResult()) > 0
+        if fcl.collide(self.box, obj, self._req, fcl.CollisionResult()) <= 0:
+            return False
+        if not self._parts:
+            return True
+        self._place_parts()
+        return any(fcl.collide(p, obj, self._req, fcl.CollisionResult()) > 0 for p, _, _ in self._parts)
 
 
 def moving_object(shape: str, size: tuple[float, float]) -> fcl.CollisionObject:
@@ -190,3 +233,18 @@ def clearance_kernel(x, y, yaw, hl, hw, cyl, boxes):
             if d < best:
                 best = d
     return max(best, 0.0)
+
+
+@njit(cache=True)
+def body_clearance_kernel(x, y, yaw, parts, cyl, boxes):
+    """Min distance from a union of rectangles to the obstacles; parts (n, 4): centre x, y and half
+    length, half width in the robot frame (all parts share the robot's yaw)."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    best = 1e300
+    for k in range(parts.shape[0]):
+        px = x + c * parts[k, 0] - s * parts[k, 1]
+        py = y + s * parts[k, 0] + c * parts[k, 1]
+        d = clearance_kernel(px, py, yaw, parts[k, 2], parts[k, 3], cyl, boxes)
+        if d < best:
+            best = d
+    return best

@@ -38,6 +38,23 @@ def wrap_angle(a: float) -> float:
     return (a + math.pi) % _TWO_PI - math.pi
 
 
+def arc_step(x: float, y: float, th: float, v: float, w: float, dt: float) -> tuple[float, float, float]:
+    """The pose after ``dt`` along the arc of constant (v, w): exact, midpoint rule when nearly straight."""
+    dth = w * dt
+    th1 = th + dth
+    if abs(dth) > 1e-9:
+        r = v / w
+        x += r * (math.sin(th1) - math.sin(th))
+        y -= r * (math.cos(th1) - math.cos(th))
+    else:  # second-order midpoint for a (nearly) straight step
+        thm = th + 0.5 * dth
+        x += v * dt * math.cos(thm)
+        y += v * dt * math.sin(thm)
+    if th1 >= math.pi or th1 < -math.pi:
+        th1 = wrap_angle(th1)
+    return x, y, th1
+
+
 class UnicycleBase:
     """Mutable state of the base: pose (x, y, yaw), velocity (v, w), last command and its age."""
 
@@ -77,18 +94,47 @@ class UnicycleBase:
         dv, dw = self._dv, self._dw
         self.v += min(max(tv - self.v, -dv), dv)
         self.w += min(max(tw - self.w, -dw), dw)
-        v, w, dt, th = self.v, self.w, self.dt, self.yaw
-        dth = w * dt
-        if abs(dth) > 1e-9:
-            r = v / w
-            th1 = th + dth
-            self.x += r * (math.sin(th1) - math.sin(th))
-            self.y -= r * (math.cos(th1) - math.cos(th))
-        else:  # second-order midpoint for a (nearly) straight step
-            th1 = th + dth
-            thm = th + 0.5 * dth
-            self.x += v * dt * math.cos(thm)
-            self.y += v * dt * math.sin(thm)
-        if th1 >= math.pi or th1 < -math.pi:
-            th1 = wrap_angle(th1)
-        self.yaw = th1
+        self._integrate(self.v, self.w)
+
+    def _integrate(self, v: float, w: float) -> None:
+        """Move the pose along the arc of constant (v, w) for one step."""
+        self.x, self.y, self.yaw = arc_step(self.x, self.y, self.yaw, v, w, self.dt)
+
+
+class SkidSteerBase(UnicycleBase):
+    """The Jackal's skid-steer body behind jackal_velocity_controller (the ``gazebo`` profile's drive).
+
+    The controller's limiter is :class:`UnicycleBase`'s (``v``, ``w``: what the wheels are told); the
+    wheels reach it through a first-order lag per axis (``wheel_v``, ``wheel_w``, time constants
+    ``lag_v_s`` / ``lag_w_s``, None = at once); the body then moves at ``body_v = (1 - wheel_slip) *
+    wheel_v`` and ``body_w = (1 - turn_slip) * wheel_w`` (skidding loses part of the commanded turn).
+    """
+
+    __slots__ = ("wheel_v", "wheel_w", "body_v", "body_w", "_kv", "_kw", "_sv", "_sw")
+
+    def __init__(self, spec: RobotSpec, dt: float, profile):
+        super().__init__(spec, dt)
+        self._kv = 1.0 if profile.lag_v_s is None else 1.0 - math.exp(-dt / profile.lag_v_s)
+        self._kw = 1.0 if profile.lag_w_s is None else 1.0 - math.exp(-dt / profile.lag_w_s)
+        self._sv = 1.0 - profile.wheel_slip
+        self._sw = 1.0 - profile.turn_slip
+        self.wheel_v = self.wheel_w = self.body_v = self.body_w = 0.0
+
+    def reset(self, x: float, y: float, yaw: float) -> None:
+        super().reset(x, y, yaw)
+        self.wheel_v = self.wheel_w = self.body_v = self.body_w = 0.0
+
+    def step(self) -> None:
+        if self.cmd_age < self._timeout_steps:
+            tv, tw = self.cmd_v, self.cmd_w
+        else:
+            tv = tw = 0.0
+        self.cmd_age += 1
+        dv, dw = self._dv, self._dw
+        self.v += min(max(tv - self.v, -dv), dv)
+        self.w += min(max(tw - self.w, -dw), dw)
+        self.wheel_v = self.v if self._kv == 1.0 else self.wheel_v + self._kv * (self.v - self.wheel_v)
+        self.wheel_w = self.w if self._kw == 1.0 else self.wheel_w + self._kw * (self.w - self.wheel_w)
+        self.body_v = self._sv * self.wheel_v
+        self.body_w = self._sw * self.wheel_w
+        self._integrate(self.body_v, self.body_w)

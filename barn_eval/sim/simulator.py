@@ -13,11 +13,13 @@ import numpy as np
 
 from barn_eval.api import TrackedObstacle
 from barn_eval.protocol import PHYSICS_DT
-from barn_eval.sim.collision import RobotCollider, clearance_kernel, moving_object, set_object_pose
+from barn_eval.sim.collision import (RobotCollider, body_clearance_kernel, clearance_kernel, moving_object,
+                                     set_object_pose)
 from barn_eval.sim.lidar import Lidar
 from barn_eval.sim.moving import MovingObstacle, MovingPath
-from barn_eval.sim.robot import UnicycleBase
-from barn_eval.specs import LidarSpec, RobotSpec, lidar_preset
+from barn_eval.sim.odometry import OdomEstimate
+from barn_eval.sim.robot import SkidSteerBase, UnicycleBase, check_command
+from barn_eval.specs import LidarSpec, RobotSpec, SimProfile, lidar_preset, profile_preset
 from barn_eval.world import World
 
 
@@ -61,12 +63,19 @@ class Simulator:
         robot: limits and footprint (RobotSpec).
         lidar: a LidarSpec, or the name of a preset ("paper", "ust10").
         moving: scripted moving obstacles.
-        seed: seed of the LiDAR noise stream (restored by every reset).
+        seed: seed of every random stream (LiDAR noise, odometry, timing), restored by every reset.
+        profile: a SimProfile or the name of one ("ideal", the default: an exact unicycle whose
+            planner sees the true pose; "gazebo": the challenge's Gazebo Jackal). The simulator
+            applies the profile's body, drive, odometry and timing; its ``lidar`` field is for the
+            caller to resolve (see barn_eval.episode.EpisodeOptions).
+
+    With a profile, planners must be fed :meth:`observe` (what the robot believes) while contact
+    and the verdict use :attr:`pose` (the truth).
     """
 
     def __init__(self, world: World, robot: RobotSpec | None = None,
                  lidar: LidarSpec | str | None = None, moving: Sequence[MovingObstacle] = (),
-                 seed: int = 0):
+                 seed: int = 0, profile: SimProfile | str | None = None):
         if not isinstance(world, World):
             raise TypeError(f"world must be a barn_eval.world.World, got {type(world).__name__}")
         robot = RobotSpec() if robot is None else robot
@@ -79,16 +88,34 @@ class Simulator:
         for m in moving:
             if not isinstance(m, MovingObstacle):
                 raise TypeError(f"moving obstacles must be MovingObstacle, got {type(m).__name__}")
+        if profile is None:
+            profile = profile_preset("ideal")
+        elif isinstance(profile, str):
+            profile = profile_preset(profile)
+        if not isinstance(profile, SimProfile):
+            raise TypeError(f"profile must be a SimProfile or a profile name, got {type(profile).__name__}")
         self.world = world
         self.robot = robot
         self.lidar_spec = lidar
+        self.profile = profile
         self.dt = PHYSICS_DT
         self.seed = _check_seed(seed)
-        self._base = UnicycleBase(robot, self.dt)
+        self._skid = not profile.exact_drive
+        self._base = SkidSteerBase(robot, self.dt, profile) if self._skid else UnicycleBase(robot, self.dt)
         self._lidar = Lidar(lidar)
-        self._col = RobotCollider(world, robot.footprint)
+        self._col = RobotCollider(world, robot.footprint, profile.body)
         self._hl = 0.5 * robot.footprint.length
         self._hw = 0.5 * robot.footprint.width
+        self._parts = None if profile.body is None else np.array(
+            [(cx, cy, 0.5 * ln, 0.5 * wd) for cx, cy, ln, wd in profile.body], dtype=np.float64)
+        self._odom: OdomEstimate | None = None
+        # timing: scans every `_scan_steps` physics steps (at a phase drawn per episode); commands act
+        # `_latency_steps` after they are given
+        self._scan_steps = 1 if profile.scan_rate_hz is None else max(1, int(round(1.0 / (profile.scan_rate_hz
+                                                                                          * self.dt))))
+        self._latency_steps = int(round(profile.plan_latency_s / self.dt))
+        self._jitter_steps = profile.period_jitter_s / self.dt
+        self._delayed = self._scan_steps > 1 or self._latency_steps > 0 or self._jitter_steps > 0
         self._moving = [_MovingState(m) for m in moving]
         self._cyl = np.ascontiguousarray(world.cylinders, dtype=np.float64)
         self._box = np.ascontiguousarray(world.boxes, dtype=np.float64)
@@ -115,6 +142,15 @@ class Simulator:
         self._ready = False
         self._base.reset(p[0], p[1], p[2])
         self._k = 0
+        if self.profile.odometry:  # its own stream: switching odometry on leaves the LiDAR noise as it was
+            odom_rng = np.random.default_rng(np.random.SeedSequence([self.seed, 0x0D0A]))
+            self._odom = OdomEstimate(self.profile, self.dt, odom_rng)
+            self._odom.reset(p[0], p[1], p[2])
+        if self._delayed:
+            self._trng = np.random.default_rng(np.random.SeedSequence([self.seed, 0x7131]))
+            self._scan_phase = int(self._trng.integers(self._scan_steps))
+            self._hist = [self._state()] * self._scan_steps  # the last _scan_steps states, newest last
+            self._pending: list[tuple[int, float, float]] = []  # (step at which it acts, v, w)
         for m in self._moving:
             m.reset()
         self.collided = False
@@ -133,7 +169,43 @@ class Simulator:
 
     @property
     def velocity(self) -> np.ndarray:
-        return np.array([self._base.v, self._base.w])
+        """The body's true (v, w)."""
+        b = self._base
+        return np.array([b.body_v, b.body_w]) if self._skid else np.array([b.v, b.w])
+
+    def _state(self) -> tuple:
+        """(true x, y, yaw, believed x, y, yaw, v, w) now."""
+        b = self._base
+        o = self._odom
+        if o is not None:
+            return b.x, b.y, b.yaw, o.x, o.y, o.yaw, o.v, o.w
+        v, w = (b.wheel_v, b.wheel_w) if self._skid else (b.v, b.w)
+        return b.x, b.y, b.yaw, b.x, b.y, b.yaw, v, w
+
+    def observe(self) -> tuple[np.ndarray, tuple[float, float, float], tuple[float, float]]:
+        """What the robot's planner is given now: (scan, believed pose (x, y, yaw), measured (v, w)).
+
+        ``ideal``: the scan at the true pose, the true pose and velocity. With a profile: the latest
+        scan (taken at the last LiDAR update, from the true pose then), with the odom-frame estimate
+        and measured velocity of that instant (the costmap places a scan with the pose at its stamp).
+        """
+        if not self._ready:
+            self.reset()
+        if not self._delayed:
+            st = self._state()
+            return self.scan(), (st[3], st[4], st[5]), (st[6], st[7])
+        age = (self._k - self._scan_phase) % self._scan_steps
+        st = self._hist[-1 - age]
+        cyl, box = self._obstacle_arrays()
+        ranges = self._lidar.scan(st[0], st[1], st[2], cyl, box, self._rng)
+        return ranges, (st[3], st[4], st[5]), (st[6], st[7])
+
+    def control_period(self, nominal: int) -> int:
+        """Physics steps until the next control tick: ``nominal``, jittered by the profile (>= 1)."""
+        if self._jitter_steps <= 0:
+            return nominal
+        j = int(round(self._trng.normal(0.0, self._jitter_steps)))
+        return min(max(1, nominal + j), 2 * nominal)
 
     @property
     def time(self) -> float:
@@ -149,8 +221,13 @@ class Simulator:
 
     # --------------------------------------------------------------- stepping
     def command(self, v, w) -> None:
-        """Set the (v, w) command (m/s, rad/s); it expires after robot.cmd_timeout s."""
-        self._base.command(v, w)
+        """Set the (v, w) command (m/s, rad/s); it acts after the profile's latency and expires
+        robot.cmd_timeout s after it acts."""
+        if self._delayed and self._latency_steps > 0:
+            v, w = check_command(v, w)
+            self._pending.append((self._k + self._latency_steps, v, w))
+        else:
+            self._base.command(v, w)
 
     def _in_contact(self) -> bool:
         if self._col.hits_static():
@@ -169,8 +246,17 @@ class Simulator:
         if not self._ready:
             self.reset()  # raises the SimError explaining why
         b = self._base
+        if self._delayed:
+            while self._pending and self._pending[0][0] <= self._k:
+                _, v, w = self._pending.pop(0)
+                b.command(v, w)
         b.step()
         self._k += 1
+        if self._odom is not None:
+            if self._skid:
+                self._odom.step(b.wheel_v, b.wheel_w, b.body_w)
+            else:
+                self._odom.step(b.v, b.w, b.w)
         if self._moving:
             t = self._k * self.dt
             for m in self._moving:
@@ -180,6 +266,9 @@ class Simulator:
                         m.trigger_t = t
                 m.update(t)
         self._col.set_pose(b.x, b.y, b.yaw)
+        if self._delayed:
+            self._hist.append(self._state())
+            del self._hist[0]
         hit = self._in_contact()
         if hit:
             self.collided = True
@@ -219,6 +308,8 @@ class Simulator:
         """Min distance from the footprint to any obstacle (static and moving); 0 when touching."""
         b = self._base
         cyl, box = self._obstacle_arrays()
+        if self._parts is not None:
+            return float(body_clearance_kernel(b.x, b.y, b.yaw, self._parts, cyl, box))
         return float(clearance_kernel(b.x, b.y, b.yaw, self._hl, self._hw, cyl, box))
 
     def tracks(self, max_range: float) -> tuple[TrackedObstacle, ...]:
