@@ -55,6 +55,10 @@ from planners._movebase import F, MoveBase, MoveBaseConfig, padded_corners
 
 @dataclass(frozen=True)
 class DWAConfig(MoveBaseConfig):
+    # The challenge's jackal_helper/configs/params (../shared/gazebo_dwa_calibration/README.md) unless
+    # the help says otherwise: move_base's planner_frequency is 20 Hz there.
+    planner_rate: float = F(20.0, "Hz, navfn replanning frequency (move_base planner_frequency of the challenge; "
+                                  "0 = plan once; a blocked plan always replans)")
     max_vel_x: float = F(0.5, "m/s, forward speed limit (capped at the run's maximal speed)")
     use_run_speed: bool = F(True, "use the run's maximal speed as max_vel_x (the benchmark's speed setting)")
     min_vel_x: float = F(0.1, "m/s, slowest forward sample")
@@ -75,7 +79,8 @@ class DWAConfig(MoveBaseConfig):
     heading_lookahead: float = F(0.325, "m, look-ahead of in-place rotations")
     escape_vel: float = F(-0.5, "m/s, backup speed when nothing is valid")
     escape_reset_dist: float = F(0.10, "m, escape mode ends after moving this far")
-    escape_reset_theta: float = F(math.pi / 4, "rad, or after turning this much")
+    escape_reset_theta: float = F(0.1, "rad, or after turning this much (the challenge's yaml; "
+                                       "base_local_planner's own default is pi/4)")
     oscillation_reset_dist: float = F(0.05, "m, stuck-rotation flags reset after moving this far")
     blind_backup: bool = F(False, "back up even when the unpadded footprint would hit a lethal cell within "
                                   "2 x escape_reset_dist (base_local_planner backs up blindly); false stops")
