@@ -34,7 +34,7 @@ from barn_eval import protocol as P
 from barn_eval.change_rate import change_rate
 from barn_eval.protocol import Status
 from barn_eval.sim import MovingObstacle, Simulator
-from barn_eval.specs import LidarSpec, RobotSpec, lidar_preset
+from barn_eval.specs import LidarSpec, RobotSpec, SimProfile, profile_preset, resolve_lidar
 from barn_eval.world import World, resolve_world_set
 
 GOAL_DIST_MAX = 100.0  # m, upper bound of the goal-distance observation (clipped)
@@ -78,7 +78,8 @@ class EnvConfig:
     max_episode_steps: int = 500  # control steps, then truncated
     observation: str = "dict"  # "dict" or "flat"
     robot: RobotSpec = RobotSpec()  # simulated robot
-    lidar: LidarSpec | str = "paper"  # LiDAR spec or preset name
+    lidar: LidarSpec | str | None = None  # LiDAR spec or preset name (None: the profile's, else "paper")
+    profile: SimProfile | str = "ideal"  # simulator profile (barn_eval.specs.PROFILES): "ideal" or "gazebo"
     moving: tuple[MovingObstacle, ...] = ()  # scripted moving obstacles, in every world
     moving_fn: Callable | None = None  # (world, np.random.Generator) -> moving obstacles, per episode
     reward: Callable[[RewardInput], float] = progress_reward  # reward function (trainers plug theirs)
@@ -92,8 +93,11 @@ class EnvConfig:
             raise ValueError(f"EnvConfig.max_episode_steps must be an integer >= 1, got {self.max_episode_steps!r}")
         if self.observation not in ("dict", "flat"):
             raise ValueError(f"EnvConfig.observation must be 'dict' or 'flat', got {self.observation!r}")
-        if isinstance(self.lidar, str):
-            object.__setattr__(self, "lidar", lidar_preset(self.lidar))
+        if isinstance(self.profile, str):
+            object.__setattr__(self, "profile", profile_preset(self.profile))
+        if not isinstance(self.profile, SimProfile):
+            raise ValueError(f"EnvConfig.profile must be a SimProfile or a profile name, got {self.profile!r}")
+        object.__setattr__(self, "lidar", resolve_lidar(self.profile, self.lidar))
         if self.worlds is not None:
             ws = tuple(self.worlds)
             if not ws or not all(isinstance(w, World) for w in ws):
@@ -162,20 +166,23 @@ class BarnNavEnv(gym.Env):
             self._worlds[wid] = w
         return w
 
-    def _goal_polar(self):
+    def _goal_polar(self, pose=None):
+        """Distance and bearing of the goal from ``pose`` (x, y, yaw; default: the true pose)."""
         b = self._sim._base
+        x, y, yaw = (b.x, b.y, b.yaw) if pose is None else pose
         g = self._world_obj.goal
-        dx, dy = g[0] - b.x, g[1] - b.y
-        bearing = math.atan2(dy, dx) - b.yaw
+        dx, dy = g[0] - x, g[1] - y
+        bearing = math.atan2(dy, dx) - yaw
         bearing = (bearing + math.pi) % (2 * math.pi) - math.pi
         return math.hypot(dx, dy), bearing
 
-    def _observe(self, scan):
-        d, brg = self._goal_polar()
-        b = self._sim._base
+    def _observe(self, seen):
+        """The observation from what the robot believes (Simulator.observe: the truth under `ideal`)."""
+        scan, pose, velocity = seen
+        d, brg = self._goal_polar(pose)
         scan32 = scan.astype(np.float32)
         goal = np.array([min(d, GOAL_DIST_MAX), brg], dtype=np.float32)
-        vel = np.clip(np.array([b.v, b.w], dtype=np.float32), self._obs_lo[-2:], self._obs_hi[-2:])
+        vel = np.clip(np.array(velocity, dtype=np.float32), self._obs_lo[-2:], self._obs_hi[-2:])
         if self.config.observation == "dict":
             return {"scan": scan32, "goal": goal, "velocity": vel}
         return np.concatenate([scan32, goal, vel])
@@ -201,19 +208,20 @@ class BarnNavEnv(gym.Env):
         if cfg.moving_fn is not None:
             moving = moving + tuple(cfg.moving_fn(world, self.np_random))
         if moving:
-            sim = Simulator(world, cfg.robot, self._lidar_spec, moving, seed=sim_seed)
+            sim = Simulator(world, cfg.robot, self._lidar_spec, moving, seed=sim_seed, profile=cfg.profile)
         else:
             sim = self._sims.get(wid)
             if sim is None:
-                sim = Simulator(world, cfg.robot, self._lidar_spec, seed=sim_seed)
+                sim = Simulator(world, cfg.robot, self._lidar_spec, seed=sim_seed, profile=cfg.profile)
                 if len(self._sims) < 64:
                     self._sims[wid] = sim
         sim.reset(seed=sim_seed)
         self._sim, self._world_id, self._world_obj = sim, wid, world
         self._steps = 0
-        self._scan = sim.scan()
+        seen = sim.observe()
+        self._scan = seen[0]
         self._done = False
-        return self._observe(self._scan), self._info()
+        return self._observe(seen), self._info()
 
     def step(self, action):
         if self._sim is None:
@@ -235,7 +243,7 @@ class BarnNavEnv(gym.Env):
         gx, gy = float(g[0]), float(g[1])
         r2 = P.SUCCESS_RADIUS ** 2
         b = sim._base
-        for _ in range(self._period):
+        for _ in range(sim.control_period(self._period)):
             if sim.step():
                 status = Status.COLLISION
                 break
@@ -243,19 +251,20 @@ class BarnNavEnv(gym.Env):
                 status = Status.SUCCESS
                 break
         self._steps += 1
-        scan = sim.scan()
+        seen = sim.observe()
+        scan = seen[0]
         vc = change_rate(self._scan, scan, range_max=self._lidar_spec.range_max)
         self._scan = scan
         d, _ = self._goal_polar()
         reward = float(cfg.reward(RewardInput(status=status, goal_dist_prev=d_prev, goal_dist=d, change_rate=vc,
-                                              velocity=np.array([b.v, b.w]), command=(float(v), float(w)),
+                                              velocity=sim.velocity, command=(float(v), float(w)),
                                               scan=scan, time=sim.time)))
         terminated = status is not None
         truncated = (not terminated) and self._steps >= cfg.max_episode_steps
         info = self._info(status, vc)
         if truncated:
             info["status"] = Status.TIMEOUT.value
-        return self._observe(scan), reward, terminated, truncated, info
+        return self._observe(seen), reward, terminated, truncated, info
 
     def render(self):
         if self.render_mode != "rgb_array" or self._sim is None:

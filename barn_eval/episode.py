@@ -33,7 +33,7 @@ from barn_eval.change_rate import change_rate_from_sums, scan_sum
 from barn_eval.protocol import ClockStart, Status
 from barn_eval.records import EpisodeResult, Trajectory
 from barn_eval.sim import MovingObstacle, Simulator
-from barn_eval.specs import LidarSpec, RobotSpec, SimProfile, lidar_preset, profile_preset
+from barn_eval.specs import LidarSpec, RobotSpec, SimProfile, profile_preset, resolve_lidar
 from barn_eval.world import World
 
 
@@ -62,23 +62,6 @@ class EpisodeOptions:
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ValueError(f"EpisodeOptions.{name} must be a positive number of seconds, got {v!r}")
         object.__setattr__(self, "moving", tuple(self.moving))
-
-
-def resolve_lidar(profile: SimProfile, lidar: LidarSpec | str | None) -> LidarSpec:
-    """The LiDAR of an episode: the one asked for, else the profile's, else the paper's.
-
-    A profile that imposes a LiDAR (``gazebo``: the UST-10) refuses a different one."""
-    if isinstance(lidar, str):
-        lidar = lidar_preset(lidar)
-    if lidar is not None and not isinstance(lidar, LidarSpec):
-        raise TypeError(f"lidar must be a LidarSpec or a preset name, got {type(lidar).__name__}")
-    if profile.lidar is None:
-        return lidar_preset("paper") if lidar is None else lidar
-    own = lidar_preset(profile.lidar)
-    if lidar is not None and lidar != own:
-        raise ValueError(f"profile {profile.name!r} simulates the {profile.lidar!r} LiDAR; drop the LiDAR "
-                         f"option or choose profile 'ideal' for another sensor")
-    return own
 
 
 class _ActTimeout(BaseException):

@@ -263,3 +263,20 @@ def profile_preset(name: str) -> SimProfile:
         return PROFILES[name]
     except KeyError:
         raise KeyError(f"unknown simulator profile {name!r}; valid profiles: {', '.join(PROFILES)}") from None
+
+
+def resolve_lidar(profile: SimProfile, lidar: LidarSpec | str | None) -> LidarSpec:
+    """The LiDAR of an episode: the one asked for, else the profile's, else the paper's.
+
+    A profile that imposes a LiDAR (``gazebo``: the UST-10) refuses a different one."""
+    if isinstance(lidar, str):
+        lidar = lidar_preset(lidar)
+    if lidar is not None and not isinstance(lidar, LidarSpec):
+        raise TypeError(f"lidar must be a LidarSpec or a preset name, got {type(lidar).__name__}")
+    if profile.lidar is None:
+        return lidar_preset("paper") if lidar is None else lidar
+    own = lidar_preset(profile.lidar)
+    if lidar is not None and lidar != own:
+        raise ValueError(f"profile {profile.name!r} simulates the {profile.lidar!r} LiDAR; drop the LiDAR "
+                         f"option or choose profile 'ideal' for another sensor")
+    return own
