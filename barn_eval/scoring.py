@@ -222,8 +222,11 @@ def load_results(dirs: Sequence[str | Path]) -> Results:
 # ----------------------------------------------------------------------------
 @dataclass(frozen=True)
 class Rate:
+    """k of n episodes; ``n_eff``: the world-level effective sample size when runs repeat worlds."""
+
     k: int
     n: int
+    n_eff: float | None = None
 
     @property
     def value(self) -> float:
@@ -231,7 +234,25 @@ class Rate:
 
     @property
     def ci(self) -> tuple[float, float]:
-        return wilson(self.k, self.n)
+        """Wilson interval; with several runs per world, on the effective n (runs of one world are
+        not independent: a world that always fails fails every run)."""
+        if self.n_eff is None or not self.n:
+            return wilson(self.k, self.n)
+        return wilson(self.value * self.n_eff, self.n_eff)
+
+
+def effective_n(flags: np.ndarray) -> float:
+    """World-level effective sample size of a (runs x worlds) 0/1 matrix: n / design effect, where
+    the design effect is the variance of the mean over worlds (clusters) relative to the variance
+    the same rate would have with independent episodes (at least 1: never more than n)."""
+    m = np.asarray(flags, dtype=float)
+    n = m.size
+    p = float(m.mean())
+    if m.shape[0] <= 1 or p in (0.0, 1.0):
+        return float(n)
+    var_cluster = float(np.var(m.mean(axis=0))) / m.shape[1]
+    var_indep = p * (1.0 - p) / n
+    return float(n / max(1.0, var_cluster / var_indep))
 
 
 @dataclass(frozen=True)
@@ -269,6 +290,13 @@ def group(results: Results) -> dict[tuple[str, float], list[Episode]]:
     return dict(sorted(g.items()))
 
 
+def _rate(eps: list[Episode], status: str, k: int, n: int, runs_per_world: int) -> Rate:
+    if runs_per_world <= 1:
+        return Rate(k, n)
+    flags = _matrix([_Flag(e.world_set, e.world, e.run, float(e.status == status)) for e in eps], "d")
+    return Rate(k, n, effective_n(flags) if flags.shape[0] > 1 else None)
+
+
 def summarize(results: Results) -> list[Summary]:
     out = []
     for (planner, speed), eps in group(results).items():
@@ -282,7 +310,7 @@ def summarize(results: Results) -> list[Summary]:
             planner=planner, speed=speed, n=n,
             n_worlds=len({(e.world_set, e.world) for e in eps}),
             runs_per_world=sm.shape[0],
-            rates={s: Rate(counts[s], n) for s in STATUSES},
+            rates={s: _rate(eps, s, counts[s], n, sm.shape[0]) for s in STATUSES},
             score=float(sm.mean()), score_ci=bootstrap_ci(sm),
             score_challenge=float(cm.mean()), score_challenge_ci=bootstrap_ci(cm),
             mean_time_success_s=float(np.mean(succ_t)) if succ_t else float("nan"),
@@ -359,3 +387,6 @@ class _Diff:
     world: int
     run: int
     d: float
+
+
+_Flag = _Diff  # (world_set, world, run, d): a per-episode value for _matrix

@@ -182,3 +182,18 @@ def test_load_merges_two_folders_of_different_planners(tmp_path):
     res = load_results([tmp_path / "a", tmp_path / "b"])
     assert res.planner_names == ["a", "b"] and len(res.episodes) == 3
     assert [p.n for p in paired(res)] == [1]
+
+
+def test_effective_n_counts_worlds_not_runs():
+    from barn_eval.scoring import Rate, effective_n, wilson
+
+    # two worlds x two runs; one world always succeeds, the other never: only 2 independent outcomes
+    m = np.array([[1.0, 0.0], [1.0, 0.0]])
+    assert effective_n(m) == pytest.approx(2.0)
+    # the same rate with runs that disagree within each world: no clustering, n_eff = n
+    assert effective_n(np.array([[1.0, 0.0], [0.0, 1.0]])) == pytest.approx(4.0)
+    # one run per world: the plain n
+    assert effective_n(np.array([[1.0, 0.0, 1.0]])) == 3.0
+    r = Rate(2, 4, effective_n(m))
+    assert r.ci == wilson(1.0, 2.0)
+    assert r.ci[1] - r.ci[0] > Rate(2, 4).ci[1] - Rate(2, 4).ci[0]
