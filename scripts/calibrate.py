@@ -15,7 +15,7 @@ world, seeds from the episode identity with the world set named --set-name (barn
 seeds as `barn-eval benchmark --worlds barn_real:...`).
 
 Writes to --out: sweep.csv (every evaluated candidate), chosen.json (values, scores, targets),
-episodes.csv (the chosen profile's runs), scores.md, scatter.png (per-world success fraction,
+episodes.csv (the chosen profile's --runs runs per world), scores.md, scatter.png (per-world success fraction,
 ours against Gazebo's, with the diagonal).
 """
 
@@ -149,7 +149,10 @@ def main(argv=None) -> int:
     ap.add_argument("--passes", type=int, default=1, help="coordinate-search passes (default 1)")
     ap.add_argument("--planner", default="dwa")
     ap.add_argument("--speed", type=float, default=0.5)
-    ap.add_argument("--runs", type=int, default=10, help="runs per world (default 10, as the log)")
+    ap.add_argument("--runs", type=int, default=10, help="runs per world of the final evaluation (default 10, as the log)")
+    ap.add_argument("--search-runs", type=int, default=4,
+                    help="runs per world while searching (default 4: the search ranks candidates, the final "
+                         "evaluation scores the chosen one with --runs)")
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--set-name", default="barn_real", help="world set name the seeds derive from")
     ap.add_argument("--worlds", default=None, help="only these world ids (comma list; for quick trials)")
@@ -160,8 +163,8 @@ def main(argv=None) -> int:
     if out.exists() and not args.force:
         print(f"calibrate: {out} exists; pass --force to replace it", file=sys.stderr)
         return 2
-    if args.workers < 1 or args.runs < 1 or args.passes < 1:
-        print("calibrate: --workers, --runs and --passes must be >= 1", file=sys.stderr)
+    if min(args.workers, args.runs, args.search_runs, args.passes) < 1:
+        print("calibrate: --workers, --runs, --search-runs and --passes must be >= 1", file=sys.stderr)
         return 2
     try:
         worlds_map = barn_io.import_barn_dir(args.data, set_name=args.set_name)
@@ -198,7 +201,7 @@ def main(argv=None) -> int:
             key = tuple(sorted(values.items()))
             if key not in cache:
                 t0 = time.time()
-                rows = evaluate(pool, args.planner, args.speed, fit, args.runs, expand(values))
+                rows = evaluate(pool, args.planner, args.speed, fit, args.search_runs, expand(values))
                 c = C.compare(to_runs(rows), ref, fit)
                 cache[key] = (C.loss(c), c)
                 sweep_rows.append({**values, "loss": cache[key][0], **c, "wall_s": time.time() - t0})
@@ -213,7 +216,7 @@ def main(argv=None) -> int:
     sim = to_runs(rows)
     result = {"values": expand(best), "search": [p[0] + "=" + ",".join(f"{v:g}" for v in p[1]) for p in params],
               "fixed": fixed, "fit_worlds": fit, "check_worlds": check, "planner": args.planner,
-              "speed": args.speed, "runs": args.runs, "clock": "moved", "set_name": args.set_name,
+              "speed": args.speed, "runs": args.runs, "search_runs": args.search_runs, "clock": "moved", "set_name": args.set_name,
               "wall_s": round(time.time() - t_start, 1)}
     for label, ws in (("fit", fit), ("check", check), ("all", logged)):
         c = C.compare(sim, ref, ws)
