@@ -8,7 +8,10 @@ recovers the occupancy grid: the visible cells plus the interior cells the
 file leaves out (filled cells whose 8 neighbours are all filled). The
 reference path is the challenge's: path-file cells mapped with
 ``protocol.reference_path_world`` (start prepended, goal appended), its length
-``protocol.path_length``.
+``protocol.path_length``. An imported world's ``params["fill"]`` is measured: the
+share of filled cells of its recovered 30 x 30 grid (``metrics.grid_fill``),
+rounded to 4 decimals; a generated world's ``params["fill"]`` is its generator's
+initial fill parameter, a different quantity.
 
 Layouts found by :func:`find_barn_files`: ``DIR/world_N.world``,
 ``DIR/worlds/world_N.world`` (the project's sample) and the challenge
@@ -219,7 +222,6 @@ def import_world(world_file: str | os.PathLike, path_file, name: str, barn_id: i
     cells = load_path_file(path_file() if callable(path_file) else path_file)
     path = P.reference_path_world(cells)
     cs = G.cspace(grid)
-    set_params = G.params_for_index(barn_id)
     return World(
         name=name,
         cylinders=cyl,
@@ -231,9 +233,10 @@ def import_world(world_file: str | os.PathLike, path_file, name: str, barn_id: i
             "source": "barn",
             "barn_id": int(barn_id),
             "file": world_file.name,
-            # the BARN dataset numbers its worlds in generator order: 25 per parameter set
-            "fill": set_params.fill,
-            "smooth": set_params.smooth,
+            # measured, not guessed from the number: the real worlds' fill does not follow their
+            # number (world 120, in the fill-0.20 block by number, has fill 0.299); their
+            # generator's smoothing is not recoverable, so there is no "smooth" label
+            "fill": round(M.grid_fill(grid), 4),
         },
         metrics=M.path_metrics(cs, cells),
     )
@@ -253,6 +256,95 @@ def import_barn_dir(root: str | os.PathLike, set_name: str = "barn_real") -> dic
             name=w.name, cylinders=w.cylinders, grid=w.grid, path=w.path, path_cells=w.path_cells,
             path_length=w.path_length, params=w.params, metrics=m,
         )  # fmt: skip
+    return out
+
+
+BARN_DATASET_SIZE = 300  # the published dataset: world_0 .. world_299
+_LICENSE_NAMES = ("LICENSE", "LICENSE.txt", "LICENSE.md", "LICENCE")
+
+
+def check_full_dataset(root: str | os.PathLike, count: int = BARN_DATASET_SIZE) -> None:
+    """Raise WorldError unless ``root`` holds worlds 0..count-1 and every path file (nothing read yet)."""
+    root = Path(root)
+    wdir, files = find_barn_files(root)
+    missing = [f"world_{n}.world" for n in range(count) if n not in files]
+    for n in range(count):
+        try:
+            path_file_for(wdir, root, n)
+        except WorldError:
+            missing.append(f"path_files/path_{n}.npy")
+    extra = sorted(n for n in files if not 0 <= n < count)
+    if missing or extra:
+        what = []
+        if missing:
+            shown = ", ".join(missing[:6]) + (", ..." if len(missing) > 6 else "")
+            what.append(f"missing {len(missing)} of the {2 * count} files ({shown})")
+        if extra:
+            what.append(f"worlds outside 0..{count - 1}: {extra[:6]}")
+        raise WorldError(
+            f"{root}: not the full BARN dataset in {wdir}: {'; '.join(what)}; expected "
+            f"world_N.world and path_files/path_N.npy for N = 0..{count - 1} (the challenge "
+            "repository's jackal_helper/worlds/BARN)"
+        )
+
+
+def _sha256(path: Path) -> str:
+    import hashlib
+
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def source_notes(root: str | os.PathLike, command: str, set_hash: str) -> dict[str, bytes]:
+    """LICENSE (copied from the source) and PROVENANCE.md for an imported set.
+
+    PROVENANCE.md records the command, the source folder as given, its git commit
+    when it is a git checkout, a sha256 over the raw files (sorted ``name sha256``
+    lines of every world and path file imported), the set hash, and the source's
+    own README.md verbatim (which names the repository and commit it was taken from).
+    """
+    import subprocess
+
+    root = Path(root)
+    wdir, files = find_barn_files(root)
+    lines = []
+    for n, f in files.items():
+        pf = path_file_for(wdir, root, n)
+        lines.append(f"{f.relative_to(root).as_posix()} {_sha256(f)}\n")
+        lines.append(f"{pf.relative_to(root).as_posix()} {_sha256(pf)}\n")
+    import hashlib
+
+    manifest = hashlib.sha256("".join(sorted(lines)).encode()).hexdigest()
+    out: dict[str, bytes] = {}
+    lic = next((root / n for n in _LICENSE_NAMES if (root / n).is_file()), None)
+    if lic is not None:
+        out["LICENSE"] = lic.read_bytes()
+    commit = ""
+    if (root / ".git").exists():
+        r = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True)
+        commit = r.stdout.strip() if r.returncode == 0 else ""
+    readme = root / "README.md"
+    body = readme.read_text(errors="replace") if readme.is_file() else ""
+    repo = re.search(r"github\.com/[\w.-]+/[\w.-]+", body)
+    stated = re.search(r"\bcommit\s+([0-9a-f]{7,40})\b", body)
+    text = [
+        "# Provenance of this world set\n\n",
+        "Imported with barn-eval's own importer (`barn_eval/barn_io.py`):\n\n",
+        f"    {command}\n\n",
+        f"- source folder, as given: `{root}` (worlds in `{wdir.relative_to(root).as_posix() or '.'}`)\n",
+        f"- source repository, as its README states: {repo.group(0) if repo else 'not stated'}, "
+        f"commit {stated.group(1) if stated else 'not stated'}\n",
+        f"- source git commit: {commit or 'not a git checkout'}\n",
+        f"- raw files: {len(files)} `world_N.world` + {len(files)} `path_N.npy`; sha256 over their sorted "
+        f"`path sha256` lines: `{manifest}`\n",
+        f"- set hash (sha256 over the worlds' content hashes, `WorldSet.set_hash`): `{set_hash}`\n",
+        f"- licence: {'`LICENSE`, copied from the source' if lic is not None else 'none found in the source'}\n",
+    ]
+    if body:
+        text.append("\n## The source's README.md, verbatim\n\n")
+        text.append("".join("    " + ln if ln.strip() else "\n" for ln in body.splitlines(keepends=True)))
+        if not body.endswith("\n"):
+            text.append("\n")
+    out["PROVENANCE.md"] = "".join(text).encode()
     return out
 
 

@@ -153,6 +153,14 @@ def tortuosity(path_cells) -> float:
     return arc / chord if chord > 0 else float("nan")
 
 
+def grid_fill(grid) -> float:
+    """Share of filled cells of an occupancy grid (the whole 30 x 30 BARN grid, wall rows included)."""
+    g = np.asarray(grid, dtype=bool)
+    if g.size == 0:
+        raise ValueError("empty grid")
+    return float(g.mean())
+
+
 def path_metrics(cspace, path_cells, dist: np.ndarray | None = None) -> dict[str, float]:
     """The five raw metrics of a path (averages over its cells), keyed by :data:`METRIC_NAMES`."""
     g = _check_grid(cspace)

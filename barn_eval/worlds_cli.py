@@ -47,6 +47,8 @@ def add_commands(subparsers) -> None:
     i.add_argument("dir", help="directory holding the BARN worlds")
     i.add_argument("--out", required=True, help="output folder of the set, e.g. worlds/barn_real")
     i.add_argument("--force", action="store_true", help="replace --out if it exists")
+    i.add_argument("--full", action="store_true",
+                   help="require the whole BARN dataset (world_0..world_299 and their path files)")
     i.set_defaults(func=_cmd_import)
 
     e = sub.add_parser(
@@ -121,9 +123,15 @@ def _cmd_import(args) -> int:
         raise WorldError(
             f"{out}: output directory exists; use --force to replace it or choose another --out"
         )
+    if args.full:
+        barn_io.check_full_dataset(args.dir)
     worlds = barn_io.import_barn_dir(args.dir, set_name=out.name)
     meta = {"name": out.name, "source": "barn", "imported_from": str(Path(args.dir).resolve().name)}
     ws = write_world_set(out, worlds, meta, overwrite=args.force)
+    command = " ".join(["barn-eval worlds import", args.dir, "--out", args.out]
+                       + ["--full"] * args.full)  # --force changes nothing in the set
+    for name, data in barn_io.source_notes(args.dir, command, ws.set_hash).items():
+        (out / name).write_bytes(data)  # beside the set (a re-import with --force rewrites them)
     print(f"imported {len(ws)} worlds from {args.dir} to {out} (set hash {ws.set_hash[:16]})")
     return 0
 
