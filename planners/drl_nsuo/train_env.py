@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from barn_eval import protocol as P
+from barn_eval.heldout import refuse_test_worlds
 from barn_eval.sim import SimError, Simulator
 from barn_eval.specs import LidarSpec, RobotSpec, lidar_preset
 from barn_eval.world import World, WorldError, resolve_world_set
@@ -40,7 +41,7 @@ from barn_eval.world import World, WorldError, resolve_world_set
 from .obs import ObsSpec, action_to_command, build_observation
 from .rewards import RewardConfig, step_reward
 
-FORBIDDEN_SETS = ("barn300",)  # test sets: never trained on
+FORBIDDEN_SETS = ("barn300", "barn_real", "barn_real_sample")  # test sets: never trained on
 
 
 @dataclass(frozen=True)
@@ -131,7 +132,9 @@ def load_barn_worlds(set_name: str) -> list[World]:
     ws = resolve_world_set(set_name)
     if ws.name in FORBIDDEN_SETS or ws.root.name in FORBIDDEN_SETS:
         raise WorldError(f"{ws.root}: {ws.name!r} is a test set; never train on it")
-    return [ws.load(i) for i in ws.ids]
+    worlds = [ws.load(i) for i in ws.ids]
+    refuse_test_worlds(ws, worlds)  # by content hash: a renamed copy or subset of a test set too
+    return worlds
 
 
 # ---------------------------------------------------------------------------

@@ -21,11 +21,12 @@ from pathlib import Path
 import numpy as np
 
 from barn_eval import protocol as P
+from barn_eval.heldout import refuse_test_worlds
 from barn_eval.sim import SimError, Simulator
 from barn_eval.specs import LidarSpec, RobotSpec
 from barn_eval.world import World, WorldError, resolve_world_set
 
-FORBIDDEN_SETS = ("barn300",)  # the test set: never trained on
+FORBIDDEN_SETS = ("barn300", "barn_real", "barn_real_sample")  # test sets: never trained on
 
 
 @dataclass(frozen=True)
@@ -56,7 +57,9 @@ def load_train_worlds(cfg: WorldsConfig) -> list[World]:
     if ws.name in FORBIDDEN_SETS or ws.root.name in FORBIDDEN_SETS:
         raise WorldError(f"{ws.root}: {ws.name!r} is the test set; never train on it")
     ids = cfg.world_ids or tuple(ws.ids)
-    return [ws.load(i) for i in ids]
+    worlds = [ws.load(i) for i in ids]
+    refuse_test_worlds(ws, worlds)  # by content hash: a renamed copy or subset of a test set too
+    return worlds
 
 
 class NavRobot:

@@ -1,0 +1,129 @@
+"""worlds/barn_real: the 300 real BARN worlds, their hash, labels, provenance and re-import."""
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from barn_eval import barn_io
+from barn_eval import metrics as M
+from barn_eval.cli import main
+from barn_eval.heldout import TEST_SET_HASHES
+from barn_eval.world import WorldSet
+
+ROOT = Path(__file__).resolve().parent.parent
+BARN_REAL = ROOT / "worlds" / "barn_real"
+SHARED = ROOT.parent / "shared" / "barn_real"  # the raw files (not in the project)
+
+# sha256 over the content hashes of worlds/barn_real (WorldSet.set_hash). The real dataset
+# does not change: a different value means the importer changed what it reads.
+BARN_REAL_SET_HASH = "f30dd0cd56ed91b9d2fbe2d17431d703e6f1ab57d9e0b243d058e4a915408c19"
+
+needs_raw = pytest.mark.skipif(
+    not SHARED.is_dir(), reason=f"the raw BARN files are not on this machine ({SHARED})"
+)
+
+
+def test_committed_set_hash_is_pinned():
+    ws = WorldSet.open(BARN_REAL)
+    assert ws.set_hash == BARN_REAL_SET_HASH == TEST_SET_HASHES["barn_real"]
+    assert ws.ids == list(range(300)) and ws.name == "barn_real"
+    assert ws.index["source"] == "barn"
+    # the index lists the hash each file really has
+    for i in (0, 120, 299):
+        assert ws.load(i).content_hash == ws.index["worlds"][i]["hash"]
+
+
+def test_set_matches_the_datasets_stated_facts():
+    # ../shared/barn_real/README.md: 96 box cylinders + 85-269 field cylinders (median 164),
+    # radius 0.075 m, reference path 10.05-13.74 m (median 11.23 m)
+    ws = WorldSet.open(BARN_REAL)
+    field, lengths = [], []
+    for w in ws:
+        assert np.all(w.cylinders[:, 2] == 0.075)
+        field.append(len(w.cylinders) - 96)
+        lengths.append(w.path_length)
+    assert (min(field), int(np.median(field)), max(field)) == (85, 164, 269)
+    assert round(min(lengths), 2) == 10.05 and round(max(lengths), 2) == 13.74
+    assert round(float(np.median(lengths)), 2) == 11.23
+
+
+def test_labels_are_measured_not_guessed():
+    ws = WorldSet.open(BARN_REAL)
+    w = ws.load(120)  # by its number in the fill-0.20 block, but measured 0.299
+    assert w.params["fill"] == pytest.approx(0.2989, abs=1e-4)
+    assert w.params["fill"] == round(float(w.grid.mean()), 4) == round(M.grid_fill(w.grid), 4)
+    assert "smooth" not in w.params  # the real generator's smoothing is not recoverable
+    fills = [ws.load(i).params["fill"] for i in range(0, 25)]
+    assert max(fills) - min(fills) > 0.1  # one block of 25 spans a wide range of fill
+    sample = WorldSet.open(ROOT / "worlds" / "barn_real_sample")
+    for i in sample.ids:
+        s = sample.load(i)
+        assert s.params["fill"] == round(M.grid_fill(s.grid), 4) and "smooth" not in s.params
+
+
+def test_licence_and_provenance_are_committed():
+    lic = (BARN_REAL / "LICENSE").read_text()
+    assert lic.startswith("MIT License") and "Zifan Xu" in lic
+    prov = (BARN_REAL / "PROVENANCE.md").read_text()
+    assert "barn-eval worlds import ../shared/barn_real --out worlds/barn_real --full" in prov
+    assert "github.com/Daffan/the-barn-challenge, commit bf5a226" in prov
+    assert BARN_REAL_SET_HASH in prov
+
+
+@needs_raw
+def test_reimport_reproduces_the_committed_set(tmp_path, capsys):
+    out = tmp_path / "barn_real"
+    assert main(["worlds", "import", str(SHARED), "--out", str(out), "--full"]) == 0
+    ws = WorldSet.open(out)
+    assert ws.set_hash == BARN_REAL_SET_HASH
+    committed = json.loads((BARN_REAL / "index.json").read_text())
+    fresh = json.loads((out / "index.json").read_text())
+    assert fresh["worlds"] == committed["worlds"]
+    for name in ("world_000.npz", "world_120.npz", "world_299.npz", "LICENSE"):
+        assert (out / name).read_bytes() == (BARN_REAL / name).read_bytes()
+
+
+@needs_raw
+def test_full_import_of_a_partial_dataset_exits_2_and_replaces_nothing(tmp_path, capsys):
+    part = tmp_path / "partial"
+    shutil.copytree(SHARED, part)
+    (part / "world_7.world").unlink()
+    (part / "path_files" / "path_12.npy").unlink()
+    out = tmp_path / "set"
+    out.mkdir()
+    (out / "index.json").write_text('{"worlds": []}')  # an existing set that must survive
+    assert main(["worlds", "import", str(part), "--out", str(out), "--full", "--force"]) == 2
+    err = capsys.readouterr().err
+    assert "not the full BARN dataset" in err
+    assert "world_7.world" in err and "path_files/path_12.npy" in err and "missing 2 of the 600" in err
+    assert sorted(p.name for p in out.iterdir()) == ["index.json"]
+
+
+def test_full_import_of_a_folder_without_worlds_exits_2(tmp_path, capsys):
+    (tmp_path / "empty").mkdir()
+    out = tmp_path / "set"
+    assert main(["worlds", "import", str(tmp_path / "empty"), "--out", str(out), "--full"]) == 2
+    assert "no world_N.world files" in capsys.readouterr().err
+    assert not out.exists()
+    assert main(["worlds", "import", str(tmp_path / "nope"), "--out", str(out), "--full"]) == 2
+    assert "no such directory" in capsys.readouterr().err
+
+
+def test_check_full_dataset_names_missing_files(tmp_path):
+    # a fake layout: world files are only looked at by name before the import reads them
+    base = tmp_path / "jackal_helper" / "worlds" / "BARN"
+    (base / "path_files").mkdir(parents=True)
+    for n in range(300):
+        (base / f"world_{n}.world").write_text("")
+        if n != 299:
+            (base / "path_files" / f"path_{n}.npy").write_bytes(b"")
+    with pytest.raises(barn_io.WorldError, match=r"missing 1 of the 600 files \(path_files/path_299\.npy\)"):
+        barn_io.check_full_dataset(tmp_path)
+    (base / "path_files" / "path_299.npy").write_bytes(b"")
+    barn_io.check_full_dataset(tmp_path)  # complete by name
+    (base / "world_300.world").write_text("")
+    with pytest.raises(barn_io.WorldError, match="outside 0..299"):
+        barn_io.check_full_dataset(tmp_path)
