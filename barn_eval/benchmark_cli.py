@@ -31,9 +31,9 @@ def add_commands(sub) -> None:
                    help=f"default worlds and runs: paper = {P.PAPER_SET_SIZE} worlds drawn with seed "
                    f"{P.PAPER_SET_SEED}, 1 run; challenge = worlds 0,6,..,294 x {P.CHALLENGE_RUNS} runs; "
                    "all300 = every world, 1 run (default: paper)")
-    b.add_argument("--worlds", default="barn300", metavar="SET[:IDS]",
+    b.add_argument("--worlds", default="barn_real", metavar="SET[:IDS]",
                    help="world set name or folder, optionally with ids (SET:0-9,20); without ids the "
-                   "protocol chooses (default: barn300)")
+                   "protocol chooses (default: barn_real, the 300 real BARN worlds)")
     b.add_argument("--planners", default="all", help="'all' (every registered planner) or a,b (default: all)")
     b.add_argument("--speeds", type=_floats, default=P.BENCHMARK_SPEEDS, help="maximal speeds, m/s (default: 0.5,1.0)")
     b.add_argument("--runs", type=int, default=0, help="runs per (planner, speed, world) (default: the protocol's)")

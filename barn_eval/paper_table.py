@@ -48,6 +48,24 @@ PAPER_NOTE = ("Paper: E2E was trained on the test environments. barn-eval: the l
               "worlds/barn300 but from the same generator; DRL-VO here is a DRL-VO-style planner trained "
               "by barn-eval (see planners/drl_vo/README.md).")
 
+_TRAINED = ("Paper: E2E was trained on the test environments. barn-eval: the learned planners (E2E, "
+            "DRL-VO-style, DRL-NSUO, IPAPRec) were trained on worlds/train (DRL-NSUO and IPAPRec also in random "
+            "10 x 10 m rooms), ")
+_DRL_VO = "DRL-VO here is a DRL-VO-style planner trained by barn-eval (see planners/drl_vo/README.md)."
+
+
+def paper_note(world_sets) -> str:
+    """The table's note on what the learned planners saw, for the test sets the results were run on."""
+    names = sorted(set(world_sets))
+    if names == ["barn300"] or not names:
+        return PAPER_NOTE
+    if names == ["barn_real"]:
+        return (_TRAINED + "generated worlds; the test set worlds/barn_real is the real BARN dataset, "
+                "which none of them saw (their trainers refuse it by content hash); " + _DRL_VO)
+    return (_TRAINED + "generated worlds; test set(s) here: " + ", ".join(names) + " (trainers refuse "
+            "worlds/barn300 and worlds/barn_real by content hash); " + _DRL_VO)
+
+
 # registry name of a barn-eval planner -> the paper's method name
 PLANNER_METHOD = {
     "dwa": "DWA",

@@ -15,7 +15,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from barn_eval import protocol as P
-from barn_eval.paper_table import PAPER_NOTE, PAPER_ROWS, PAPER_SPEEDS, method_name, paper_row
+from barn_eval.paper_table import PAPER_ROWS, PAPER_SPEEDS, method_name, paper_note, paper_row
 from barn_eval.scoring import Results, Summary, load_results, paired, per_world, summarize
 from barn_eval.world import atomic_write_text
 
@@ -165,7 +165,7 @@ def table_md(results: Results) -> str:
         drl, gp = t.flags(method, planner)
         cells += [_yn(drl), _yn(gp)]
         out.append("| " + " | ".join(cells) + " |")
-    out += ["", PAPER_NOTE, ""]
+    out += ["", paper_note(m["world_set"]["name"] for m in results.runs), ""]
 
     out += ["## Measured, with 95 % intervals", "",
             "Metric: bootstrap over worlds (10,000 resamples, fixed random state); rates: Wilson. "
@@ -244,7 +244,7 @@ def table_tex(results: Results) -> str:
         cells += [_yn(drl).replace(DASH, "--"), _yn(gp).replace(DASH, "--")]
         lines.append(" & ".join(cells) + " \\\\")
     lines += ["\\hline", "\\end{tabular}", "", "\\begin{minipage}{\\linewidth}", "\\vspace{3pt}", "\\footnotesize",
-              _tex_escape(PAPER_NOTE)]
+              _tex_escape(paper_note(m["world_set"]["name"] for m in results.runs))]
     if errors:
         lines.append(" Episodes ended by planner errors (counted in none of SR, CR, TO): " + "; ".join(errors) + ".")
     lines += ["\\end{minipage}", "\\end{table*}", ""]

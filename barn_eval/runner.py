@@ -55,7 +55,7 @@ COLUMNS = (
 )
 
 PROTOCOLS = ("paper", "challenge", "all300")
-DEFAULT_WORLD_SET = "barn300"
+DEFAULT_WORLD_SET = "barn_real"  # the real BARN dataset; barn300 is the generated stand-in
 DEFAULT_EPISODE_FN = "barn_eval.episode:run_episode"
 TRACE_WORLD_DEFAULT = 207  # the paper's trajectory figure shows BARN world 207
 MAX_ERROR_CHARS = 400
