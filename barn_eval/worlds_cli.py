@@ -1,4 +1,4 @@
-"""``barn-eval worlds generate|import|export|show|stats``."""
+"""``barn-eval worlds generate|import|export|show|stats|compare``."""
 
 from __future__ import annotations
 
@@ -84,6 +84,11 @@ def add_commands(subparsers) -> None:
     t.add_argument("--normalised", action="store_true", help="print the normalised metrics")
     t.add_argument("--csv", action="store_true", help="CSV instead of an aligned table")
     t.set_defaults(func=_cmd_stats)
+
+    # worlds compare A B: its parser and command live in barn_eval/compare.py
+    from barn_eval import compare
+
+    compare.add_command(sub)
 
 
 # ----------------------------------------------------------------------------
