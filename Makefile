@@ -30,7 +30,15 @@ bench: $(STAMP)
 	$(BIN)/barn-eval bench sim --json | tee results/bench_sim.json
 	$(BIN)/barn-eval bench planners --json | tee results/bench_planners.json
 
+# The real BARN dataset (worlds/barn_real) is re-imported from BARN=DIR (a clone of the challenge
+# repository, or a folder of world_N.world + path_files/path_N.npy), by default ../shared/barn_real
+# when it exists. The import runs first and checks the layout before anything is replaced: a DIR
+# without all 300 worlds and path files stops here (exit 2, naming what is missing).
+BARN ?= $(wildcard ../shared/barn_real)
 worlds: $(STAMP)
+ifneq ($(strip $(BARN)),)
+	$(BIN)/barn-eval worlds import $(BARN) --out worlds/barn_real --full --force
+endif
 	$(BIN)/barn-eval worlds generate --seed 0 --out worlds/barn300 --force
 	$(BIN)/barn-eval worlds generate --seed 1 --out worlds/train --force
 

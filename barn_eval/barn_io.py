@@ -267,18 +267,20 @@ def check_full_dataset(root: str | os.PathLike, count: int = BARN_DATASET_SIZE) 
     """Raise WorldError unless ``root`` holds worlds 0..count-1 and every path file (nothing read yet)."""
     root = Path(root)
     wdir, files = find_barn_files(root)
-    missing = [f"world_{n}.world" for n in range(count) if n not in files]
+    no_world = [f"world_{n}.world" for n in range(count) if n not in files]
+    no_path = []
     for n in range(count):
         try:
             path_file_for(wdir, root, n)
         except WorldError:
-            missing.append(f"path_files/path_{n}.npy")
+            no_path.append(f"path_files/path_{n}.npy")
     extra = sorted(n for n in files if not 0 <= n < count)
-    if missing or extra:
+    if no_world or no_path or extra:
         what = []
-        if missing:
-            shown = ", ".join(missing[:6]) + (", ..." if len(missing) > 6 else "")
-            what.append(f"missing {len(missing)} of the {2 * count} files ({shown})")
+        for kind, missing in (("world", no_world), ("path", no_path)):
+            if missing:
+                shown = ", ".join(missing[:4]) + (", ..." if len(missing) > 4 else "")
+                what.append(f"missing {len(missing)} of the {count} {kind} files ({shown})")
         if extra:
             what.append(f"worlds outside 0..{count - 1}: {extra[:6]}")
         raise WorldError(

@@ -98,7 +98,8 @@ def test_full_import_of_a_partial_dataset_exits_2_and_replaces_nothing(tmp_path,
     assert main(["worlds", "import", str(part), "--out", str(out), "--full", "--force"]) == 2
     err = capsys.readouterr().err
     assert "not the full BARN dataset" in err
-    assert "world_7.world" in err and "path_files/path_12.npy" in err and "missing 2 of the 600" in err
+    assert "missing 1 of the 300 world files (world_7.world)" in err
+    assert "missing 1 of the 300 path files (path_files/path_12.npy)" in err
     assert sorted(p.name for p in out.iterdir()) == ["index.json"]
 
 
@@ -120,10 +121,63 @@ def test_check_full_dataset_names_missing_files(tmp_path):
         (base / f"world_{n}.world").write_text("")
         if n != 299:
             (base / "path_files" / f"path_{n}.npy").write_bytes(b"")
-    with pytest.raises(barn_io.WorldError, match=r"missing 1 of the 600 files \(path_files/path_299\.npy\)"):
+    with pytest.raises(barn_io.WorldError, match=r"missing 1 of the 300 path files \(path_files/path_299\.npy\)"):
         barn_io.check_full_dataset(tmp_path)
     (base / "path_files" / "path_299.npy").write_bytes(b"")
     barn_io.check_full_dataset(tmp_path)  # complete by name
     (base / "world_300.world").write_text("")
     with pytest.raises(barn_io.WorldError, match="outside 0..299"):
         barn_io.check_full_dataset(tmp_path)
+
+
+def _fake_venv(tmp_path) -> Path:
+    """A VENV for the Makefile whose barn-eval runs this checkout's code with this interpreter."""
+    import sys
+
+    venv = tmp_path / "venv"
+    (venv / "bin").mkdir(parents=True)
+    exe = venv / "bin" / "barn-eval"
+    exe.write_text(f'#!/bin/sh\nexec "{sys.executable}" -m barn_eval "$@"\n')
+    exe.chmod(0o755)
+    (venv / ".installed").touch()  # newer than pyproject.toml: make installs nothing
+    return venv
+
+
+@pytest.mark.skipif(shutil.which("make") is None, reason="no make on this machine")
+def test_make_worlds_with_a_bad_barn_dir_exits_2_and_replaces_nothing(tmp_path):
+    import subprocess
+
+    venv = _fake_venv(tmp_path)
+    bad = tmp_path / "not_barn"
+    bad.mkdir()
+    (bad / "world_0.world").write_text("<sdf/>")
+    before = {p.name: p.stat().st_mtime_ns for p in (ROOT / "worlds").glob("*/index.json")}
+    before |= {p.parent.name: p.stat().st_mtime_ns for p in (ROOT / "worlds").glob("*/world_000.npz")}
+    r = subprocess.run(["make", "-s", "worlds", f"VENV={venv}", f"BARN={bad}"], cwd=ROOT,
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2
+    assert "not the full BARN dataset" in r.stderr and "missing 299 of the 300 world files" in r.stderr
+    assert "path_files/path_0.npy" in r.stderr
+    after = {p.name: p.stat().st_mtime_ns for p in (ROOT / "worlds").glob("*/index.json")}
+    after |= {p.parent.name: p.stat().st_mtime_ns for p in (ROOT / "worlds").glob("*/world_000.npz")}
+    assert after == before  # nothing replaced, generated sets included
+    assert WorldSet.open(BARN_REAL).set_hash == BARN_REAL_SET_HASH
+
+
+@pytest.mark.skipif(shutil.which("make") is None, reason="no make on this machine")
+def test_make_worlds_reimports_from_barn_or_the_shared_folder(tmp_path):
+    import subprocess
+
+    venv = _fake_venv(tmp_path)
+
+    def plan(*extra):
+        r = subprocess.run(["make", "-n", "worlds", f"VENV={venv}", *extra], cwd=ROOT,
+                           capture_output=True, text=True, timeout=60)
+        assert r.returncode == 0, r.stderr
+        return r.stdout
+
+    assert "worlds import /some/clone --out worlds/barn_real --full --force" in plan("BARN=/some/clone")
+    default = plan()
+    assert ("worlds import ../shared/barn_real --out worlds/barn_real --full" in default) == SHARED.is_dir()
+    assert "generate --seed 0 --out worlds/barn300" in default and "--seed 1 --out worlds/train" in default
+    assert "worlds import" not in plan("BARN=")  # no real set given: only the generated ones
