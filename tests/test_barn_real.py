@@ -181,3 +181,35 @@ def test_make_worlds_reimports_from_barn_or_the_shared_folder(tmp_path):
     assert ("worlds import ../shared/barn_real --out worlds/barn_real --full" in default) == SHARED.is_dir()
     assert "generate --seed 0 --out worlds/barn300" in default and "--seed 1 --out worlds/train" in default
     assert "worlds import" not in plan("BARN=")  # no real set given: only the generated ones
+
+
+@needs_raw
+@pytest.mark.skipif(shutil.which("git") is None, reason="no git on this machine")
+def test_import_from_a_challenge_clone_records_its_commit(tmp_path, capsys):
+    import subprocess
+
+    clone = tmp_path / "the-barn-challenge"
+    barn = clone / "jackal_helper" / "worlds" / "BARN"
+    (barn / "path_files").mkdir(parents=True)
+    for n in (0, 6):
+        shutil.copy(SHARED / f"world_{n}.world", barn)
+        shutil.copy(SHARED / "path_files" / f"path_{n}.npy", barn / "path_files")
+    shutil.copy(SHARED / "LICENSE", clone / "LICENSE")
+    git = ["git", "-C", str(clone), "-c", "user.name=t", "-c", "user.email=t@t"]
+    subprocess.run(git[:3] + ["init", "-q"], check=True)
+    subprocess.run(git + ["add", "."], check=True)
+    subprocess.run(git + ["commit", "-qm", "x"], check=True)
+    head = subprocess.run(git[:3] + ["rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip()
+    out = tmp_path / "set"
+    assert main(["worlds", "import", str(clone), "--out", str(out)]) == 0
+    prov = (out / "PROVENANCE.md").read_text()
+    assert f"source git commit: {head}" in prov and "worlds in `jackal_helper/worlds/BARN`" in prov
+    assert "raw files: 2 `world_N.world` + 2 `path_N.npy`" in prov
+    assert (out / "LICENSE").read_bytes() == (SHARED / "LICENSE").read_bytes()
+    ws = WorldSet.open(out)
+    assert ws.ids == [0, 6]
+    real = WorldSet.open(BARN_REAL)
+    assert ws.load(6).content_hash == real.load(6).content_hash
+    # and --full refuses it, naming what is missing
+    assert main(["worlds", "import", str(clone), "--out", str(tmp_path / "full"), "--full"]) == 2
+    assert "missing 298 of the 300 world files (world_1.world" in capsys.readouterr().err

@@ -8,7 +8,8 @@ Two kinds of training world, mixed per episode (``EnvConfig.barn_fraction``):
   and goal at least ``min_goal_dist`` apart; at most ``max_steps`` (200) control
   steps at 5 Hz; success within ``goal_radius`` of the goal.
 - ``barn``: BARN-like worlds of ``worlds/train`` (generated with a different seed
-  from the test set; ``worlds/barn300`` is refused). The start is the BARN start
+  from the test set; the test sets ``worlds/barn_real`` and ``worlds/barn300``
+  are refused, by name and by content hash: ``barn_eval.heldout``). The start is the BARN start
   in the containment box with probability ``barn_start_prob``, else a random point
   of the first ``barn_path_frac`` of the world's reference path, heading along
   the path plus noise; the goal is the BARN goal; success within the protocol's

@@ -278,7 +278,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--steps", type=int, default=d.total_steps, help="environment transitions")
     ap.add_argument("--seed", type=int, default=0, help="training seed")
     ap.add_argument("--n-envs", type=int, default=d.n_envs, help="robots stepped together")
-    ap.add_argument("--world-set", default="train", help="training world set (never barn300)")
+    ap.add_argument("--world-set", default="train", help="training world set (never a test set: barn_real, barn300)")
     ap.add_argument("--out", default=str(DEFAULT_OUT), help="folder for drl_vo.pt, drl_vo_train.csv/png")
     ap.add_argument("--heading-positive", action="store_true",
                     help="DRL-VO's unclipped heading term (default: clipped at 0, see planners.drl_vo.rewards)")

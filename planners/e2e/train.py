@@ -5,8 +5,8 @@
 
 The challenge's E2E agent was trained with TD3 on the BARN worlds themselves
 (the test set). Here it is trained on ``worlds/train`` (BARN-like worlds of the
-same generator with another seed, disjoint from the test set ``worlds/barn300``,
-which is refused).
+same generator with another seed, disjoint from the test sets ``worlds/barn_real``
+and ``worlds/barn300``, which are refused by content hash).
 
 What happens:
 1. ``n_envs`` robots (train_env.NavRobot) act together, one batched actor call
@@ -329,7 +329,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--steps", type=int, default=d.total_steps, help="environment transitions")
     p.add_argument("--seed", type=int, default=0, help="training seed")
     p.add_argument("--n-envs", type=int, default=d.n_envs, help="robots stepped together")
-    p.add_argument("--world-set", default="train", help="training world set (never barn300)")
+    p.add_argument("--world-set", default="train", help="training world set (never a test set: barn_real, barn300)")
     p.add_argument("--out", default=str(DEFAULT_OUT), help="folder for e2e.pt, e2e_train.csv, e2e_train.png")
     a = p.parse_args(argv)
     if a.seed < 0:

@@ -2,7 +2,8 @@
 
 Each :class:`NavRobot` drives one simulated robot (barn_eval.sim.Simulator) in a
 world drawn from the training set (generated with another seed than the test
-set; ``worlds/barn300`` is refused). An episode starts at the BARN start with
+set; the test sets ``worlds/barn_real`` and ``worlds/barn300`` are refused,
+by name and by content hash: ``barn_eval.heldout``). An episode starts at the BARN start with
 probability ``start_prob``, else at a random point of the leading
 ``path_frac`` of the world's collision-free reference path (``path_centers``),
 heading along the path plus uniform noise, so that the agent also sees the
