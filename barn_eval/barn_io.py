@@ -350,6 +350,12 @@ def source_notes(root: str | os.PathLike, command: str, set_hash: str) -> dict[s
     return out
 
 
+def write_source_notes(root: str | os.PathLike, out: str | os.PathLike, command: str, set_hash: str) -> None:
+    """Write :func:`source_notes` into the set folder ``out`` (each file atomically)."""
+    for name, data in source_notes(root, command, set_hash).items():
+        _atomic_write_bytes(Path(out) / name, data)
+
+
 # ----------------------------------------------------------------------------
 # Export
 # ----------------------------------------------------------------------------

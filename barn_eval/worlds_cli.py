@@ -135,8 +135,7 @@ def _cmd_import(args) -> int:
     ws = write_world_set(out, worlds, meta, overwrite=args.force)
     command = " ".join(["barn-eval worlds import", args.dir, "--out", args.out]
                        + ["--full"] * args.full)  # --force changes nothing in the set
-    for name, data in barn_io.source_notes(args.dir, command, ws.set_hash).items():
-        (out / name).write_bytes(data)  # beside the set (a re-import with --force rewrites them)
+    barn_io.write_source_notes(args.dir, out, command, ws.set_hash)  # LICENSE, PROVENANCE.md
     print(f"imported {len(ws)} worlds from {args.dir} to {out} (set hash {ws.set_hash[:16]})")
     return 0
 
