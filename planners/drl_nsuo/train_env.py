@@ -8,7 +8,8 @@ Two kinds of training world, mixed per episode (``EnvConfig.barn_fraction``):
   and goal at least ``min_goal_dist`` apart; at most ``max_steps`` (200) control
   steps at 5 Hz; success within ``goal_radius`` of the goal.
 - ``barn``: BARN-like worlds of ``worlds/train`` (generated with a different seed
-  from the test set; ``worlds/barn300`` is refused). The start is the BARN start
+  from the test set; the test sets ``worlds/barn_real`` and ``worlds/barn300``
+  are refused, by name and by content hash: ``barn_eval.heldout``). The start is the BARN start
   in the containment box with probability ``barn_start_prob``, else a random point
   of the first ``barn_path_frac`` of the world's reference path, heading along
   the path plus noise; the goal is the BARN goal; success within the protocol's
@@ -33,6 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from barn_eval import protocol as P
+from barn_eval.heldout import refuse_test_worlds
 from barn_eval.sim import SimError, Simulator
 from barn_eval.specs import LidarSpec, RobotSpec, lidar_preset
 from barn_eval.world import World, WorldError, resolve_world_set
@@ -40,7 +42,7 @@ from barn_eval.world import World, WorldError, resolve_world_set
 from .obs import ObsSpec, action_to_command, build_observation
 from .rewards import RewardConfig, step_reward
 
-FORBIDDEN_SETS = ("barn300",)  # test sets: never trained on
+FORBIDDEN_SETS = ("barn300", "barn_real", "barn_real_sample")  # test sets: never trained on
 
 
 @dataclass(frozen=True)
@@ -131,7 +133,9 @@ def load_barn_worlds(set_name: str) -> list[World]:
     ws = resolve_world_set(set_name)
     if ws.name in FORBIDDEN_SETS or ws.root.name in FORBIDDEN_SETS:
         raise WorldError(f"{ws.root}: {ws.name!r} is a test set; never train on it")
-    return [ws.load(i) for i in ws.ids]
+    worlds = [ws.load(i) for i in ws.ids]
+    refuse_test_worlds(ws, worlds)  # by content hash: a renamed copy or subset of a test set too
+    return worlds
 
 
 # ---------------------------------------------------------------------------

@@ -2,7 +2,8 @@
 
 Each :class:`NavRobot` drives one simulated robot (barn_eval.sim.Simulator) in a
 world drawn from the training set (generated with another seed than the test
-set; ``worlds/barn300`` is refused). An episode starts at the BARN start with
+set; the test sets ``worlds/barn_real`` and ``worlds/barn300`` are refused,
+by name and by content hash: ``barn_eval.heldout``). An episode starts at the BARN start with
 probability ``start_prob``, else at a random point of the leading
 ``path_frac`` of the world's collision-free reference path (``path_centers``),
 heading along the path plus uniform noise, so that the agent also sees the
@@ -21,11 +22,12 @@ from pathlib import Path
 import numpy as np
 
 from barn_eval import protocol as P
+from barn_eval.heldout import refuse_test_worlds
 from barn_eval.sim import SimError, Simulator
 from barn_eval.specs import LidarSpec, RobotSpec
 from barn_eval.world import World, WorldError, resolve_world_set
 
-FORBIDDEN_SETS = ("barn300",)  # the test set: never trained on
+FORBIDDEN_SETS = ("barn300", "barn_real", "barn_real_sample")  # test sets: never trained on
 
 
 @dataclass(frozen=True)
@@ -56,7 +58,9 @@ def load_train_worlds(cfg: WorldsConfig) -> list[World]:
     if ws.name in FORBIDDEN_SETS or ws.root.name in FORBIDDEN_SETS:
         raise WorldError(f"{ws.root}: {ws.name!r} is the test set; never train on it")
     ids = cfg.world_ids or tuple(ws.ids)
-    return [ws.load(i) for i in ids]
+    worlds = [ws.load(i) for i in ids]
+    refuse_test_worlds(ws, worlds)  # by content hash: a renamed copy or subset of a test set too
+    return worlds
 
 
 class NavRobot:
