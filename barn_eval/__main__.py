@@ -1,5 +1,5 @@
 import sys
 
-from barn_eval.cli import main
+from barn_eval.cli.app import main
 
 sys.exit(main())

@@ -20,15 +20,13 @@ time reaches timeout_s (the challenge would wait forever).
 from __future__ import annotations
 
 import math
-import signal
-import threading
-import time as _time
 from dataclasses import dataclass
 
 import numpy as np
 
 from barn_eval import protocol as P
 from barn_eval.api import EpisodeContext, Observation, Planner
+from barn_eval.budget import BudgetExceeded, CallGuard
 from barn_eval.change_rate import change_rate_from_sums, scan_sum
 from barn_eval.protocol import ClockStart, Status
 from barn_eval.records import EpisodeResult, Trajectory
@@ -45,7 +43,7 @@ class EpisodeOptions:
     lidar: LidarSpec = lidar_preset("paper")  # its LiDAR
     clock_start: ClockStart = P.DEFAULT_CLOCK_START  # when the episode clock starts
     timeout_s: float = P.TIMEOUT_S  # s, episode time limit on the clock
-    act_budget_s: float = 2.0  # s, wall-clock budget of one act() call; exceeded -> status error
+    act_budget_s: float = 2.0  # s, CPU-time budget of one reset() / act() call (barn_eval.budget); exceeded -> error
     moving: tuple[MovingObstacle, ...] = ()  # scripted moving obstacles
     record_trajectory: bool = True  # keep per-control-step poses/commands (else empty arrays)
 
@@ -62,26 +60,27 @@ class EpisodeOptions:
         object.__setattr__(self, "moving", tuple(self.moving))
 
 
-class _ActTimeout(BaseException):
-    """Raised by SIGALRM inside a hanging act() (BaseException: planners' `except Exception` can't eat it)."""
-
-
-def _on_alarm(signum, frame):
-    raise _ActTimeout()
+def _not_real(x) -> bool:
+    return isinstance(x, (str, bytes, bool, np.bool_, complex, np.complexfloating)) or (
+        isinstance(x, np.ndarray) and x.dtype.kind not in "iuf")
 
 
 def _parse_command(out) -> tuple[float, float] | str:
-    """(v, w) floats, or a string saying what is wrong with ``out``."""
+    """(v, w) floats, or a string saying what is wrong with ``out`` (only real numbers: no strings)."""
     if isinstance(out, (tuple, list)) and len(out) == 2:
         try:
+            if _not_real(out[0]) or _not_real(out[1]):
+                raise TypeError
             v, w = float(out[0]), float(out[1])
         except (TypeError, ValueError):
-            return f"act() must return two numbers (v, w), got {out!r}"
+            return f"act() must return two real numbers (v, w), got {out!r}"
     else:
         try:
+            if isinstance(out, (str, bytes)) or _not_real(np.asarray(out)):
+                raise TypeError
             a = np.asarray(out, dtype=np.float64)
         except (TypeError, ValueError):
-            return f"act() must return (v, w), got {type(out).__name__} {out!r}"
+            return f"act() must return (v, w) as real numbers, got {type(out).__name__} {out!r}"
         if a.shape != (2,):
             return f"act() must return (v, w) of shape (2,), got shape {a.shape}"
         v, w = float(a[0]), float(a[1])
@@ -176,17 +175,17 @@ def run_episode(world: World, planner: Planner, *, max_speed: float, seed: int,
     # --- planner reset
     ctx = EpisodeContext(seed=seed, max_speed=max_speed, robot=opt.robot, lidar=lidar, goal=goal)
     try:
-        planner.reset(ctx)
+        with CallGuard(opt.act_budget_s) as g:
+            g.call("reset()", planner.reset, ctx)
+    except BudgetExceeded as e:
+        status, error = Status.ERROR, str(e)
+        return finish()
     except Exception as e:  # noqa: BLE001
         status, error = Status.ERROR, f"planner reset() failed: {type(e).__name__}: {e}"
         return finish()
 
-    # Interrupt a hanging act() with SIGALRM, but only on the main thread and only when nobody else
-    # (e.g. pytest-timeout) has a real-time timer armed; otherwise the wall time is checked afterwards.
-    use_alarm = (threading.current_thread() is threading.main_thread() and hasattr(signal, "setitimer")
-                 and signal.getitimer(signal.ITIMER_REAL)[0] == 0.0)
-    old_handler = signal.signal(signal.SIGALRM, _on_alarm) if use_alarm else None
-    budget = opt.act_budget_s
+    # Every act() under the per-call CPU budget; SIGALRM interrupts a hang (see barn_eval.budget).
+    guard = CallGuard(opt.act_budget_s).__enter__()  # left in the finally below
     wants_tracks = bool(getattr(planner, "wants_tracks", False))
     base = sim._base  # the hot loop reads the state without building arrays
     s_prev = None  # scan sum S of the previous control step
@@ -208,26 +207,15 @@ def run_episode(world: World, planner: Planner, *, max_speed: float, seed: int,
                 tracks=sim.tracks(lidar.range_max) if wants_tracks else None,
             )
             n_calls += 1
-            t0 = _time.perf_counter()
             try:
-                if use_alarm:
-                    signal.setitimer(signal.ITIMER_REAL, budget)
-                try:
-                    out = planner.act(obs)
-                finally:
-                    if use_alarm:
-                        signal.setitimer(signal.ITIMER_REAL, 0.0)
-            except _ActTimeout:
-                status, error = Status.ERROR, f"planner act() exceeded its budget of {budget:g} s and was interrupted"
+                out, elapsed = guard.call("act()", planner.act, obs)
+            except BudgetExceeded as e:
+                status, error = Status.ERROR, str(e)
                 break
             except Exception as e:  # noqa: BLE001
                 status, error = Status.ERROR, f"planner act() raised {type(e).__name__}: {e}"
                 break
-            elapsed = _time.perf_counter() - t0
             act_ms.append(1e3 * elapsed)
-            if elapsed > budget:
-                status, error = Status.ERROR, f"planner act() took {elapsed:.3f} s, over its budget of {budget:g} s"
-                break
             cmd = _parse_command(out)
             if isinstance(cmd, str):
                 status, error = Status.ERROR, cmd
@@ -264,12 +252,8 @@ def run_episode(world: World, planner: Planner, *, max_speed: float, seed: int,
                 if (k - clock_k0 if clock_k0 is not None else k) >= timeout_steps:
                     status = Status.TIMEOUT
                     break
-    except _ActTimeout:  # the alarm fired just after act() returned
-        status, error = Status.ERROR, f"planner act() exceeded its budget of {budget:g} s and was interrupted"
     finally:
-        if use_alarm:
-            signal.setitimer(signal.ITIMER_REAL, 0.0)
-            signal.signal(signal.SIGALRM, old_handler)
+        guard.__exit__(None, None, None)
     if opt.record_trajectory:  # final state row (command: the last one held)
         rec_t.append(sim.time)
         rec_pose.append((base.x, base.y, base.yaw))
@@ -278,3 +262,26 @@ def run_episode(world: World, planner: Planner, *, max_speed: float, seed: int,
         if has_moving:
             rec_moving.append(sim.moving_states())
     return finish()
+
+
+def warm_up(planner: Planner, world: World, *, max_speed: float, seed: int = 0,
+            options: EpisodeOptions | None = None, act: bool = True) -> None:
+    """One untimed reset() and (with ``act``) act() on a blank observation (nothing in sight, at the
+    start), so that first-call costs (imports, weights, JIT) stay out of the act() budget. Raises what
+    the planner raises (a WeightsError for unusable weights); a hang is still interrupted
+    (barn_eval.budget)."""
+    opt = EpisodeOptions() if options is None else options
+    goal = np.array(world.goal, dtype=np.float64)
+    goal.setflags(write=False)
+    ctx = EpisodeContext(seed=int(seed), max_speed=float(max_speed), robot=opt.robot, lidar=opt.lidar, goal=goal)
+    x, y, yaw = (float(v) for v in world.start)
+    c, s = math.cos(yaw), math.sin(yaw)
+    dx, dy = goal[0] - x, goal[1] - y
+    angles = opt.lidar.angles
+    obs = Observation(ranges=np.full(len(angles), opt.lidar.range_max), angles=angles, pose=np.array([x, y, yaw]),
+                      velocity=np.zeros(2), goal=goal, goal_robot=np.array([c * dx + s * dy, -s * dx + c * dy]),
+                      time=0.0, tracks=() if getattr(planner, "wants_tracks", False) else None)
+    with CallGuard(opt.act_budget_s) as g:
+        g.call("reset() (warm-up)", planner.reset, ctx, timed=False)
+        if act:
+            g.call("act() (warm-up)", planner.act, obs, timed=False)

@@ -69,3 +69,8 @@ def paper_row(method: str) -> PaperRow | None:
         if r.method == method:
             return r
     return None
+
+
+def speed_text(s: float) -> str:
+    """0.5 -> '0.5', 1.0 -> '1.0' (as the paper prints speeds)."""
+    return f"{s:.1f}" if abs(s * 10 - round(s * 10)) < 1e-9 else f"{s:g}"

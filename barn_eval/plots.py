@@ -22,7 +22,7 @@ from barn_eval.scoring import Results, per_world, summarize
 
 
 def speed_text(s: float) -> str:
-    from barn_eval.report import speed_text as st
+    from barn_eval.paper_table import speed_text as st
 
     return st(s)
 

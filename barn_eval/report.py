@@ -15,7 +15,14 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from barn_eval import protocol as P
-from barn_eval.paper_table import PAPER_NOTE, PAPER_ROWS, PAPER_SPEEDS, method_name, paper_row
+from barn_eval.paper_table import (  # speed_text: also used by plots.py
+    PAPER_NOTE,
+    PAPER_ROWS,
+    PAPER_SPEEDS,
+    method_name,
+    paper_row,
+    speed_text,
+)
 from barn_eval.scoring import Results, Summary, load_results, paired, per_world, summarize
 from barn_eval.world import atomic_write_text
 
@@ -42,11 +49,6 @@ def _ci(lo_hi, pct=False) -> str:
 
 def _yn(v) -> str:
     return DASH if v is None else ("Yes" if v else "No")
-
-
-def speed_text(s: float) -> str:
-    """0.5 -> '0.5', 1.0 -> '1.0' (as the paper prints speeds)."""
-    return f"{s:.1f}" if abs(s * 10 - round(s * 10)) < 1e-9 else f"{s:g}"
 
 
 def _speed_label(s: float) -> str:

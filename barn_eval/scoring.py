@@ -21,11 +21,11 @@ from pathlib import Path
 import numpy as np
 
 from barn_eval import protocol as P
-from barn_eval.runner import (  # BenchmarkError: results that cannot be scored as asked
+from barn_eval.bench.config import BenchmarkError  # results that cannot be scored as asked
+from barn_eval.bench.files import (
     EPISODES_NAME,
     RUN_JSON_NAME,
     WORLDS_NAME,
-    BenchmarkError,
     read_episode_file,
     row_key,
 )

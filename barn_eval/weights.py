@@ -6,7 +6,11 @@ torch is imported only inside :func:`load_weights_blob`, so importing this modul
 
 from __future__ import annotations
 
+import hashlib
+from contextlib import contextmanager
 from pathlib import Path
+
+_TRACKERS: list[dict[str, str]] = []  # the open tracking_loads() collections
 
 
 class WeightsError(RuntimeError):
@@ -19,13 +23,17 @@ def load_weights_blob(path: Path, fmt: str, keys: tuple[str, ...], regen: str) -
     Every failure is a :class:`WeightsError` naming the file, the problem and ``regen``, the
     command that regenerates the file.
     """
+    import io
+
     import torch
 
     path = Path(path)
     if not path.is_file():
         raise WeightsError(f"{path}: no such weights file; regenerate it with {regen}")
     try:
-        blob = torch.load(path, map_location="cpu", weights_only=True)
+        data = path.read_bytes()
+        record_loaded_file(path, data)
+        blob = torch.load(io.BytesIO(data), map_location="cpu", weights_only=True)
     except Exception as e:  # noqa: BLE001 - any unreadable file gets the same clear message
         first = (str(e).splitlines() or [""])[0][:120]
         raise WeightsError(f"{path}: not a readable weights file ({type(e).__name__}: {first}); "
@@ -50,3 +58,22 @@ def save_weights_blob(path: Path, blob: dict) -> None:
     tmp = path.with_name("." + path.name + ".tmp")
     torch.save(blob, tmp)
     os.replace(tmp, path)
+
+
+def record_loaded_file(path, data: bytes) -> None:
+    """Note that a planner loaded ``data`` from ``path`` (weights, or any config file it reads): the
+    benchmark records the content hash of every such file in run.json and checks it on --resume."""
+    digest = hashlib.sha256(data).hexdigest()
+    for files in _TRACKERS:
+        files[str(Path(path).resolve())] = digest
+
+
+@contextmanager
+def tracking_loads():
+    """``with tracking_loads() as files:`` collects {resolved path: sha256} of the files loaded inside."""
+    files: dict[str, str] = {}
+    _TRACKERS.append(files)
+    try:
+        yield files
+    finally:
+        _TRACKERS.remove(files)

@@ -97,7 +97,7 @@ def test_smoke_training_improves_return(tmp_path):
 
 
 def test_train_cli_builds_configs():
-    from barn_eval.train_cli import UserError, build_config
+    from barn_eval.cli.train import UserError, build_config
 
     c = build_config("ipaprec", speeds=["0.5"], steps=1000, seed=2,
                      sets=["env.barn_fraction=0.25", "hidden=64", "sac.batch_size=128"])

@@ -51,14 +51,18 @@ class Scripted(Planner):
 
     name = "test_scripted"
 
-    def __init__(self, outputs, sleep=0.0):
+    def __init__(self, outputs, sleep=0.0, spin=0.0):
         super().__init__(PlannerConfig())
         self.outputs = list(outputs)
         self.sleep = sleep
+        self.spin = spin  # s of CPU time burnt per call
 
     def act(self, obs):
         if self.sleep:
             time.sleep(self.sleep)
+        t0 = time.thread_time()
+        while time.thread_time() - t0 < self.spin:
+            pass
         out = self.outputs.pop(0) if len(self.outputs) > 1 else self.outputs[0]
         if isinstance(out, Exception):
             raise out
@@ -201,14 +205,14 @@ def test_change_rate_formula():
 
 
 def test_an_outer_alarm_is_left_alone():
-    """With another real-time timer armed, the loop does not steal SIGALRM; it checks wall time afterwards."""
+    """With another real-time timer armed, the loop does not steal SIGALRM; it checks the budget afterwards."""
     import signal
 
     fired = []
     old = signal.signal(signal.SIGALRM, lambda *a: fired.append(1))
     signal.setitimer(signal.ITIMER_REAL, 30.0)
     try:
-        res = run_episode(corridor_world(), Scripted([(0.5, 0.0)], sleep=0.3), max_speed=1.0, seed=0,
+        res = run_episode(corridor_world(), Scripted([(0.5, 0.0)], spin=0.3), max_speed=1.0, seed=0,
                           options=EpisodeOptions(act_budget_s=0.1))
         remaining = signal.getitimer(signal.ITIMER_REAL)[0]
     finally:

@@ -8,8 +8,8 @@ import math
 import pytest
 
 from barn_eval import registry
+from barn_eval.cli.run import planner_overrides
 from barn_eval.config import ConfigError, build, load_toml, parse_overrides
-from barn_eval.run_cli import planner_overrides
 from planners.dwa import DWAConfig
 from planners.eband import EBandConfig
 from planners.fast_dwa import FastDWAConfig

@@ -5,8 +5,8 @@ import json
 import numpy as np
 import pytest
 
-from barn_eval.bench_cli import bench_sim, dense_scan
 from barn_eval.cli import main
+from barn_eval.cli.bench import bench_sim, dense_scan
 from barn_eval.sim.lidar import Lidar
 from barn_eval.specs import LidarSpec
 

@@ -1,32 +1,48 @@
-"""``barn-eval SUBCOMMAND``: one entry point; each area adds its own subcommands.
+"""``barn-eval SUBCOMMAND``: one entry point; each verb is a module of this package.
 
-Each module listed in ``_COMMAND_MODULES`` defines ``add_commands(subparsers)``
-and sets ``func`` on its parsers; a function returns an exit status. Errors a
-user can fix (bad input) are raised as ``UserError``-like exceptions with a
-one-line message and exit status 2.
+Each module listed in ``_COMMAND_MODULES`` defines ``add_commands(subparsers)`` and sets ``func``
+on its parsers; a function returns an exit status.
+
+Errors (one taxonomy for every verb): bad input ends with one line on stderr and exit status 2.
+That is every exception whose message is a complete explanation (``_USER_ERRORS``: WorldError,
+ConfigError, BenchmarkError, ...), and every OSError (a file that cannot be read or written),
+UnicodeDecodeError, OverflowError and ValueError escaping a command: these come from what the user
+gave. Anything else is a bug and shows its traceback; ``BARN_EVAL_TRACEBACK=1`` shows it always.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 _COMMAND_MODULES = [
-    "barn_eval.worlds_cli",  # worlds generate|import|export|show|stats
-    "barn_eval.run_cli",  # planners, run
-    "barn_eval.bench_cli",  # bench sim|planners
-    "barn_eval.benchmark_cli",  # benchmark, report
-    "barn_eval.train_cli",  # train
+    "barn_eval.cli.worlds",  # worlds generate|import|export|show|stats
+    "barn_eval.cli.planners",  # planners
+    "barn_eval.cli.run",  # run
+    "barn_eval.cli.bench",  # bench sim|planners
+    "barn_eval.cli.benchmark",  # benchmark
+    "barn_eval.cli.report",  # report
+    "barn_eval.cli.train",  # train
 ]
 
 # Exceptions whose message is a complete, user-facing explanation.
 _USER_ERRORS = ("WorldError", "ConfigError", "KeyError", "BenchmarkError", "WeightsError", "UserError",
-                "SimError")
+                "SimError", "BudgetExceeded")
+# Exception classes that, escaping a command, come from the user's input (files, numbers, text).
+_INPUT_ERRORS = (OSError, UnicodeDecodeError, OverflowError, ValueError)
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, with usage errors on one line (exit 2) instead of the full usage text."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="barn-eval",
         description="BARN-style navigation benchmark: worlds, simulator, planners, scorer.",
     )
@@ -43,6 +59,22 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def error_text(e: BaseException) -> str:
+    """The one line that explains ``e`` to a user."""
+    if isinstance(e, KeyError) and e.args:
+        msg = str(e.args[0])
+    elif isinstance(e, OSError) and e.strerror:
+        names = " -> ".join(str(n) for n in (e.filename, e.filename2) if n is not None)
+        msg = f"{names}: {e.strerror}" if names else e.strerror
+    elif isinstance(e, UnicodeDecodeError):
+        msg = f"not UTF-8 text ({e.reason} at byte {e.start})"
+    else:
+        msg = str(e) or type(e).__name__
+    if isinstance(e, OverflowError):
+        msg = f"a number in the input is too large ({msg})"
+    return " | ".join(part.strip() for part in msg.splitlines() if part.strip())
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -52,11 +84,11 @@ def main(argv: list[str] | None = None) -> int:
         print("barn-eval: interrupted", file=sys.stderr)
         return 130
     except Exception as e:
-        if type(e).__name__ in _USER_ERRORS:
-            msg = e.args[0] if isinstance(e, KeyError) and e.args else str(e)
-            print(f"barn-eval: error: {msg}", file=sys.stderr)
-            return 2
-        raise
+        user = type(e).__name__ in _USER_ERRORS or isinstance(e, _INPUT_ERRORS)
+        if not user or os.environ.get("BARN_EVAL_TRACEBACK"):
+            raise
+        print(f"barn-eval: error: {error_text(e)}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

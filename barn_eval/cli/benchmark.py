@@ -1,10 +1,11 @@
-"""``barn-eval benchmark`` (run the episode matrix) and ``barn-eval report`` (tables and plots)."""
+"""``barn-eval benchmark``: run the episode matrix into a folder (resumable)."""
 
 from __future__ import annotations
 
 import argparse
 
 from barn_eval import protocol as P
+from barn_eval.cli._args import nonnegative_int, positive_int, positive_seconds
 
 
 def _floats(text: str) -> tuple[float, ...]:
@@ -36,9 +37,10 @@ def add_commands(sub) -> None:
                    "protocol chooses (default: barn300)")
     b.add_argument("--planners", default="all", help="'all' (every registered planner) or a,b (default: all)")
     b.add_argument("--speeds", type=_floats, default=P.BENCHMARK_SPEEDS, help="maximal speeds, m/s (default: 0.5,1.0)")
-    b.add_argument("--runs", type=int, default=0, help="runs per (planner, speed, world) (default: the protocol's)")
+    b.add_argument("--runs", type=positive_int, default=None,
+                   help="runs per (planner, speed, world), >= 1 (default: the protocol's)")
     b.add_argument("--out", required=True, metavar="DIR", help="output folder (episodes.csv, run.json, ...)")
-    b.add_argument("--workers", type=int, default=None, help="parallel workers (default: all cores)")
+    b.add_argument("--workers", type=positive_int, default=None, help="parallel workers, >= 1 (default: all cores)")
     b.add_argument("--executor", choices=("local", "ray"), default="local",
                    help="local process pool (default) or Ray tasks (pip install 'barn-eval[ray]')")
     b.add_argument("--ray-address", default=None,
@@ -50,30 +52,24 @@ def add_commands(sub) -> None:
     b.add_argument("--lidar", default="paper", help="LiDAR preset: paper (1080 beams) or ust10 (default: paper)")
     b.add_argument("--clock", choices=[c.value for c in P.ClockStart], default=P.DEFAULT_CLOCK_START.value,
                    help="when the episode clock starts: zero, or moved (the challenge's 0.1 m rule)")
-    b.add_argument("--seed", type=int, default=0, help="base seed of the episode seeds (default: 0)")
-    b.add_argument("--act-budget", type=float, default=2.0, help="wall-clock budget of one act() call, s")
+    b.add_argument("--seed", type=nonnegative_int, default=0, help="base seed of the episode seeds (default: 0)")
+    b.add_argument("--act-budget", type=positive_seconds, default=2.0,
+                   help="CPU-time budget of one planner call (constructor, reset(), act()), s; a call still "
+                   "running after 5x this wall time is interrupted (default: 2)")
     b.add_argument("--set", action="append", default=[], metavar="PLANNER.KEY=VALUE",
                    help="override a planner config field (repeatable), e.g. dwa.control_rate=10")
     b.add_argument("--trace-worlds", type=_ints, default=(), metavar="IDS",
                    help="worlds whose trajectories are stored for the plots (default: 207 if run, else the first)")
-    b.add_argument("--episode-wall-limit", type=float, default=900.0,
+    b.add_argument("--episode-wall-limit", type=positive_seconds, default=900.0,
                    help="a worker stuck this many seconds on one episode is killed, episode = error (default: 900)")
     b.add_argument("--no-timing", action="store_true",
                    help="write planner_ms_mean (the one wall-clock column) as nan, so reruns are byte-identical "
                    "in every column")
+    b.add_argument("--allow-changed-weights", action="store_true",
+                   help="with --resume: continue although a planner's weights or config file changed since "
+                   "the run started (run.json records both hashes); refused otherwise")
     b.add_argument("--quiet", action="store_true", help="no progress output")
     b.set_defaults(func=cmd_benchmark)
-
-    r = sub.add_parser(
-        "report",
-        help="tables (md, tex, csv) and plots from benchmark folders",
-        description="Score DIR/episodes.csv (one or more folders, e.g. the shipped results and your own "
-        "planner's) and write table.md, table.tex, table.csv, per-world and paired breakdowns and plots.",
-    )
-    r.add_argument("dirs", nargs="+", metavar="DIR", help="benchmark folders (from barn-eval benchmark --out)")
-    r.add_argument("--out", default="results", help="output folder (default: results)")
-    r.add_argument("--no-plots", action="store_true", help="tables only")
-    r.set_defaults(func=cmd_report)
 
 
 def _overrides(items: list[str]) -> tuple:
@@ -91,7 +87,8 @@ def _overrides(items: list[str]) -> tuple:
 
 def cmd_benchmark(args) -> int:
     from barn_eval import registry
-    from barn_eval.runner import BenchmarkConfig, BenchmarkError, run_benchmark
+    from barn_eval.bench.config import BenchmarkConfig, BenchmarkError
+    from barn_eval.bench.run import run_benchmark
     from barn_eval.world import parse_world_ref
 
     set_name, ids = parse_world_ref(args.worlds)
@@ -103,29 +100,18 @@ def cmd_benchmark(args) -> int:
     for p, _ in overrides:
         if p not in planners:
             raise BenchmarkError(f"--set names planner {p!r}, which is not benchmarked ({', '.join(planners)})")
-    if args.runs < 0:
-        raise BenchmarkError(f"--runs must be >= 1, got {args.runs}")
     cfg = BenchmarkConfig(
         world_set=set_name, worlds=tuple(ids or ()), planners=planners, speeds=tuple(args.speeds),
-        runs=args.runs, seed=args.seed, protocol=args.protocol, lidar=args.lidar, clock_start=args.clock,
+        runs=args.runs or 0, seed=args.seed, protocol=args.protocol, lidar=args.lidar, clock_start=args.clock,
         act_budget_s=args.act_budget, planner_overrides=overrides, trace_worlds=tuple(args.trace_worlds),
     )
     s = run_benchmark(cfg, args.out, resume=args.resume, workers=args.workers, executor=args.executor,
                       ray_address=args.ray_address, episode_wall_s=args.episode_wall_limit,
-                      progress=not args.quiet, retry_errors=args.retry_errors, timing=not args.no_timing)
+                      progress=not args.quiet, retry_errors=args.retry_errors, timing=not args.no_timing,
+                      allow_changed_weights=args.allow_changed_weights)
     rate = s.ran / s.wall_s if s.wall_s > 0 else float("nan")
     counts = ", ".join(f"{k} {v}" for k, v in s.status_counts.items())
     print(f"benchmark: {s.total} episodes in {s.out} ({s.ran} run now, {s.resumed_from} already there) "
           f"in {s.wall_s:.1f} s, {rate:.2f} episodes/s; {counts}")
     print(f"next: barn-eval report {s.out} --out results")
     return 0
-
-
-def cmd_report(args) -> int:
-    from barn_eval.report import write_report
-
-    written = write_report(args.dirs, args.out, plots=not args.no_plots)
-    for p in written:
-        print(p)
-    return 0
-

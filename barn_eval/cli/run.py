@@ -1,6 +1,5 @@
-"""``barn-eval planners`` (list every planner) and ``barn-eval run`` (one episode, its verdict, a picture).
+"""``barn-eval run``: one episode, its verdict, a picture.
 
-    barn-eval planners [--json]
     barn-eval run --planner NAME --world SET:ID --speed 0.5 [--seed S] [--png out.png]
                   [--planner-config file.toml] [--set key=value ...] [--lidar paper|ust10] [--json]
 
@@ -24,41 +23,6 @@ class UserError(ValueError):
 
 
 # ----------------------------------------------------------------------------
-# barn-eval planners
-# ----------------------------------------------------------------------------
-def _fmt_default(v) -> str:
-    if isinstance(v, float):
-        return f"{v:g}"
-    return repr(v) if isinstance(v, str) else str(v)
-
-
-def cmd_planners(args) -> int:
-    rows = registry.describe()
-    if args.json:
-        out = []
-        for r in rows:
-            r = dict(r)
-            if "fields" in r:
-                r["fields"] = [{"name": n, "type": t, "default": d, "help": h} for n, t, d, h in r["fields"]]
-            out.append(r)
-        print(json.dumps(out, indent=1, default=str))
-        return 0
-    for r in rows:
-        if not r["ok"]:
-            print(f"{r['name']}  BROKEN ({r['source']}, {r['target']}): {r['error']}")
-            print()
-            continue
-        print(f"{r['name']}  control {r['control_rate_hz']:g} Hz, global path: "
-              f"{'yes' if r['uses_global_path'] else 'no'}, learned: {'yes' if r['learned'] else 'no'}"
-              f"  [{r['source']}, {r['target']}]")
-        for name, tp, default, help_ in r["fields"]:
-            text = f"    {name} ({tp}) = {_fmt_default(default)}"
-            print(f"{text:<52s} {help_}" if help_ else text)
-        print()
-    return 0
-
-
-# ----------------------------------------------------------------------------
 # barn-eval run
 # ----------------------------------------------------------------------------
 def planner_overrides(name: str, config_file: str | None, sets: list[str] | None) -> dict:
@@ -67,6 +31,10 @@ def planner_overrides(name: str, config_file: str | None, sets: list[str] | None
     if config_file:
         data = load_toml(config_file)
         if isinstance(data.get(name), dict):
+            flat = sorted(k for k in data if k != name)
+            if flat:
+                raise ConfigError(f"{config_file}: keys {flat} beside the [{name}] table would be ignored; "
+                                  f"write every field inside [{name}], or all as flat 'key = value' lines")
             data = data[name]
         nested = [k for k, v in data.items() if isinstance(v, dict)]
         if nested:
@@ -118,7 +86,13 @@ def draw_episode_png(world, result, path: str, title: str) -> None:
         plt.close(fig)
 
 
+def _finite(x: float, digits: int) -> float | None:
+    """Rounded, or None (JSON null) for nan / inf: ``run --json`` is always valid JSON."""
+    return round(float(x), digits) if math.isfinite(x) else None
+
+
 def cmd_run(args) -> int:
+    from barn_eval.bench.provenance import load_planner
     from barn_eval.episode import EpisodeOptions, run_episode
     from barn_eval.specs import lidar_preset
 
@@ -128,9 +102,12 @@ def cmd_run(args) -> int:
     seed = 0 if args.seed is None else args.seed
     lidar = lidar_preset(args.lidar)
     overrides = planner_overrides(args.planner, args.planner_config, args.set)
-    planner = registry.make(args.planner, overrides)  # KeyError lists valid names, ConfigError the keys
+    registry.get(args.planner)  # KeyError listing the valid names, before anything is constructed
     world = load_one_world(args.world)
     opts = EpisodeOptions(lidar=lidar, record_trajectory=True)
+    # constructed (ConfigError names the keys) and warmed up: unusable weights are a WeightsError, a
+    # hang a BudgetExceeded, both one-line errors; the planner's other faults are the episode's to record
+    planner, _files = load_planner(args.planner, overrides, world=world, max_speed=speed, options=opts)
     result = run_episode(world, planner, max_speed=speed, seed=seed, options=opts)
     out = {
         "planner": args.planner,
@@ -139,14 +116,14 @@ def cmd_run(args) -> int:
         "seed": seed,
         "lidar": args.lidar,
         "status": result.status.value,
-        "time_s": round(result.time_s, 3),
-        "distance_m": round(result.distance_m, 3),
-        "min_clearance_m": round(result.min_clearance_m, 4),
-        "planner_ms_mean": round(result.planner_ms_mean, 4),
+        "time_s": _finite(result.time_s, 3),
+        "distance_m": _finite(result.distance_m, 3),
+        "min_clearance_m": _finite(result.min_clearance_m, 4),
+        "planner_ms_mean": _finite(result.planner_ms_mean, 4),
         "error": result.error,
     }
     if args.json:
-        print(json.dumps(out))
+        print(json.dumps(out, allow_nan=False))
     else:
         line = (f"{world.name}  {args.planner} @ {speed:g} m/s (seed {seed}, lidar {args.lidar}): "
                 f"{result.status.value.upper()} after {result.time_s:.2f} s, {result.distance_m:.2f} m driven, "
@@ -163,10 +140,6 @@ def cmd_run(args) -> int:
 
 
 def add_commands(subparsers) -> None:
-    p = subparsers.add_parser("planners", help="list every planner: rate, global path, learned, config fields")
-    p.add_argument("--json", action="store_true", help="print a JSON list")
-    p.set_defaults(func=cmd_planners)
-
     r = subparsers.add_parser("run", help="run one episode of a planner in one world and print the verdict")
     r.add_argument("--planner", required=True, help="planner name (see 'barn-eval planners')")
     r.add_argument("--world", required=True, help="one world as SET:ID, e.g. barn300:17 or barn_real_sample:1")

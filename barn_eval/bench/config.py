@@ -1,0 +1,181 @@
+"""What a benchmark is: its configuration, the protocols' defaults, episode identities and seeds.
+
+An episode's identity is ``(planner, speed, world_set, world, run)``; its seed derives from that
+identity (minus the planner, see :func:`episode_seed`), so the result of an episode never depends on
+which worker ran it, on the executor or on the order.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from barn_eval import protocol as P
+
+PROTOCOLS = ("paper", "challenge", "all300")
+DEFAULT_WORLD_SET = "barn300"
+DEFAULT_EPISODE_FN = "barn_eval.episode:run_episode"
+TRACE_WORLD_DEFAULT = 207  # the paper's trajectory figure shows BARN world 207
+
+
+class BenchmarkError(ValueError):
+    """A benchmark that cannot run or resume as asked; the message names the fix."""
+
+
+def _positive_seconds(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0
+
+
+@dataclass(frozen=True)
+class BenchmarkConfig:
+    """Everything that decides the numbers of a benchmark (compared on --resume)."""
+
+    world_set: str = DEFAULT_WORLD_SET  # world set name under worlds/ or a folder path
+    worlds: tuple[int, ...] = ()  # world ids of the matrix (empty = the protocol's)
+    planners: tuple[str, ...] = ()  # registry names
+    speeds: tuple[float, ...] = P.BENCHMARK_SPEEDS  # m/s, the runs' maximal speeds
+    runs: int = 0  # runs per (planner, speed, world); 0 = the protocol's (1, or 10 for the challenge)
+    seed: int = 0  # base seed; every episode seed derives from it and the episode identity
+    protocol: str = "paper"  # paper | challenge | all300 (how the default worlds/runs were chosen)
+    lidar: str = "paper"  # LiDAR preset name (barn_eval.specs.LIDAR_PRESETS)
+    clock_start: str = P.DEFAULT_CLOCK_START.value  # zero | moved (the challenge's rule)
+    timeout_s: float = P.TIMEOUT_S  # s, episode time limit
+    act_budget_s: float = 2.0  # s, CPU-time budget of one planner call (constructor, reset(), act())
+    planner_overrides: tuple[tuple[str, tuple[tuple[str, str], ...]], ...] = ()  # (planner, ((key, value), ...))
+    trace_worlds: tuple[int, ...] = ()  # worlds whose trajectories are stored under DIR/traces
+
+    def __post_init__(self):
+        if self.protocol not in PROTOCOLS:
+            raise BenchmarkError(f"unknown protocol {self.protocol!r}; valid: {', '.join(PROTOCOLS)}")
+        if not self.planners:
+            raise BenchmarkError("no planners to benchmark; pass --planners all or a,b")
+        if len(set(self.planners)) != len(self.planners):
+            raise BenchmarkError(f"planner listed twice in {list(self.planners)}")
+        if not self.speeds or any(not (math.isfinite(s) and s > 0) for s in self.speeds):
+            raise BenchmarkError(f"speeds must be positive m/s values, got {list(self.speeds)}")
+        if len(set(self.speeds)) != len(self.speeds):
+            raise BenchmarkError(f"speed listed twice in {list(self.speeds)}")
+        if not (isinstance(self.runs, int) and self.runs >= 0):
+            raise BenchmarkError(f"--runs must be an integer >= 1, got {self.runs!r}")
+        if not (isinstance(self.seed, int) and self.seed >= 0):
+            raise BenchmarkError(f"--seed must be an integer >= 0, got {self.seed!r}")
+        if self.clock_start not in {c.value for c in P.ClockStart}:
+            raise BenchmarkError(
+                f"unknown clock start {self.clock_start!r}; valid: {', '.join(c.value for c in P.ClockStart)}"
+            )
+        if not (_positive_seconds(self.timeout_s) and _positive_seconds(self.act_budget_s)):
+            raise BenchmarkError(f"timeout_s and act_budget_s must be finite positive seconds, got "
+                                 f"{self.timeout_s!r} and {self.act_budget_s!r}")
+
+    def overrides_for(self, planner: str) -> dict[str, str]:
+        return dict(dict(self.planner_overrides).get(planner, ()))
+
+    def to_dict(self) -> dict:
+        d = dataclasses.asdict(self)
+        d["planner_overrides"] = {p: dict(kv) for p, kv in self.planner_overrides}
+        return jsonable(d)
+
+
+def jsonable(x):
+    return json.loads(json.dumps(x, sort_keys=True, default=str))
+
+
+def paper_world_ids(available: Sequence[int]) -> tuple[int, ...]:
+    """The paper's test set: PAPER_SET_SIZE worlds drawn with PAPER_SET_SEED from ``available``."""
+    ids = sorted(int(i) for i in available)
+    if len(ids) < P.PAPER_SET_SIZE:
+        raise BenchmarkError(
+            f"the paper protocol draws {P.PAPER_SET_SIZE} worlds but the set has {len(ids)}; "
+            f"use the 300-world set (make worlds) or pass --worlds SET:IDS"
+        )
+    rng = np.random.default_rng(np.random.SeedSequence(P.PAPER_SET_SEED))
+    return tuple(sorted(int(i) for i in rng.choice(ids, size=P.PAPER_SET_SIZE, replace=False)))
+
+
+def protocol_defaults(protocol: str, available: Sequence[int]) -> tuple[tuple[int, ...], int]:
+    """(world ids, runs) of a named protocol on a set with ids ``available``."""
+    if protocol == "paper":
+        return paper_world_ids(available), 1
+    if protocol == "challenge":
+        missing = sorted(set(P.CHALLENGE_WORLDS) - set(available))
+        if missing:
+            raise BenchmarkError(f"the challenge protocol needs worlds {missing[:5]}... missing from the set")
+        return tuple(P.CHALLENGE_WORLDS), P.CHALLENGE_RUNS
+    if protocol == "all300":
+        return tuple(sorted(int(i) for i in available)), 1
+    raise BenchmarkError(f"unknown protocol {protocol!r}; valid: {', '.join(PROTOCOLS)}")
+
+
+def resolve_config(cfg: BenchmarkConfig):
+    """(cfg with the protocol's worlds, runs and trace worlds filled in, its WorldSet); ids checked
+    against the set and trace worlds against the matrix, before anything is written."""
+    from barn_eval.world import resolve_world_set
+
+    ws = resolve_world_set(cfg.world_set)
+    if not cfg.worlds:
+        cfg = dataclasses.replace(cfg, worlds=protocol_defaults(cfg.protocol, ws.ids)[0])
+    if not cfg.runs:
+        cfg = dataclasses.replace(cfg, runs=P.CHALLENGE_RUNS if cfg.protocol == "challenge" else 1)
+    unknown = sorted(set(cfg.worlds) - set(ws.ids))
+    if unknown:
+        raise BenchmarkError(
+            f"world ids {unknown[:10]} are not in set {ws.name!r} (ids {min(ws.ids)}..{max(ws.ids)})"
+        )
+    if not cfg.trace_worlds:
+        tw = TRACE_WORLD_DEFAULT if TRACE_WORLD_DEFAULT in cfg.worlds else min(cfg.worlds)
+        cfg = dataclasses.replace(cfg, trace_worlds=(tw,))
+    untraceable = sorted(set(cfg.trace_worlds) - set(cfg.worlds))
+    if untraceable:
+        raise BenchmarkError(f"--trace-worlds {untraceable[:10]}: not among this benchmark's worlds "
+                             f"({len(cfg.worlds)} worlds of set {ws.name!r}); trace worlds that are run")
+    return cfg, ws
+
+
+# ----------------------------------------------------------------------------
+# Episode identities and seeds
+# ----------------------------------------------------------------------------
+@dataclass(frozen=True, order=True)
+class EpisodeKey:
+    planner: str
+    speed: float  # m/s
+    world_set: str
+    world: int
+    run: int
+
+    def as_tuple(self) -> tuple:
+        return (self.planner, self.speed, self.world_set, self.world, self.run)
+
+
+def _name_code(name: str) -> int:
+    """A stable 32-bit code of a string (never Python's salted hash())."""
+    return int.from_bytes(hashlib.sha256(name.encode()).digest()[:4], "little")
+
+
+def episode_seed(base_seed: int, world_set: str, world: int, run: int, speed: float) -> int:
+    """The seed of an episode, from its identity.
+
+    The planner is deliberately left out: every planner meets the same random draw
+    (sensor noise, moving obstacles) in a given (world, run, speed), which makes the
+    paired comparisons between planners fair.
+    """
+    ss = np.random.SeedSequence(
+        [int(base_seed), _name_code(world_set), int(world), int(run), int(round(speed * 1000))]
+    )
+    return int(ss.generate_state(1, dtype=np.uint32)[0])
+
+
+def episode_keys(cfg: BenchmarkConfig, world_set_name: str) -> list[EpisodeKey]:
+    keys = [
+        EpisodeKey(p, float(s), world_set_name, int(w), int(r))
+        for p in cfg.planners
+        for s in cfg.speeds
+        for w in cfg.worlds
+        for r in range(cfg.runs)
+    ]
+    return sorted(keys)

@@ -1,0 +1,155 @@
+"""The Ray executor: the same episodes as Ray tasks, on an existing cluster or a private one.
+
+With ``--ray-address`` (or ``$RAY_ADDRESS``) the runner joins that cluster and only disconnects at
+the end. Otherwise it starts a private single-node cluster with ``ray start --head`` under
+:mod:`barn_eval.bench.ray_reaper`, in a session of its own, so that every Ray process ends with the
+runner: on a normal exit, on SIGTERM / SIGHUP / Ctrl-C, and within seconds of a ``kill -9``.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from contextlib import contextmanager
+from pathlib import Path
+
+from barn_eval.bench.config import BenchmarkError
+from barn_eval.bench.worker import died_row, run_one
+
+HEAD_START_S = 90.0  # s, how long a private cluster may take to come up
+
+
+def _ray_task(payload, key_tuple):
+    return run_one(payload, key_tuple)
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@contextmanager
+def _signals_raise():
+    """SIGTERM and SIGHUP end the run like Ctrl-C, so the cluster is shut down on the way out."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        raise KeyboardInterrupt(f"signal {signum}")
+
+    old = {s: signal.signal(s, handler) for s in (signal.SIGTERM, signal.SIGHUP)}
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+def _keeper_env() -> dict:
+    env = dict(os.environ, RAY_USAGE_STATS_ENABLED="0")
+    here = str(Path(__file__).resolve().parents[2])  # the folder holding barn_eval/
+    env["PYTHONPATH"] = os.pathsep.join([here, *filter(None, [env.get("PYTHONPATH")])])
+    return env
+
+
+@contextmanager
+def private_cluster(ray, workers: int):
+    """A local Ray head of ``workers`` CPUs that lives exactly as long as this runner."""
+    tmp = Path(tempfile.mkdtemp(prefix="barn-eval-ray-"))
+    port = _free_port()
+    tag = f"{os.getpid()}-{time.time_ns()}"
+    cmd = [sys.executable, "-c", "import sys; from ray.scripts.scripts import main; sys.argv[0] = 'ray'; main()",
+           "start", "--head", "--block", f"--port={port}", f"--num-cpus={workers}", "--num-gpus=0",
+           "--include-dashboard=false", "--disable-usage-stats", f"--temp-dir={tmp}"]
+    log = open(tmp / "ray_start.log", "wb")
+    keeper = subprocess.Popen([sys.executable, "-m", "barn_eval.bench.ray_reaper", str(os.getpid()), tag, "--", *cmd],
+                              start_new_session=True, stdin=subprocess.DEVNULL, stdout=log, stderr=log,
+                              env=_keeper_env())
+    try:
+        deadline = time.monotonic() + HEAD_START_S
+        while True:
+            if keeper.poll() is not None:
+                tail = (tmp / "ray_start.log").read_text(errors="replace").strip().splitlines()[-1:]
+                raise BenchmarkError(f"the private Ray cluster did not start ({' '.join(tail)[:200]})")
+            try:
+                with socket.create_connection(("127.0.0.1", port), timeout=1.0):
+                    break
+            except OSError:
+                if time.monotonic() > deadline:
+                    raise BenchmarkError(f"the private Ray cluster did not come up in {HEAD_START_S:g} s") from None
+                time.sleep(0.5)
+        ray.init(address=f"127.0.0.1:{port}", log_to_driver=False)
+        yield
+    finally:
+        try:
+            if ray.is_initialized():
+                ray.shutdown()
+        finally:
+            if keeper.poll() is None:
+                keeper.terminate()
+                try:
+                    keeper.wait(timeout=20)
+                except subprocess.TimeoutExpired:
+                    keeper.kill()
+            log.close()
+            shutil.rmtree(tmp, ignore_errors=True)
+
+
+def run_ray(payload: dict, tasks: list[tuple], workers: int, episode_wall_s: float, address: str | None):
+    """The same episodes as Ray tasks, on an existing cluster (address / RAY_ADDRESS) or a private one."""
+    try:
+        import ray
+    except ImportError:
+        raise BenchmarkError("--executor ray needs Ray: pip install 'barn-eval[ray]'") from None
+    address = address or os.environ.get("RAY_ADDRESS")
+    with _signals_raise():
+        if ray.is_initialized():
+            yield from _run(ray, payload, tasks, workers, episode_wall_s)
+        elif address:
+            ray.init(address=address, log_to_driver=False)
+            try:
+                yield from _run(ray, payload, tasks, workers, episode_wall_s)
+            finally:
+                ray.shutdown()
+        else:
+            with private_cluster(ray, workers):
+                yield from _run(ray, payload, tasks, workers, episode_wall_s)
+
+
+def _run(ray, payload: dict, tasks: list[tuple], workers: int, episode_wall_s: float):
+    cpus = int(ray.cluster_resources().get("CPU", workers))
+    remote = ray.remote(num_cpus=1, max_retries=0)(_ray_task)
+    pref = ray.put(payload)
+    pending = list(reversed(tasks))
+    inflight: dict = {}  # ref -> (task, submitted)
+    try:
+        while pending or inflight:
+            while pending and len(inflight) < max(1, cpus):
+                t = pending.pop()
+                inflight[remote.remote(pref, t)] = (t, time.monotonic())
+            done, _ = ray.wait(list(inflight), num_returns=1, timeout=1.0)
+            for ref in done:
+                task, _since = inflight.pop(ref)
+                try:
+                    yield ray.get(ref)
+                except Exception as e:  # a worker that crashed or was killed
+                    yield task, died_row(payload, task, f"ray task failed: {type(e).__name__}: {e}"), None
+            now = time.monotonic()
+            for ref, (task, since) in list(inflight.items()):
+                if now - since > episode_wall_s:
+                    ray.cancel(ref, force=True)
+                    inflight.pop(ref)
+                    why = f"episode exceeded the runner's wall-clock limit of {episode_wall_s:g} s; ray task cancelled"
+                    yield task, died_row(payload, task, why), None
+    finally:
+        for ref in inflight:
+            ray.cancel(ref, force=True)

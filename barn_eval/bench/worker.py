@@ -1,0 +1,225 @@
+"""One episode in a worker (a process of the local pool, or a Ray task): never raises for a planner's fault.
+
+Each worker loads a world once and constructs (and warms up) a planner once per (planner, config),
+and reuses them for all its episodes. A planner that raises, returns NaN or exceeds its per-call
+budget is handled by the episode loop (status ``error`` with the reason).
+"""
+
+from __future__ import annotations
+
+import importlib
+import io
+import os
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from barn_eval import protocol as P
+from barn_eval.bench.config import EpisodeKey, episode_seed
+from barn_eval.bench.files import COLUMNS, fmt_value, one_line
+from barn_eval.world import WorldSet
+
+
+def make_row(key: EpisodeKey, seed: int, ref_path_m: float, *, status: str, time_s: float,
+             distance_m: float, min_clearance_m: float, mean_change_rate: float,
+             planner_ms_mean: float, error: str = "") -> dict[str, str]:
+    """One episodes.csv row (all cells as text) with both scores."""
+    from barn_eval.scoring import episode_scores
+
+    status = P.Status(status).value
+    score, score_ch = episode_scores(status, time_s, ref_path_m, key.speed)
+    values = {
+        "planner": key.planner, "speed": float(key.speed), "world_set": key.world_set,
+        "world": int(key.world), "run": int(key.run), "seed": int(seed), "status": status,
+        "time_s": float(time_s), "ref_path_m": float(ref_path_m),
+        "ot_s": P.optimal_time(ref_path_m, key.speed) if ref_path_m > 0 else float("nan"),
+        "score": score, "score_challenge": score_ch, "distance_m": float(distance_m),
+        "min_clearance_m": float(min_clearance_m), "mean_change_rate": float(mean_change_rate),
+        "planner_ms_mean": float(planner_ms_mean), "error": one_line(error),
+    }
+    return {k: fmt_value(values[k]) for k in COLUMNS}
+
+
+def error_row(key: EpisodeKey, seed: int, ref_path_m: float, why: str) -> dict[str, str]:
+    nan = float("nan")
+    return make_row(key, seed, ref_path_m, status="error", time_s=nan, distance_m=nan, min_clearance_m=nan,
+                    mean_change_rate=nan, planner_ms_mean=nan, error=why)
+
+
+def died_row(payload: dict, key_tuple: tuple, why: str) -> dict[str, str]:
+    """The row of an episode whose worker died or hung (written by the executor, not the worker)."""
+    key = EpisodeKey(*key_tuple)
+    c = payload["config"]
+    seed = episode_seed(c["seed"], key.world_set, key.world, key.run, key.speed)
+    return error_row(key, seed, float(payload["path_lengths"][str(key.world)]), why)
+
+
+@dataclass
+class _WorkerState:
+    payload: dict
+    worlds: dict = field(default_factory=dict)
+    planners: dict = field(default_factory=dict)
+    episode_fn: Callable | None = None
+
+
+_STATE: dict[str, _WorkerState] = {}  # per worker process, keyed by payload id
+
+
+def _resolve(target: str):
+    mod, _, attr = target.partition(":")
+    obj = importlib.import_module(mod)
+    for part in attr.split("."):
+        obj = getattr(obj, part)
+    return obj
+
+
+def _worker_state(payload: dict) -> _WorkerState:
+    st = _STATE.get(payload["id"])
+    if st is None:
+        for p in reversed(payload.get("sys_path", [])):
+            if p not in sys.path:
+                sys.path.insert(0, p)
+        from barn_eval import registry
+
+        for name, target in payload.get("runtime_planners", {}).items():
+            registry.register(name, target, overwrite=True)
+        st = _WorkerState(payload)
+        _STATE.clear()
+        _STATE[payload["id"]] = st
+    return st
+
+
+def _episode_options(payload: dict, record_trajectory: bool):
+    from barn_eval.episode import EpisodeOptions
+    from barn_eval.specs import lidar_preset
+
+    c = payload["config"]
+    return EpisodeOptions(
+        lidar=lidar_preset(c["lidar"]),
+        clock_start=P.ClockStart(c["clock_start"]),
+        timeout_s=float(c["timeout_s"]),
+        act_budget_s=float(c["act_budget_s"]),
+        record_trajectory=record_trajectory,
+    )
+
+
+def _load_world(st: _WorkerState, world_id: int):
+    world = st.worlds.get(world_id)
+    if world is None:
+        shipped = st.payload.get("world_npz", {}).get(str(world_id))
+        if shipped is not None:  # Ray: the worlds travel with the payload (other nodes lack worlds/)
+            from barn_eval.world import World
+
+            with np.load(io.BytesIO(shipped), allow_pickle=False) as z:
+                world = World.from_arrays({k: z[k] for k in z.files}, source=f"world {world_id} (shipped)")
+        else:
+            world = WorldSet.open(st.payload["world_root"]).load(world_id)
+        st.worlds[world_id] = world
+    return world
+
+
+def _load_planner(st: _WorkerState, key: EpisodeKey, world):
+    """The worker's planner of ``key`` (constructed and warmed up once), or the text of why it cannot load."""
+    planner = st.planners.get(key.planner)
+    if planner is None:
+        from barn_eval.bench.provenance import load_planner
+
+        c = st.payload["config"]
+        try:
+            planner, files = load_planner(key.planner, dict(c["planner_overrides"].get(key.planner, {})),
+                                          world=world, max_speed=key.speed,
+                                          options=_episode_options(st.payload, False))
+            expected = st.payload.get("planner_files", {}).get(key.planner)
+            if expected is not None and files != expected:
+                changed = sorted(p for p in set(files) | set(expected) if files.get(p) != expected.get(p))
+                planner.close()
+                planner = (f"planner {key.planner!r} failed to load: {changed[0]} is not the file the run "
+                           f"started with (its sha256 changed during the run)")
+        except Exception as e:
+            planner = f"planner {key.planner!r} failed to load: {type(e).__name__}: {e}"
+        st.planners[key.planner] = planner
+        if "torch" in sys.modules:  # one thread per worker: the workers are the parallelism
+            sys.modules["torch"].set_num_threads(1)
+    return planner
+
+
+def run_one(payload: dict, key_tuple: tuple) -> tuple[tuple, dict[str, str], dict | None]:
+    """Run one episode in this worker: (key, row, trace arrays or None). Never raises for a
+    planner's fault: those become status ``error`` with the reason."""
+    st = _worker_state(payload)
+    key = EpisodeKey(*key_tuple)
+    c = payload["config"]
+    seed = episode_seed(c["seed"], key.world_set, key.world, key.run, key.speed)
+    world = _load_world(st, key.world)
+    ref = float(world.path_length)
+    planner = _load_planner(st, key, world)
+    if isinstance(planner, str):
+        return key_tuple, error_row(key, seed, ref, planner), None
+
+    try:
+        if st.episode_fn is None:
+            st.episode_fn = _resolve(payload["episode_fn"])
+        record = key.world in payload["trace_worlds"]
+        options = _episode_options(payload, record)
+        res = st.episode_fn(world, planner, max_speed=key.speed, seed=seed, options=options)
+        status = P.Status(res.status).value
+    except Exception as e:
+        return key_tuple, error_row(key, seed, ref, f"episode failed: {type(e).__name__}: {e}"), None
+    cr = np.asarray(res.change_rate, dtype=float)
+    finite_cr = cr[np.isfinite(cr)]
+    mean_cr = float(np.mean(finite_cr)) if len(finite_cr) else float("nan")
+    try:
+        row = make_row(key, seed, ref, status=status, time_s=res.time_s, distance_m=res.distance_m,
+                       min_clearance_m=res.min_clearance_m, mean_change_rate=mean_cr,
+                       planner_ms_mean=res.planner_ms_mean if payload.get("timing", True) else float("nan"),
+                       error=res.error)
+    except Exception as e:  # e.g. a "success" without a finite time: the record itself is broken
+        return key_tuple, error_row(key, seed, ref, f"bad episode record: {type(e).__name__}: {e}"), None
+    trace = None
+    if key.world in payload["trace_worlds"] and res.trajectory is not None:
+        tr = res.trajectory
+        trace = {
+            "t": np.asarray(tr.t, dtype=float), "pose": np.asarray(tr.pose, dtype=float),
+            "cmd": np.asarray(tr.cmd, dtype=float), "vel": np.asarray(tr.vel, dtype=float),
+            "change_rate": cr, "status": np.array(status),
+        }
+    return key_tuple, row, trace
+
+
+def worker_main(conn, payload: dict) -> None:
+    """A local pool worker: receive episode keys, send back results, until None."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and stops us
+    os.environ.setdefault("OMP_NUM_THREADS", "1")  # before any planner imports torch
+    exit_with_parent()
+    while True:
+        try:
+            task = conn.recv()
+        except (EOFError, OSError):
+            return
+        if task is None:
+            return
+        result = run_one(payload, task)
+        try:
+            conn.send(result)
+        except (BrokenPipeError, OSError):
+            return
+
+
+def exit_with_parent() -> None:
+    """A worker whose runner was killed (kill -9) exits within a second instead of finishing its episode."""
+    import threading
+
+    parent = os.getppid()
+
+    def watch():
+        while True:
+            time.sleep(1.0)
+            if os.getppid() != parent:
+                os._exit(0)
+
+    threading.Thread(target=watch, name="barn-eval-parent-watch", daemon=True).start()

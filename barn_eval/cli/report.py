@@ -1,0 +1,25 @@
+"""``barn-eval report DIR... --out OUT``: tables (md, tex, csv) and plots from benchmark folders."""
+
+from __future__ import annotations
+
+
+def add_commands(sub) -> None:
+    r = sub.add_parser(
+        "report",
+        help="tables (md, tex, csv) and plots from benchmark folders",
+        description="Score DIR/episodes.csv (one or more folders, e.g. the shipped results and your own "
+        "planner's) and write table.md, table.tex, table.csv, per-world and paired breakdowns and plots.",
+    )
+    r.add_argument("dirs", nargs="+", metavar="DIR", help="benchmark folders (from barn-eval benchmark --out)")
+    r.add_argument("--out", default="results", help="output folder (default: results)")
+    r.add_argument("--no-plots", action="store_true", help="tables only")
+    r.set_defaults(func=cmd_report)
+
+
+def cmd_report(args) -> int:
+    from barn_eval.report import write_report
+
+    written = write_report(args.dirs, args.out, plots=not args.no_plots)
+    for p in written:
+        print(p)
+    return 0
