@@ -32,7 +32,13 @@ import numpy as np
 from barn_eval import generator as G
 from barn_eval import metrics as M
 from barn_eval import protocol as P
-from barn_eval.world import World, WorldError, _atomic_write_bytes, atomic_write_text
+from barn_eval.world import (
+    MAX_CYLINDER_RADIUS,
+    World,
+    WorldError,
+    _atomic_write_bytes,
+    atomic_write_text,
+)
 
 _WORLD_RE = re.compile(r"^world_(\d+)\.world$")
 _CYL_RE = re.compile(r"^unit_cylinder_\d+$")
@@ -78,8 +84,11 @@ def path_file_for(worlds_dir: Path, root: Path, n: int) -> Path:
 # ----------------------------------------------------------------------------
 # Parsing
 # ----------------------------------------------------------------------------
-def parse_world_file(path: str | os.PathLike) -> np.ndarray:
-    """(n, 3) x, y, radius of the ``unit_cylinder_*`` models of a BARN ``.world``, in file order."""
+def parse_world_file(path: str | os.PathLike, notes: list[str] | None = None) -> np.ndarray:
+    """(n, 3) x, y, radius of the ``unit_cylinder_*`` models of a BARN ``.world``, in file order.
+
+    A radius outside (0, 5] m is refused; exact duplicates (same x, y and radius) are merged into
+    one, with a line added to ``notes``."""
     import defusedxml.ElementTree as DET
     from defusedxml import DefusedXmlException
 
@@ -120,12 +129,20 @@ def parse_world_file(path: str | os.PathLike) -> np.ndarray:
             r = float(radius.text) if radius is not None and radius.text else P.CYLINDER_RADIUS
             if not (np.isfinite(vals[:2]).all() and np.isfinite(r) and r > 0):
                 raise ValueError("non-finite pose or radius")
+            if max(abs(vals[0]), abs(vals[1])) > 1e4:
+                raise ValueError(f"pose x, y = {vals[0]:g}, {vals[1]:g} m, beyond 10 km of the origin")
+            if r > MAX_CYLINDER_RADIUS:
+                raise ValueError(f"radius {r:g} m outside (0, {MAX_CYLINDER_RADIUS:g}] m")
         except ValueError as e:
             raise WorldError(f"{path}: model {name}: bad pose or radius ({e})") from None
         out.append((vals[0], vals[1], r))
     if not out:
         raise WorldError(f"{path}: no unit_cylinder_* models; not a BARN world")
-    return np.array(out, dtype=float)
+    unique = list(dict.fromkeys(out))  # file order, exact duplicates merged
+    if len(unique) < len(out) and notes is not None:
+        notes.append(f"{path.name}: {len(out) - len(unique)} exact duplicate cylinder(s) merged "
+                     f"({len(unique)} cylinders kept)")
+    return np.array(unique, dtype=float)
 
 
 def grid_from_cylinders(cyl: np.ndarray, source: str = "<cylinders>") -> np.ndarray:
@@ -207,14 +224,15 @@ def load_path_file(path: str | os.PathLike) -> np.ndarray:
 # ----------------------------------------------------------------------------
 # Import
 # ----------------------------------------------------------------------------
-def import_world(world_file: str | os.PathLike, path_file, name: str, barn_id: int) -> World:
+def import_world(world_file: str | os.PathLike, path_file, name: str, barn_id: int,
+                 notes: list[str] | None = None) -> World:
     """One real BARN world (raw metrics only).
 
     ``path_file`` is a path, or a callable returning it (looked up after the
     world file parsed, so a broken world is reported before a missing path file).
     """
     world_file = Path(world_file)
-    cyl = parse_world_file(world_file)
+    cyl = parse_world_file(world_file, notes)
     grid = grid_from_cylinders(cyl, str(world_file))
     cells = load_path_file(path_file() if callable(path_file) else path_file)
     path = P.reference_path_world(cells)
@@ -239,13 +257,15 @@ def import_world(world_file: str | os.PathLike, path_file, name: str, barn_id: i
     )
 
 
-def import_barn_dir(root: str | os.PathLike, set_name: str = "barn_real") -> dict[int, World]:
-    """All worlds of a BARN directory, keyed by their BARN number, with set-normalised metrics."""
+def import_barn_dir(root: str | os.PathLike, set_name: str = "barn_real",
+                    notes: list[str] | None = None) -> dict[int, World]:
+    """All worlds of a BARN directory, keyed by their BARN number, with set-normalised metrics
+    (what was merged on the way is added to ``notes``)."""
     root = Path(root)
     wdir, files = find_barn_files(root)
     worlds = {}
     for n, f in files.items():
-        worlds[n] = import_world(f, lambda n=n: path_file_for(wdir, root, n), f"{set_name}/{n}", n)
+        worlds[n] = import_world(f, lambda n=n: path_file_for(wdir, root, n), f"{set_name}/{n}", n, notes)
     full = M.with_normalised([w.metrics for w in worlds.values()])
     out = {}
     for (n, w), m in zip(worlds.items(), full):

@@ -22,6 +22,7 @@ from barn_eval import protocol as P
 
 FORMAT_VERSION = 1
 INDEX_NAME = "index.json"
+MAX_CYLINDER_RADIUS = 5.0  # m; a larger (or non-positive) radius is an input error, not an obstacle
 
 
 class WorldError(ValueError):
@@ -71,6 +72,10 @@ class World:
     def __post_init__(self):
         set_ = object.__setattr__
         set_(self, "cylinders", _ro(self.cylinders, np.float64, (3,)))
+        bad = ~((self.cylinders[:, 2] > 0) & (self.cylinders[:, 2] <= MAX_CYLINDER_RADIUS))
+        if bad.any():
+            raise WorldError(f"{self.name}: cylinder radius {self.cylinders[bad][0, 2]!r} m outside "
+                             f"(0, {MAX_CYLINDER_RADIUS:g}] m")
         set_(self, "boxes", _ro(self.boxes, np.float64, (5,)))
         set_(self, "path", _ro(self.path, np.float64, (2,)))
         set_(self, "path_cells", _ro(self.path_cells, np.int64, (2,)))
@@ -302,7 +307,9 @@ def write_world_set(root: str | os.PathLike, worlds: dict[int, World], meta: dic
     """Write a set into ``root`` atomically: build in a temporary sibling folder, then rename."""
     import shutil
 
-    root = Path(root)
+    if Path(root).is_symlink():
+        raise WorldError(f"{root}: is a symbolic link; give the folder it points to as --out")
+    root = Path(os.path.abspath(root))  # so that the temporary folder is beside it (--out . included)
     if root.exists() and not overwrite:
         raise WorldError(f"{root}: output directory exists; choose another --out or remove it first")
     if root.exists() and not root.is_dir():
@@ -324,9 +331,17 @@ def write_world_set(root: str | os.PathLike, worlds: dict[int, World], meta: dic
         index["worlds"] = entries
         index["format_version"] = FORMAT_VERSION
         (tmp / INDEX_NAME).write_text(json.dumps(index, indent=1, sort_keys=True) + "\n")
-        if root.exists():
-            shutil.rmtree(root)
-        os.replace(tmp, root)
+        if root.exists():  # swap: the old set moves aside, the new one in, then the old one goes
+            old = Path(tempfile.mkdtemp(prefix="." + root.name + ".old.", dir=root.parent))
+            os.replace(root, old)
+            try:
+                os.replace(tmp, root)
+            except BaseException:
+                os.replace(old, root)
+                raise
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.replace(tmp, root)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise

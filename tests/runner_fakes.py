@@ -198,3 +198,59 @@ class CautiousSeeker(GoalSeeker):
 
 FAKES["fake_seeker"] = GoalSeeker
 FAKES["fake_cautious"] = CautiousSeeker
+
+
+class HangingResetPlanner(GoodPlanner):
+    """Its warm-up reset() works; the next one (the episode's) hangs."""
+
+    name = "fake_hanging_reset"
+
+    def __init__(self, config=None):
+        super().__init__(config)
+        self.resets = 0
+
+    def reset(self, ctx):
+        super().reset(ctx)
+        self.resets += 1
+        if self.resets >= 2:
+            time.sleep(60)
+
+
+class HangingConstructorPlanner(GoodPlanner):
+    name = "fake_hanging_init"
+
+    def __init__(self, config=None):
+        time.sleep(60)
+        super().__init__(config)
+
+
+class StringPlanner(GoodPlanner):
+    """Returns numbers as strings: not a command."""
+
+    name = "fake_strings"
+
+    def act(self, obs):
+        return ("1e3", "0")
+
+
+@dataclass(frozen=True)
+class FileConfig(FakeConfig):
+    file: str = ""  # a 'weights' file read (and recorded) by reset()
+
+
+class FilePlanner(GoodPlanner):
+    """Reads a file the way a learned planner reads its weights, and records it (barn_eval.weights)."""
+
+    name = "fake_file"
+    Config = FileConfig
+
+    def reset(self, ctx):
+        from barn_eval.weights import record_loaded_file
+
+        super().reset(ctx)
+        with open(self.config.file, "rb") as f:
+            record_loaded_file(self.config.file, f.read())
+
+
+FAKES.update({"fake_hanging_reset": HangingResetPlanner, "fake_hanging_init": HangingConstructorPlanner,
+              "fake_strings": StringPlanner, "fake_file": FilePlanner})

@@ -14,21 +14,16 @@ from barn_eval import protocol as P
 from barn_eval.cli import main
 from barn_eval.world import WorldError, WorldSet
 
-SAMPLE = Path("/work/shared/barn_sample")
+SAMPLE = Path(__file__).resolve().parent / "fixtures" / "barn_sample"  # six real BARN worlds (MIT, LICENSE there)
 ROOT = Path(__file__).resolve().parent.parent
 REAL = ROOT / "worlds" / "barn_real_sample"
 IDS = [1, 51, 101, 151, 201, 251]
 
-needs_sample = pytest.mark.skipif(
-    not SAMPLE.is_dir(), reason="the BARN sample is not on this machine"
-)
 
 
 def _sample_copy(tmp_path, ids=(1,), layout="flat"):
     """A copy of sample worlds in one of the supported layouts."""
-    src = SAMPLE if SAMPLE.is_dir() else None
-    if src is None:
-        pytest.skip("the BARN sample is not on this machine")
+    src = SAMPLE
     base = tmp_path / "barn"
     wdir = {
         "flat": base,
@@ -51,7 +46,6 @@ def _unique_cylinders(text):
 # ----------------------------------------------------------------------------
 # Import of the six sample worlds
 # ----------------------------------------------------------------------------
-@needs_sample
 def test_import_sample_counts_and_path_lengths():
     worlds = barn_io.import_barn_dir(SAMPLE, set_name="s")
     assert sorted(worlds) == IDS
@@ -77,7 +71,6 @@ def test_import_sample_counts_and_path_lengths():
     assert worlds[101].metrics["tortuosity"] == pytest.approx(1.0)
 
 
-@needs_sample
 def test_imported_grid_reproduces_the_file_and_the_path_is_free():
     for w in barn_io.import_barn_dir(SAMPLE).values():
         assert np.array_equal(G.world_cylinders(w.grid), w.cylinders)
@@ -88,7 +81,6 @@ def test_imported_grid_reproduces_the_file_and_the_path_is_free():
         assert region[w.path_cells[0, 0], 0] and region[w.path_cells[-1, 0], -1]
 
 
-@needs_sample
 def test_committed_fixture_set_matches_a_fresh_import():
     fresh = barn_io.import_barn_dir(SAMPLE, set_name="barn_real_sample")
     ws = WorldSet.open(REAL)
@@ -150,7 +142,6 @@ def test_export_import_round_trip_generated(tmp_path):
             assert b.metrics[k] == w.metrics[k]
 
 
-@needs_sample
 def test_export_of_a_real_world_reimports_identically(tmp_path):
     w = barn_io.import_barn_dir(SAMPLE)[151]
     barn_io.export_world(w, tmp_path, 151)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 from pathlib import Path
@@ -85,6 +86,11 @@ def add_commands(subparsers) -> None:
 
 
 # ----------------------------------------------------------------------------
+def _set_name(out: Path) -> str:
+    """The set's name: its folder's name (also for --out . or a path ending in ..)."""
+    return Path(os.path.abspath(out)).name
+
+
 def _cmd_generate(args) -> int:
     from barn_eval import generator as G
 
@@ -97,9 +103,10 @@ def _cmd_generate(args) -> int:
             f"{out}: output directory exists; use --force to replace it or choose another --out"
         )
     t0 = time.perf_counter()
-    worlds = G.generate_set(args.seed, count, set_name=out.name)
+    name = _set_name(out)
+    worlds = G.generate_set(args.seed, count, set_name=name)
     meta = {
-        "name": out.name,
+        "name": name,
         "source": "generated",
         "generator": G.GENERATOR_VERSION,
         "seed": int(args.seed),
@@ -121,9 +128,12 @@ def _cmd_import(args) -> int:
         raise WorldError(
             f"{out}: output directory exists; use --force to replace it or choose another --out"
         )
-    worlds = barn_io.import_barn_dir(args.dir, set_name=out.name)
-    meta = {"name": out.name, "source": "barn", "imported_from": str(Path(args.dir).resolve().name)}
+    notes: list[str] = []
+    worlds = barn_io.import_barn_dir(args.dir, set_name=_set_name(out), notes=notes)
+    meta = {"name": _set_name(out), "source": "barn", "imported_from": str(Path(args.dir).resolve().name)}
     ws = write_world_set(out, worlds, meta, overwrite=args.force)
+    for note in notes:
+        print(f"note: {note}", file=sys.stderr)
     print(f"imported {len(ws)} worlds from {args.dir} to {out} (set hash {ws.set_hash[:16]})")
     return 0
 
