@@ -13,8 +13,13 @@ import numpy as np
 
 from barn_eval.api import TrackedObstacle
 from barn_eval.protocol import PHYSICS_DT
-from barn_eval.sim.collision import (RobotCollider, body_clearance_kernel, clearance_kernel, moving_object,
-                                     set_object_pose)
+from barn_eval.sim.collision import (
+    RobotCollider,
+    body_clearance_kernel,
+    clearance_kernel,
+    moving_object,
+    set_object_pose,
+)
 from barn_eval.sim.lidar import Lidar
 from barn_eval.sim.moving import MovingObstacle, MovingPath
 from barn_eval.sim.odometry import OdomEstimate

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 from pathlib import Path
@@ -92,6 +93,11 @@ def add_commands(subparsers) -> None:
 
 
 # ----------------------------------------------------------------------------
+def _set_name(out: Path) -> str:
+    """The set's name: its folder's name (also for --out . or a path ending in ..)."""
+    return Path(os.path.abspath(out)).name
+
+
 def _cmd_generate(args) -> int:
     from barn_eval import generator as G
 
@@ -104,9 +110,10 @@ def _cmd_generate(args) -> int:
             f"{out}: output directory exists; use --force to replace it or choose another --out"
         )
     t0 = time.perf_counter()
-    worlds = G.generate_set(args.seed, count, set_name=out.name)
+    name = _set_name(out)
+    worlds = G.generate_set(args.seed, count, set_name=name)
     meta = {
-        "name": out.name,
+        "name": name,
         "source": "generated",
         "generator": G.GENERATOR_VERSION,
         "seed": int(args.seed),
@@ -130,9 +137,12 @@ def _cmd_import(args) -> int:
         )
     if args.full:
         barn_io.check_full_dataset(args.dir)
-    worlds = barn_io.import_barn_dir(args.dir, set_name=out.name)
-    meta = {"name": out.name, "source": "barn", "imported_from": str(Path(args.dir).resolve().name)}
+    notes: list[str] = []
+    worlds = barn_io.import_barn_dir(args.dir, set_name=_set_name(out), notes=notes)
+    meta = {"name": _set_name(out), "source": "barn", "imported_from": str(Path(args.dir).resolve().name)}
     ws = write_world_set(out, worlds, meta, overwrite=args.force)
+    for note in notes:
+        print(f"note: {note}", file=sys.stderr)
     command = " ".join(["barn-eval worlds import", args.dir, "--out", args.out]
                        + ["--full"] * args.full)  # --force changes nothing in the set
     barn_io.write_source_notes(args.dir, out, command, ws.set_hash)  # LICENSE, PROVENANCE.md

@@ -1,0 +1,302 @@
+"""The benchmark run: the episode matrix of a configuration, run (or continued) into one folder.
+
+``run_benchmark`` checks everything it can before writing (config, worlds, planners, trace worlds),
+then holds the folder's lock (:class:`barn_eval.bench.files.FolderLock`) for the whole run: a second
+run on the same folder stops at once. On ``--resume`` it refuses another configuration, and weights
+or config files whose content changed (unless ``allow_changed_weights``). Finished episodes are
+appended one by one to ``DIR/episodes.csv``; when the matrix is complete the file is rewritten
+sorted, byte for byte the same whatever the workers or the executor, apart from
+``planner_ms_mean`` (measured wall time; ``timing=False`` writes it as nan).
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import io
+import json
+import math
+import os
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from pathlib import Path
+
+from barn_eval import protocol as P
+from barn_eval.bench.config import (
+    DEFAULT_EPISODE_FN,
+    BenchmarkConfig,
+    BenchmarkError,
+    EpisodeKey,
+    episode_keys,
+    resolve_config,
+)
+from barn_eval.bench.files import (
+    EPISODES_NAME,
+    RUN_JSON_NAME,
+    TRACES_DIR,
+    WORLDS_NAME,
+    FolderLock,
+    csv_line,
+    fmt_value,
+    read_episode_file,
+    row_key,
+    trace_filename,
+    trace_world_filename,
+    write_episode_file,
+)
+from barn_eval.bench.progress import Progress
+from barn_eval.bench.provenance import (
+    check_files,
+    comparable,
+    differences,
+    git_commit,
+    package_versions,
+    planner_metadata,
+)
+from barn_eval.world import WorldSet, atomic_write_text, npz_bytes
+
+
+@dataclass(frozen=True)
+class RunSummary:
+    out: Path
+    total: int  # episodes of the matrix
+    ran: int  # episodes run now
+    resumed_from: int  # episodes already in the file
+    wall_s: float
+    status_counts: dict
+
+
+def _flatten_metrics(m: dict, prefix: str = "") -> dict[str, float]:
+    out = {}
+    for k, v in sorted(m.items()):
+        if isinstance(v, dict):
+            out.update(_flatten_metrics(v, f"{prefix}{k}."))
+        elif isinstance(v, (int, float)) and not isinstance(v, bool):
+            out[f"{prefix}{k}"] = float(v)
+    return out
+
+
+def _worlds_table(ws: WorldSet, ids: Sequence[int]) -> tuple[dict[str, float], str]:
+    """({world id: reference path length}, the text of DIR/worlds.csv); a world without a path is refused."""
+    rows, lengths = [], {}
+    for wid in ids:
+        w = ws.load(wid)
+        if not (math.isfinite(w.path_length) and w.path_length > 0):
+            raise BenchmarkError(
+                f"world {wid} of set {ws.name!r} has no reference path (length {w.path_length!r}); "
+                f"the score's OT needs one: regenerate or re-import the set"
+            )
+        lengths[str(wid)] = float(w.path_length)
+        rows.append((wid, float(w.path_length), w.content_hash, _flatten_metrics(w.metrics)))
+    names = sorted({k for r in rows for k in r[3]})
+    buf = io.StringIO()
+    wr = csv.writer(buf, lineterminator="\n")
+    wr.writerow(["world_set", "world", "ref_path_m", "content_hash", *names])
+    for wid, pl, h, m in rows:
+        wr.writerow([ws.name, wid, fmt_value(pl), h, *[fmt_value(m.get(n, float("nan"))) for n in names]])
+    return lengths, buf.getvalue()
+
+
+def run_benchmark(cfg: BenchmarkConfig, out: str | os.PathLike, *, resume: bool = False, workers: int | None = None,
+                  executor: str = "local", ray_address: str | None = None, episode_wall_s: float = 900.0,
+                  episode_fn: str = DEFAULT_EPISODE_FN, progress: bool = True, stream=None,
+                  retry_errors: bool = False, timing: bool = True,
+                  allow_changed_weights: bool = False) -> RunSummary:
+    """Run (or continue) the benchmark ``cfg`` into folder ``out``.
+
+    With ``resume``, only episodes missing from ``out/episodes.csv`` run; with ``retry_errors`` as
+    well, episodes that ended in status ``error`` are run again (e.g. after a planner's weights
+    were trained). A resume whose planners loaded files of another content than the run being
+    continued is refused, unless ``allow_changed_weights`` (run.json then records both).
+
+    ``planner_ms_mean`` is the one measured (wall-clock) column: it varies with the machine's load.
+    With ``timing=False`` it is written as nan, and then two runs are byte-identical in every column
+    (with timing on, every other column is)."""
+    from barn_eval import registry
+    from barn_eval.episode import EpisodeOptions
+    from barn_eval.specs import lidar_preset
+
+    t0 = time.monotonic()
+    out = Path(out)
+    lidar = lidar_preset(cfg.lidar)  # an unknown preset: KeyError naming the valid ones
+    if isinstance(workers, bool) or not (workers is None or (isinstance(workers, int) and workers >= 1)):
+        raise BenchmarkError(f"--workers must be an integer >= 1, got {workers!r}")
+    if not (isinstance(episode_wall_s, (int, float)) and math.isfinite(episode_wall_s) and episode_wall_s > 0):
+        raise BenchmarkError(f"--episode-wall-limit must be a finite positive number of seconds, got {episode_wall_s!r}")
+    if executor not in ("local", "ray"):
+        raise BenchmarkError(f"unknown executor {executor!r}; valid: local, ray")
+    cfg, ws = resolve_config(cfg)
+    for name in cfg.planners:
+        if name not in registry.names():
+            raise registry._unknown(name)
+    workers = int(workers or os.cpu_count() or 1)
+    path_lengths, worlds_csv = _worlds_table(ws, cfg.worlds)  # every world has a reference path
+    options = EpisodeOptions(lidar=lidar, clock_start=P.ClockStart(cfg.clock_start), timeout_s=cfg.timeout_s,
+                             act_budget_s=cfg.act_budget_s, record_trajectory=False)
+    with FolderLock(out):  # one run per folder, from here to the end
+        if not resume and ((out / EPISODES_NAME).exists() or (out / RUN_JSON_NAME).exists()):
+            n_old = len(read_episode_file(out / EPISODES_NAME)) if (out / EPISODES_NAME).exists() else 0
+            raise BenchmarkError(f"{out} already holds a benchmark ({n_old} episodes); pass --resume to "
+                                 f"continue it or choose another --out")
+        meta = {
+            "config": cfg.to_dict(),
+            "planners": planner_metadata(cfg.planners, cfg, world=ws.load(cfg.worlds[0]), options=options),
+            "world_set": {"name": ws.name, "root": str(ws.root), "hash": ws.set_hash, "n_worlds": len(ws)},
+            "metric_version": P.METRIC_VERSION,
+            "score": {"default": "paper (OT = path / the run's maximal speed)",
+                      "challenge": f"OT = path / {P.CHALLENGE_OPTIMAL_SPEED} m/s",
+                      "clip": [P.SCORE_CLIP_LOW, P.SCORE_CLIP_HIGH]},
+            "git_commit": git_commit(),
+            "packages": package_versions(),
+            "episode_fn": episode_fn,
+        }
+        return _run_locked(cfg, ws, out, meta, t0=t0, resume=resume, workers=workers, executor=executor,
+                           ray_address=ray_address, episode_wall_s=episode_wall_s, episode_fn=episode_fn,
+                           progress=progress, stream=stream, retry_errors=retry_errors, timing=timing,
+                           allow_changed_weights=allow_changed_weights, path_lengths=path_lengths,
+                           worlds_csv=worlds_csv)
+
+
+def _resume_rows(out: Path, meta: dict, *, resume: bool, retry_errors: bool, allow_changed_weights: bool,
+                 progress: bool, stream) -> tuple[list[dict[str, str]], list[dict], dict]:
+    """(rows already there, run history, changed files) of the benchmark in ``out``, checked against ``meta``."""
+    from barn_eval.config import ConfigError
+
+    ep_path, run_path = out / EPISODES_NAME, out / RUN_JSON_NAME
+    if not (ep_path.exists() or run_path.exists()):
+        return [], [], {}
+    n_old = len(read_episode_file(ep_path)) if ep_path.exists() else 0
+    if not resume:
+        raise BenchmarkError(
+            f"{out} already holds a benchmark ({n_old} episodes); pass --resume to continue it "
+            f"or choose another --out"
+        )
+    if not run_path.exists():
+        raise BenchmarkError(f"{out}: {EPISODES_NAME} without {RUN_JSON_NAME}; cannot check its configuration")
+    try:
+        old = json.loads(run_path.read_text())
+        old["planners"], old["config"], old["world_set"]["hash"], old["metric_version"]  # noqa: B018
+    except (ValueError, KeyError, TypeError) as e:
+        raise ConfigError(f"{run_path}: not a readable barn-eval run.json ({type(e).__name__}: {e}); "
+                          f"use another --out") from None
+    changed = [n for n in meta["planners"]
+               if bool(old["planners"].get(n, {}).get("ok")) != bool(meta["planners"][n].get("ok"))]
+    diff = differences(comparable(old, changed if retry_errors else ()),
+                       comparable(meta, changed if retry_errors else ()))
+    if diff:
+        hint = (" (a planner that failed to load there loads now: pass --retry-errors to re-run its "
+                "error episodes)" if any(d.startswith("planner_loaded.") for d in diff) else "")
+        raise BenchmarkError(
+            f"{out} holds a benchmark of another configuration ({'; '.join(diff)}){hint}; "
+            f"use another --out, or the same options to resume it"
+        )
+    changed_files = check_files(out, old, meta, allow_changed=allow_changed_weights)
+    history = old.get("history", [])
+    if old.get("git_commit") != meta["git_commit"] and progress:
+        print(f"barn-eval benchmark: warning: {out} was started at commit {old.get('git_commit')}, this is "
+              f"{meta['git_commit']}; the episodes already there are kept (start a fresh --out if planner "
+              f"code changed)", file=stream or sys.stderr)
+    existing = read_episode_file(ep_path, repair=True) if ep_path.exists() else []
+    if retry_errors:
+        kept = [r for r in existing if r["status"] != "error"]
+        if len(kept) != len(existing):
+            write_episode_file(ep_path, kept)  # atomic: a kill now loses nothing but the errors
+        existing = kept
+    return existing, history, changed_files
+
+
+def _run_locked(cfg: BenchmarkConfig, ws: WorldSet, out: Path, meta: dict, *, t0: float, resume: bool,
+                workers: int, executor: str, ray_address, episode_wall_s: float, episode_fn: str, progress: bool,
+                stream, retry_errors: bool, timing: bool, allow_changed_weights: bool, path_lengths: dict,
+                worlds_csv: str) -> RunSummary:
+    from barn_eval import registry
+
+    ep_path, run_path = out / EPISODES_NAME, out / RUN_JSON_NAME
+    existing, history, changed_files = _resume_rows(out, meta, resume=resume, retry_errors=retry_errors,
+                                                    allow_changed_weights=allow_changed_weights,
+                                                    progress=progress, stream=stream)
+    keys = episode_keys(cfg, ws.name)
+    key_set = set(keys)
+    done: set[EpisodeKey] = set()
+    for r in existing:
+        k = row_key(r)
+        if k not in key_set:
+            raise BenchmarkError(f"{ep_path}: episode {k.as_tuple()} is not in this configuration's matrix")
+        if k in done:
+            raise BenchmarkError(f"{ep_path}: episode {k.as_tuple()} appears twice; the file was edited by hand")
+        done.add(k)
+    todo = [k for k in keys if k not in done]
+
+    atomic_write_text(out / WORLDS_NAME, worlds_csv)
+    (out / TRACES_DIR).mkdir(exist_ok=True)
+    for tw in cfg.trace_worlds:  # the traced worlds themselves, so plots never depend on worlds/ staying put
+        ws.load(tw).save(out / TRACES_DIR / trace_world_filename(tw))
+    entry = {"started_utc": datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ"), "workers": workers,
+             "timing": bool(timing),
+             "executor": executor, "resumed_from": len(existing), "to_run": len(todo),
+             "git_commit": meta["git_commit"], "command": " ".join([Path(sys.argv[0]).name, *sys.argv[1:]])}
+    if changed_files:
+        entry["changed_files"] = changed_files
+    history.append(entry)
+    meta["history"] = history
+    atomic_write_text(run_path, json.dumps(meta, indent=1, sort_keys=True) + "\n")
+
+    payload = {
+        "id": hashlib.sha256(json.dumps(meta["config"], sort_keys=True).encode()).hexdigest()[:16]
+        + f"-{os.getpid()}-{time.time_ns()}",
+        "config": meta["config"],
+        "world_root": str(ws.root),
+        "episode_fn": episode_fn,
+        "timing": bool(timing),
+        "trace_worlds": list(cfg.trace_worlds),
+        "path_lengths": path_lengths,
+        "planner_files": {n: m["files"] for n, m in meta["planners"].items() if "files" in m},
+        "sys_path": [p for p in sys.path if p],
+        "runtime_planners": {n: e.target for n, e in registry.entries().items()
+                             if e.source == "runtime" and n in cfg.planners},
+    }
+    counts: dict[str, int] = {}
+    for r in existing:
+        counts[r["status"]] = counts.get(r["status"], 0) + 1
+    bar = Progress(len(keys), len(existing), stream=stream, enabled=progress)
+    if todo:
+        new_file = not ep_path.exists() or ep_path.stat().st_size == 0
+        if new_file:
+            write_episode_file(ep_path, [])
+        # world-major order: every planner progresses together (a fair ETA); the file is sorted at the end
+        tasks = [k.as_tuple() for k in sorted(todo, key=lambda k: (k.world, k.run, k.speed, k.planner))]
+        if executor == "ray":
+            from barn_eval.bench.ray_tasks import run_ray
+
+            payload["world_npz"] = {str(w): npz_bytes(ws.load(w).to_arrays()) for w in cfg.worlds}
+            results = run_ray(payload, tasks, workers, episode_wall_s, ray_address)
+        else:
+            from barn_eval.bench.local_pool import run_local
+
+            results = run_local(payload, tasks, workers, episode_wall_s)
+        with open(ep_path, "a", newline="") as f:
+            for key_tuple, row, trace in results:
+                key = EpisodeKey(*key_tuple)
+                if trace is not None:
+                    p = out / TRACES_DIR / trace_filename(key)
+                    tmp = p.with_suffix(".tmp")
+                    tmp.write_bytes(npz_bytes(trace))
+                    os.replace(tmp, p)
+                f.write(csv_line(row))
+                f.flush()
+                counts[row["status"]] = counts.get(row["status"], 0) + 1
+                bar.update(row["status"])
+    bar.close()
+    # complete: rewrite sorted, so the file does not depend on completion order
+    rows = read_episode_file(ep_path)
+    if len(rows) != len(keys) or {row_key(r) for r in rows} != key_set:
+        raise BenchmarkError(f"{ep_path}: {len(rows)} episodes after the run, expected {len(keys)}")
+    write_episode_file(ep_path, rows)
+    wall = time.monotonic() - t0
+    meta["history"][-1].update({"finished_utc": datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
+                                "wall_s": round(wall, 3), "ran": len(todo)})
+    atomic_write_text(run_path, json.dumps(meta, indent=1, sort_keys=True) + "\n")
+    return RunSummary(out, len(keys), len(todo), len(existing), wall, dict(sorted(counts.items())))
