@@ -104,6 +104,12 @@ class _Table:
         return f"{method} (barn-eval)" if method != planner else f"{planner} (barn-eval)"
 
 
+def _profile_text(config: dict) -> str:
+    """The simulator profile of a run.json config, with its overrides (``ideal`` for old runs)."""
+    over = config.get("profile_overrides") or {}
+    return config.get("profile", "ideal") + "".join(f", {k}={v}" for k, v in sorted(over.items()))
+
+
 def _provenance(results: Results) -> list[str]:
     """One line per benchmark folder: its protocol, worlds and runs, and how it was run (from run.json)."""
     lines = []
@@ -115,7 +121,7 @@ def _provenance(results: Results) -> list[str]:
         line = (
             f"- `{Path(d).name}`: protocol `{c['protocol']}`, {len(c['worlds'])} worlds of `{ws['name']}` "
             f"(set hash `{ws['hash'][:12]}`), {c['runs']} run(s), speeds {', '.join(map(str, c['speeds']))} m/s, "
-            f"LiDAR `{c['lidar']}`, clock `{c['clock_start']}`, seed {c['seed']}, "
+            f"simulator profile `{_profile_text(c)}`, LiDAR `{c['lidar']}`, clock `{c['clock_start']}`, seed {c['seed']}, "
             f"git `{hist[-1].get('git_commit', meta.get('git_commit', '?'))}`."
         )
         sessions = [h for h in hist if "wall_s" in h]
@@ -137,7 +143,8 @@ def _provenance(results: Results) -> list[str]:
 
 def table_md(results: Results) -> str:
     t = _Table(results)
-    out = ["# BARN benchmark results", ""]
+    profiles = sorted({_profile_text(m["config"]) for m in results.runs})
+    out = [f"# BARN benchmark results (simulator profile {', '.join(f'`{p}`' for p in profiles)})", ""]
     out += [
         f"Score: the paper's, mean over episodes of 1[success] OT / clip(AT, {P.SCORE_CLIP_LOW:g} OT, "
         f"{P.SCORE_CLIP_HIGH:g} OT) with OT = reference path / the run's maximal speed "
@@ -170,7 +177,8 @@ def table_md(results: Results) -> str:
     out += ["", paper_note(m["world_set"]["name"] for m in results.runs), ""]
 
     out += ["## Measured, with 95 % intervals", "",
-            "Metric: bootstrap over worlds (10,000 resamples, fixed random state); rates: Wilson. "
+            "Metric: bootstrap over worlds (10,000 resamples, fixed random state); rates: Wilson (with several "
+            "runs per world, on the worlds' effective sample size: runs of one world are not independent). "
             f"Challenge score: OT = path / {P.CHALLENGE_OPTIMAL_SPEED:g} m/s.", "",
             "| Planner | Speed | Episodes | Metric [95% CI] | SR [95% CI] | CR [95% CI] | TO [95% CI] | Errors | "
             "Challenge score [95% CI] | Mean success time (s) | act() ms |",

@@ -265,6 +265,40 @@ def profile_preset(name: str) -> SimProfile:
         raise KeyError(f"unknown simulator profile {name!r}; valid profiles: {', '.join(PROFILES)}") from None
 
 
+def make_profile(name: str, overrides=()) -> SimProfile:
+    """The profile ``name`` with fields overridden from text ``(field, value)`` pairs (as given on a
+    command line: numbers, ``none`` for an effect that is off, ``true``/``false``); every value is
+    checked against its field's range (ValueError naming field and range)."""
+    import dataclasses
+
+    base = profile_preset(name)
+    fields = {f.name: f for f in dataclasses.fields(SimProfile)}
+    changes = {}
+    for key, text in dict(overrides).items():
+        f = fields.get(key)
+        if f is None or key in ("name", "body"):
+            settable = ", ".join(k for k in fields if k not in ("name", "body"))
+            raise ValueError(f"profile field {key!r} cannot be set; fields: {settable}")
+        t = str(text).strip().lower()
+        current = getattr(base, key)
+        if isinstance(current, bool) or key == "odometry":
+            if t not in ("true", "false"):
+                raise ValueError(f"profile field {key} takes true or false, got {text!r}")
+            changes[key] = t == "true"
+        elif key == "lidar":
+            changes[key] = None if t in ("none", "") else str(text).strip()
+        elif t in ("none", "off"):
+            if "None" not in str(f.type):
+                raise ValueError(f"profile field {key} cannot be turned off with {text!r}; give a number")
+            changes[key] = None
+        else:
+            try:
+                changes[key] = float(t)
+            except ValueError:
+                raise ValueError(f"profile field {key} takes a number, got {text!r}") from None
+    return base.replace(**changes) if changes else base
+
+
 def resolve_lidar(profile: SimProfile, lidar: LidarSpec | str | None) -> LidarSpec:
     """The LiDAR of an episode: the one asked for, else the profile's, else the paper's.
 

@@ -43,7 +43,9 @@ class BenchmarkConfig:
     runs: int = 0  # runs per (planner, speed, world); 0 = the protocol's (1, or 10 for the challenge)
     seed: int = 0  # base seed; every episode seed derives from it and the episode identity
     protocol: str = "paper"  # paper | challenge | all300 (how the default worlds/runs were chosen)
-    lidar: str = "paper"  # LiDAR preset name (barn_eval.specs.LIDAR_PRESETS)
+    lidar: str = ""  # LiDAR preset name (barn_eval.specs.LIDAR_PRESETS); "" = the profile's, else "paper"
+    profile: str = "ideal"  # simulator profile (barn_eval.specs.PROFILES): ideal | gazebo
+    profile_overrides: tuple[tuple[str, str], ...] = ()  # (field, value) changes to the profile
     clock_start: str = P.DEFAULT_CLOCK_START.value  # zero | moved (the challenge's rule)
     timeout_s: float = P.TIMEOUT_S  # s, episode time limit
     act_budget_s: float = 2.0  # s, CPU-time budget of one planner call (constructor, reset(), act())
@@ -69,9 +71,19 @@ class BenchmarkConfig:
             raise BenchmarkError(
                 f"unknown clock start {self.clock_start!r}; valid: {', '.join(c.value for c in P.ClockStart)}"
             )
+        try:
+            self.sim_profile()
+        except (KeyError, ValueError) as e:
+            raise BenchmarkError(str(e).strip('"')) from None
         if not (_positive_seconds(self.timeout_s) and _positive_seconds(self.act_budget_s)):
             raise BenchmarkError(f"timeout_s and act_budget_s must be finite positive seconds, got "
                                  f"{self.timeout_s!r} and {self.act_budget_s!r}")
+
+    def sim_profile(self):
+        """The SimProfile of this benchmark (its name with the overrides applied)."""
+        from barn_eval.specs import make_profile
+
+        return make_profile(self.profile, self.profile_overrides)
 
     def overrides_for(self, planner: str) -> dict[str, str]:
         return dict(dict(self.planner_overrides).get(planner, ()))
@@ -79,7 +91,25 @@ class BenchmarkConfig:
     def to_dict(self) -> dict:
         d = dataclasses.asdict(self)
         d["planner_overrides"] = {p: dict(kv) for p, kv in self.planner_overrides}
+        d["profile_overrides"] = dict(self.profile_overrides)
         return jsonable(d)
+
+
+def episode_options(config: dict, record_trajectory: bool):
+    """The EpisodeOptions of a benchmark from its config dict (run.json's ``config``; an old run.json
+    without a profile is the ``ideal`` one)."""
+    from barn_eval.episode import EpisodeOptions
+    from barn_eval.specs import lidar_preset, make_profile
+
+    profile = make_profile(config.get("profile", "ideal"), config.get("profile_overrides", {}))
+    return EpisodeOptions(
+        lidar=lidar_preset(config["lidar"]) if config.get("lidar") else None,
+        profile=profile,
+        clock_start=P.ClockStart(config["clock_start"]),
+        timeout_s=float(config["timeout_s"]),
+        act_budget_s=float(config["act_budget_s"]),
+        record_trajectory=record_trajectory,
+    )
 
 
 def jsonable(x):
@@ -115,9 +145,17 @@ def protocol_defaults(protocol: str, available: Sequence[int]) -> tuple[tuple[in
 def resolve_config(cfg: BenchmarkConfig):
     """(cfg with the protocol's worlds, runs and trace worlds filled in, its WorldSet); ids checked
     against the set and trace worlds against the matrix, before anything is written."""
+    from barn_eval.specs import lidar_preset, resolve_lidar
     from barn_eval.world import resolve_world_set
 
     ws = resolve_world_set(cfg.world_set)
+    profile = cfg.sim_profile()
+    try:  # the LiDAR: as asked, else the profile's; a profile's own LiDAR refuses another
+        resolve_lidar(profile, lidar_preset(cfg.lidar) if cfg.lidar else None)
+    except (KeyError, ValueError) as e:
+        raise BenchmarkError(str(e).strip('"')) from None
+    if not cfg.lidar:
+        cfg = dataclasses.replace(cfg, lidar=profile.lidar or "paper")
     if not cfg.worlds:
         cfg = dataclasses.replace(cfg, worlds=protocol_defaults(cfg.protocol, ws.ids)[0])
     if not cfg.runs:

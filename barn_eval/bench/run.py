@@ -12,6 +12,7 @@ sorted, byte for byte the same whatever the workers or the executor, apart from
 from __future__ import annotations
 
 import csv
+import dataclasses
 import hashlib
 import io
 import json
@@ -116,12 +117,10 @@ def run_benchmark(cfg: BenchmarkConfig, out: str | os.PathLike, *, resume: bool 
     With ``timing=False`` it is written as nan, and then two runs are byte-identical in every column
     (with timing on, every other column is)."""
     from barn_eval import registry
-    from barn_eval.episode import EpisodeOptions
-    from barn_eval.specs import lidar_preset
+    from barn_eval.bench.config import episode_options
 
     t0 = time.monotonic()
     out = Path(out)
-    lidar = lidar_preset(cfg.lidar)  # an unknown preset: KeyError naming the valid ones
     if isinstance(workers, bool) or not (workers is None or (isinstance(workers, int) and workers >= 1)):
         raise BenchmarkError(f"--workers must be an integer >= 1, got {workers!r}")
     if not (isinstance(episode_wall_s, (int, float)) and math.isfinite(episode_wall_s) and episode_wall_s > 0):
@@ -134,8 +133,7 @@ def run_benchmark(cfg: BenchmarkConfig, out: str | os.PathLike, *, resume: bool 
             raise registry._unknown(name)
     workers = int(workers or os.cpu_count() or 1)
     path_lengths, worlds_csv = _worlds_table(ws, cfg.worlds)  # every world has a reference path
-    options = EpisodeOptions(lidar=lidar, clock_start=P.ClockStart(cfg.clock_start), timeout_s=cfg.timeout_s,
-                             act_budget_s=cfg.act_budget_s, record_trajectory=False)
+    options = episode_options(cfg.to_dict(), record_trajectory=False)
     with FolderLock(out):  # one run per folder, from here to the end
         if not resume and ((out / EPISODES_NAME).exists() or (out / RUN_JSON_NAME).exists()):
             n_old = len(read_episode_file(out / EPISODES_NAME)) if (out / EPISODES_NAME).exists() else 0
@@ -145,6 +143,7 @@ def run_benchmark(cfg: BenchmarkConfig, out: str | os.PathLike, *, resume: bool 
             "config": cfg.to_dict(),
             "planners": planner_metadata(cfg.planners, cfg, world=ws.load(cfg.worlds[0]), options=options),
             "world_set": {"name": ws.name, "root": str(ws.root), "hash": ws.set_hash, "n_worlds": len(ws)},
+            "profile": dataclasses.asdict(cfg.sim_profile()),  # the simulator profile, every field
             "metric_version": P.METRIC_VERSION,
             "score": {"default": "paper (OT = path / the run's maximal speed)",
                       "challenge": f"OT = path / {P.CHALLENGE_OPTIMAL_SPEED} m/s",

@@ -93,17 +93,9 @@ def _worker_state(payload: dict) -> _WorkerState:
 
 
 def _episode_options(payload: dict, record_trajectory: bool):
-    from barn_eval.episode import EpisodeOptions
-    from barn_eval.specs import lidar_preset
+    from barn_eval.bench.config import episode_options
 
-    c = payload["config"]
-    return EpisodeOptions(
-        lidar=lidar_preset(c["lidar"]),
-        clock_start=P.ClockStart(c["clock_start"]),
-        timeout_s=float(c["timeout_s"]),
-        act_budget_s=float(c["act_budget_s"]),
-        record_trajectory=record_trajectory,
-    )
+    return episode_options(payload["config"], record_trajectory)
 
 
 def _load_world(st: _WorkerState, world_id: int):

@@ -5,7 +5,13 @@ from __future__ import annotations
 import argparse
 
 from barn_eval import protocol as P
-from barn_eval.cli._args import nonnegative_int, positive_int, positive_seconds
+from barn_eval.cli._args import (
+    add_profile_args,
+    nonnegative_int,
+    positive_int,
+    positive_seconds,
+    profile_sets,
+)
 
 
 def _floats(text: str) -> tuple[float, ...]:
@@ -49,7 +55,7 @@ def add_commands(sub) -> None:
     b.add_argument("--retry-errors", action="store_true",
                    help="with --resume: run again the episodes that ended in status error (e.g. a planner "
                    "whose weights were missing then)")
-    b.add_argument("--lidar", default="paper", help="LiDAR preset: paper (1080 beams) or ust10 (default: paper)")
+    add_profile_args(b)
     b.add_argument("--clock", choices=[c.value for c in P.ClockStart], default=P.DEFAULT_CLOCK_START.value,
                    help="when the episode clock starts: zero, or moved (the challenge's 0.1 m rule)")
     b.add_argument("--seed", type=nonnegative_int, default=0, help="base seed of the episode seeds (default: 0)")
@@ -102,7 +108,8 @@ def cmd_benchmark(args) -> int:
             raise BenchmarkError(f"--set names planner {p!r}, which is not benchmarked ({', '.join(planners)})")
     cfg = BenchmarkConfig(
         world_set=set_name, worlds=tuple(ids or ()), planners=planners, speeds=tuple(args.speeds),
-        runs=args.runs or 0, seed=args.seed, protocol=args.protocol, lidar=args.lidar, clock_start=args.clock,
+        runs=args.runs or 0, seed=args.seed, protocol=args.protocol, lidar=args.lidar or "", clock_start=args.clock,
+        profile=args.profile, profile_overrides=profile_sets(args.profile_set),
         act_budget_s=args.act_budget, planner_overrides=overrides, trace_worlds=tuple(args.trace_worlds),
     )
     s = run_benchmark(cfg, args.out, resume=args.resume, workers=args.workers, executor=args.executor,

@@ -15,7 +15,9 @@ import math
 import sys
 
 from barn_eval import registry
+from barn_eval.cli._args import add_profile_args, profile_sets
 from barn_eval.config import ConfigError, load_toml, parse_overrides
+from barn_eval.specs import LIDAR_PRESETS
 
 
 class UserError(ValueError):
@@ -94,17 +96,19 @@ def _finite(x: float, digits: int) -> float | None:
 def cmd_run(args) -> int:
     from barn_eval.bench.provenance import load_planner
     from barn_eval.episode import EpisodeOptions, run_episode
-    from barn_eval.specs import lidar_preset
+    from barn_eval.specs import lidar_preset, make_profile
 
     speed = _speed(args.speed)
     if args.seed is not None and args.seed < 0:
         raise UserError(f"--seed must be >= 0, got {args.seed}")
     seed = 0 if args.seed is None else args.seed
-    lidar = lidar_preset(args.lidar)
+    profile = make_profile(args.profile, profile_sets(args.profile_set))
+    lidar = lidar_preset(args.lidar) if args.lidar else None
     overrides = planner_overrides(args.planner, args.planner_config, args.set)
     registry.get(args.planner)  # KeyError listing the valid names, before anything is constructed
     world = load_one_world(args.world)
-    opts = EpisodeOptions(lidar=lidar, record_trajectory=True)
+    opts = EpisodeOptions(lidar=lidar, profile=profile, record_trajectory=True)
+    lidar_name = next(k for k, v in LIDAR_PRESETS.items() if v == opts.lidar)
     # constructed (ConfigError names the keys) and warmed up: unusable weights are a WeightsError, a
     # hang a BudgetExceeded, both one-line errors; the planner's other faults are the episode's to record
     planner, _files = load_planner(args.planner, overrides, world=world, max_speed=speed, options=opts)
@@ -114,7 +118,9 @@ def cmd_run(args) -> int:
         "world": world.name,
         "speed": speed,
         "seed": seed,
-        "lidar": args.lidar,
+        "lidar": lidar_name,
+        "profile": profile.name,
+        "profile_overrides": dict(profile_sets(args.profile_set)),
         "status": result.status.value,
         "time_s": _finite(result.time_s, 3),
         "distance_m": _finite(result.distance_m, 3),
@@ -125,7 +131,7 @@ def cmd_run(args) -> int:
     if args.json:
         print(json.dumps(out, allow_nan=False))
     else:
-        line = (f"{world.name}  {args.planner} @ {speed:g} m/s (seed {seed}, lidar {args.lidar}): "
+        line = (f"{world.name}  {args.planner} @ {speed:g} m/s (seed {seed}, profile {profile.name}, lidar {lidar_name}): "
                 f"{result.status.value.upper()} after {result.time_s:.2f} s, {result.distance_m:.2f} m driven, "
                 f"min clearance {result.min_clearance_m:.3f} m, act {result.planner_ms_mean:.2f} ms mean")
         print(line)
@@ -148,6 +154,6 @@ def add_commands(subparsers) -> None:
     r.add_argument("--png", default=None, help="draw the trajectory on the map into this PNG file")
     r.add_argument("--planner-config", default=None, help="TOML file of planner config fields")
     r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override one config field")
-    r.add_argument("--lidar", default="paper", choices=["paper", "ust10"], help="LiDAR preset")
+    add_profile_args(r)
     r.add_argument("--json", action="store_true", help="print the verdict as one JSON object")
     r.set_defaults(func=cmd_run)
