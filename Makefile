@@ -5,13 +5,21 @@ BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
 export MPLBACKEND := Agg
 
+# Where torch comes from. Default: the PyTorch project's CPU wheel index when a 5 s probe reaches it,
+# else pip's default index (as configured on this machine). `make install TORCH_INDEX=URL` picks another
+# index; `TORCH_INDEX=` (empty) forces the default index. Evaluated only when the venv is (re)built.
+TORCH_VERSION   ?= 2.13.0
+TORCH_CPU_INDEX ?= https://download.pytorch.org/whl/cpu
+TORCH_INDEX     ?= $(shell $(BIN)/python -c "import urllib.request as u; u.urlopen('$(TORCH_CPU_INDEX)/torch/', timeout=5).close(); print('$(TORCH_CPU_INDEX)')" 2>/dev/null)
+
 .PHONY: install test test-fast lint bench worlds benchmark results train clean-venv
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
-	# torch first and pinned: the CPU build on disk; never a multi-GB CUDA build.
-	$(BIN)/pip install -q torch==2.13.0
+	# torch first and pinned, from the CPU wheel index when reachable: never a multi-GB CUDA build.
+	@idx='$(TORCH_INDEX)'; echo "torch==$(TORCH_VERSION) from $${idx:-the default index}"; \
+	  set -x; $(BIN)/pip install -q $${idx:+--index-url "$$idx"} torch==$(TORCH_VERSION)
 	$(BIN)/pip install -q -e '.[dev,ray]'
 	touch $(STAMP)
 
