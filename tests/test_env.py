@@ -15,16 +15,41 @@ from barn_eval.sim.testworlds import corridor_world, cylinder_field, sealed_worl
 WORLDS = (corridor_world(), cylinder_field(100, seed=1), cylinder_field(100, seed=2))
 
 
-@pytest.mark.parametrize("observation", ["dict", "flat"])
-def test_check_env_without_warnings(observation):
-    env = gym.make("barn_eval/BarnNav-v0", config=EnvConfig(worlds=WORLDS, observation=observation),
-                   render_mode="rgb_array")
+OBSERVATION_FORMS = ("dict", "flat")  # every EnvConfig.observation the env accepts
+ENV_IDS = sorted(k for k in gym.registry if k.startswith("barn_eval/"))
+
+
+def test_observation_forms_are_all_checked():
+    """OBSERVATION_FORMS is the env's full list: any other form is refused."""
+    assert ENV_IDS == ["barn_eval/BarnNav-v0"]
+    for form in OBSERVATION_FORMS:
+        EnvConfig(worlds=WORLDS, observation=form)
+    with pytest.raises(ValueError, match="'dict' or 'flat'"):
+        EnvConfig(worlds=WORLDS, observation="image")
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+@pytest.mark.parametrize("render_mode", [None, "rgb_array"])
+@pytest.mark.parametrize("observation", OBSERVATION_FORMS)
+def test_check_env_without_warnings(env_id, observation, render_mode):
+    env = gym.make(env_id, config=EnvConfig(worlds=WORLDS, observation=observation), render_mode=render_mode)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         check_env(env.unwrapped)
     assert [str(w.message) for w in caught] == []
-    img = env.unwrapped.render()
-    assert img.shape[2] == 3 and img.dtype == np.uint8
+    if render_mode == "rgb_array":
+        img = env.unwrapped.render()
+        assert img.shape[2] == 3 and img.dtype == np.uint8
+
+
+@pytest.mark.parametrize("observation", OBSERVATION_FORMS)
+def test_check_env_on_a_world_set(observation):
+    """The env as a user makes it from a world set by name (here two worlds of the training set)."""
+    env = gym.make("barn_eval/BarnNav-v0", world_set="train", world_ids=(0, 1), observation=observation)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env.unwrapped)
+    assert [str(w.message) for w in caught] == []
 
 
 def test_terminated_at_goal_and_on_contact_truncated_at_limit():
