@@ -6,6 +6,7 @@ Stable, simple API used by other modules' plots:
   rectangles), the reference path, the start pose and the goal (with the
   success radius); sets an equal aspect and the world's bounds.
 - ``draw_trajectory(ax, xy, label=None, **kw)``: a driven (n, 2) path.
+- ``draw_footprint(ax, pose, footprint=None, **kw)``: the robot's rectangle at a pose (x, y, yaw).
 - ``save_world_png(world, path)``: one world to a PNG.
 
 matplotlib is imported inside the functions, with the Agg backend for files.
@@ -29,9 +30,11 @@ GOAL_COLOR = "#d32f2f"
 
 
 def draw_world(
-    ax, world, *, path: bool = True, start: bool = True, goal: bool = True, title: str | None = None
+    ax, world, *, path: bool = True, start: bool = True, goal: bool = True, title: str | None = None,
+    obstacle_color: str = OBSTACLE_COLOR, box_color: str = BOX_COLOR, path_kw: dict | None = None,
 ):
-    """Draw ``world`` on ``ax``; returns ``ax``."""
+    """Draw ``world`` on ``ax``; returns ``ax``. ``obstacle_color``, ``box_color`` (the containment box)
+    and ``path_kw`` (keywords of the reference path's ``ax.plot``) restyle a figure."""
     from matplotlib.collections import PatchCollection
     from matplotlib.patches import Circle, Polygon
 
@@ -40,7 +43,7 @@ def draw_world(
         box = (
             cyl[:, 1] < P.FIELD_Y0 - P.CELL_SIZE / 2
         )  # containment box cylinders (behind the field)
-        colors = np.where(box, BOX_COLOR, OBSTACLE_COLOR)
+        colors = np.where(box, box_color, obstacle_color)
         patches = [Circle((x, y), r) for x, y, r in cyl]
         ax.add_collection(PatchCollection(patches, facecolors=colors, edgecolors="none", zorder=2))
     if len(world.boxes):
@@ -52,18 +55,12 @@ def draw_world(
             ]
             polys.append(Polygon([(cx + c * x - s * y, cy + s * x + c * y) for x, y in corners]))
         ax.add_collection(
-            PatchCollection(polys, facecolors=OBSTACLE_COLOR, edgecolors="none", zorder=2)
+            PatchCollection(polys, facecolors=obstacle_color, edgecolors="none", zorder=2)
         )
     if path and len(world.path) >= 2:
-        ax.plot(
-            world.path[:, 0],
-            world.path[:, 1],
-            "-",
-            color=PATH_COLOR,
-            lw=1.5,
-            zorder=3,
-            label=f"reference path ({world.path_length:.2f} m)",
-        )
+        kw = {"color": PATH_COLOR, "lw": 1.5, "zorder": 3,
+              "label": f"reference path ({world.path_length:.2f} m)", **(path_kw or {})}
+        ax.plot(world.path[:, 0], world.path[:, 1], "-", **kw)
     if start:
         x, y, yaw = world.start
         ax.plot([x], [y], "o", color=START_COLOR, ms=6, zorder=4, label="start")
@@ -94,6 +91,28 @@ def draw_trajectory(ax, xy, label: str | None = None, **kw):
     kw.setdefault("zorder", 5)
     (line,) = ax.plot(xy[:, 0], xy[:, 1], label=label, **kw)
     return line
+
+
+def footprint_corners(pose, footprint=None) -> np.ndarray:
+    """(4, 2) corners of the robot's rectangle (``specs.Footprint``, default the Jackal's) at (x, y, yaw)."""
+    from barn_eval.specs import Footprint
+
+    fp = footprint if footprint is not None else Footprint()
+    x, y, yaw = (float(v) for v in np.asarray(pose, dtype=float)[:3])
+    c, s = math.cos(yaw), math.sin(yaw)
+    local = np.array([(1, 1), (-1, 1), (-1, -1), (1, -1)], dtype=float) * (fp.length / 2, fp.width / 2)
+    return np.column_stack([x + c * local[:, 0] - s * local[:, 1], y + s * local[:, 0] + c * local[:, 1]])
+
+
+def draw_footprint(ax, pose, footprint=None, **kw):
+    """Draw the robot's footprint at ``pose`` (x, y, yaw) as a polygon; keywords go to ``Polygon``.
+    Returns the patch."""
+    from matplotlib.patches import Polygon
+
+    kw.setdefault("zorder", 7)
+    patch = Polygon(footprint_corners(pose, footprint), closed=True, **kw)
+    ax.add_patch(patch)
+    return patch
 
 
 def save_world_png(world, path: str | os.PathLike, dpi: int = 120) -> Path:

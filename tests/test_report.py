@@ -106,7 +106,7 @@ def _png_size(p: Path) -> tuple[int, int]:
 def test_plots_from_the_fixture(tmp_path):
     written = write_report([FIXTURE], tmp_path, plots=True)
     names = {p.name for p in written}
-    expect = {"rates.png", "score_vs_difficulty_0.5.png", "score_vs_difficulty_1.0.png",
+    expect = {"rates.png", "success_vs_difficulty_0.5.png", "success_vs_difficulty_1.0.png",
               "trajectories_world_207.png", "change_rate_world_207.png"}
     assert expect <= names
     for n in expect:
