@@ -59,7 +59,7 @@ PLANNER_STYLES = {
     "dwa": {"color": "#0072B2", "ls": "-", "lw": 2.8, "marker": "o"},
     "fast_dwa": {"color": "#E69F00", "ls": (0, (5, 2.5)), "lw": 2.0, "marker": "s"},
     "eband": {"color": "#CC79A7", "ls": (0, (7, 2, 1.5, 2)), "lw": 1.8, "marker": "^"},
-    "e2e": {"color": "#D55E00", "ls": (0, (1.5, 1.5)), "lw": 1.8, "marker": "v"},
+    "e2e": {"color": "#D55E00", "ls": (0, (1.5, 1.5)), "lw": 1.7, "marker": "v"},
     "drl_vo": {"color": "#56B4E9", "ls": (0, (4, 1.5, 1.5, 1.5, 1.5, 1.5)), "lw": 1.6, "marker": "D"},
     "drl_nsuo": {"color": "#009E73", "ls": "-", "lw": 1.4, "marker": "P"},
     "ipaprec": {"color": "#000000", "ls": (0, (3, 1.5)), "lw": 1.0, "marker": "X"},

@@ -387,8 +387,21 @@ def train(cfg: TrainConfig, out_dir: str | os.PathLike = DEFAULT_OUT, *, barn_wo
             "wall_s": time.perf_counter() - t_start, "weights": str(out / f"{agent}.pt")}
 
 
+CURVE_DPI = 150
+
+
+def curve_events(events: list[dict]) -> dict:
+    """The curriculum events by kind: ``raises`` (c changed), ``first_completion`` (rho_T first reached at
+    c_max, or None) and ``repeats`` (rho_T reached again later: the checkpoints, the last one shipped)."""
+    raises = [e for e in events if not e.get("completed") and e["c_after"] != e["c_before"]]
+    done = [e for e in events if e.get("completed")]
+    return {"raises": raises, "first_completion": done[0] if done else None, "repeats": done[1:]}
+
+
 def plot_curve(log_csv: Path, png: Path, events: list[dict], agent: str) -> None:
-    """Success rate, episode return and c over training steps."""
+    """Success / collision rate, episode return and c over training steps, the curriculum's events labelled:
+    each raise of c and the first time rho_T was reached at c_max as labelled lines, later completions
+    (each saves a checkpoint; the last is shipped) as ticks."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -400,23 +413,48 @@ def plot_curve(log_csv: Path, png: Path, events: list[dict], agent: str) -> None
         return
     col = {k: np.array([float(r[k]) for r in rows]) for k in ("step", "success_rate", "collision_rate",
                                                                "mean_return", "c")}
-    fig, ax = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
-    ax[0].plot(col["step"], col["success_rate"], label="success")
-    ax[0].plot(col["step"], col["collision_rate"], label="collision")
+    ev = curve_events(events)
+    fig, ax = plt.subplots(3, 1, figsize=(7, 6), sharex=True, layout="constrained",
+                           gridspec_kw={"height_ratios": [1.4, 1, 0.8]})
+    ax[0].plot(col["step"], col["success_rate"], color="#2e7d32", lw=1.2, label="success")
+    ax[0].plot(col["step"], col["collision_rate"], color="#c62828", lw=1.2, label="collision")
     ax[0].set_ylabel("rate (last episodes)")
-    ax[0].set_ylim(0, 1)
-    ax[0].legend(loc="lower right")
-    ax[1].plot(col["step"], col["mean_return"])
+    ax[0].set_ylim(0, 1.02)
+    ax[1].plot(col["step"], col["mean_return"], color="#37474f", lw=1.0)
     ax[1].set_ylabel("episode return")
-    ax[2].step(col["step"], col["c"], where="post")
+    if ev["raises"]:  # c exactly as the curriculum moved it (the log samples it every log_every steps)
+        xs = [0] + [e["step"] for e in ev["raises"]] + [col["step"][-1]]
+        cs = [ev["raises"][0]["c_before"]] + [e["c_after"] for e in ev["raises"]]
+        ax[2].stairs(cs, xs, color="#37474f", lw=1.2, baseline=None)
+    else:
+        ax[2].step(col["step"], col["c"], where="post", color="#37474f", lw=1.2)
     ax[2].set_ylabel("curriculum c")
     ax[2].set_xlabel("training steps")
-    for e in events:
-        for a in ax:
-            a.axvline(e["step"], color="grey", lw=0.6, ls="--")
-    fig.suptitle(f"{agent} training")
-    fig.tight_layout()
-    fig.savefig(png, dpi=80)
+    marks = [(e, "#1565c0", (0, (4, 2)), f"c {e['c_before']:.1f} → {e['c_after']:.1f} at step {e['step']:,} "
+              f"(window success {e['rate']:.2f})") for e in ev["raises"]]
+    styles = [(0, (4, 2)), (0, (1, 1.5)), (0, (6, 2, 1, 2))]
+    marks = [(e, c, styles[i % len(styles)], lab) for i, (e, c, _s, lab) in enumerate(marks)]
+    if ev["first_completion"] is not None:
+        e = ev["first_completion"]
+        marks.append((e, "#6a1b9a", "-", f"$\\rho_T$ first reached at c = {e['c_after']:.1f}: step {e['step']:,} "
+                      f"({e['rate']:.2f})"))
+    for e, color, ls, label in marks:
+        for i, a in enumerate(ax):
+            a.axvline(e["step"], color=color, lw=1.0, ls=ls, label=label if i == 0 else None)
+    if ev["repeats"]:
+        steps = [e["step"] for e in ev["repeats"]]
+        ax[0].plot(steps, np.full(len(steps), 1.0), "|", color="#6a1b9a", ms=7, mew=0.9, clip_on=False,
+                   label=f"$\\rho_T$ reached again ({len(steps)}x, a checkpoint each; the last, "
+                         f"step {steps[-1]:,}, shipped)")
+    ax[0].legend(loc="lower right", fontsize=7, framealpha=0.9)
+    for a in ax:
+        a.grid(alpha=0.3)
+        a.tick_params(labelsize=8)
+    title = f"{agent} training"
+    if not events:
+        title += f" (no curriculum: c stays at {col['c'][0]:g})"
+    fig.suptitle(title, fontsize=10)
+    fig.savefig(png, dpi=CURVE_DPI, metadata={"Software": None})
     plt.close(fig)
 
 
