@@ -334,4 +334,7 @@ def write_report(dirs: Sequence[str | Path], out: str | Path = "results", *, plo
         from barn_eval.plots import make_plots
 
         written += make_plots(results, out)
+    from barn_eval.html_report import write_index_html
+
+    written.append(write_index_html(results, out, written))
     return written
