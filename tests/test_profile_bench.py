@@ -6,8 +6,8 @@ import sys
 from pathlib import Path
 
 import pytest
-
 import runner_fakes as fakes
+
 from barn_eval.bench.config import BenchmarkConfig, BenchmarkError
 from barn_eval.bench.files import read_episode_file
 from barn_eval.bench.run import run_benchmark
