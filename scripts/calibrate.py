@@ -24,6 +24,7 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import math
 import os
 import sys
 import tempfile
@@ -227,9 +228,19 @@ def main(argv=None) -> int:
     return 0
 
 
+def _nan_to_none(x):
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    if isinstance(x, dict):
+        return {k: _nan_to_none(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_nan_to_none(v) for v in x]
+    return x
+
+
 def _write(out: Path, result: dict, rows, sweep_rows) -> None:
-    (out / "chosen.json").write_text(json.dumps(result, indent=2, sort_keys=True, allow_nan=False,
-                                                default=lambda x: None) + "\n")
+    (out / "chosen.json").write_text(json.dumps(_nan_to_none(result), indent=2, sort_keys=True,
+                                                allow_nan=False) + "\n")
     with open(out / "episodes.csv", "w", newline="") as f:
         w = csv.writer(f, lineterminator="\n")
         w.writerow(["world", "run", "seed", "status", "time_s", "min_clearance_m", "error"])
