@@ -167,6 +167,7 @@ def bench_sim(set_name: str = "barn300", n_worlds: int = 10, poses_per_world: in
                           options=EpisodeOptions(timeout_s=20.0, record_trajectory=False))
         ep_us.append(1e6 * (perf() - t0) / max(1, res.info["physics_steps"]))
 
+    profiles = _bench_profiles(ws, ids, rng, poses_per_world, repeats, _Const)
     step = _median_us(t_step)
     scan = _median_us(t_scan)
     dense_step = _median_us(t_dense_step)
@@ -188,6 +189,7 @@ def bench_sim(set_name: str = "barn300", n_worlds: int = 10, poses_per_world: in
         "speedup_vs_dense": {"step": dense_step / step, "scan": dense / scan},
         "dense_max_abs_diff_m": max_diff,
         "episode_loop_us_per_physics_step": float(np.median(ep_us)),
+        "profiles": profiles,
         "target_step_us": TARGET_STEP_US,
         "meets_target": step <= TARGET_STEP_US,
         "irsim": _irsim_note(),
@@ -197,6 +199,53 @@ def bench_sim(set_name: str = "barn300", n_worlds: int = 10, poses_per_world: in
                     "load_average_1min": os.getloadavg()[0] if hasattr(os, "getloadavg") else None},
     }
     return out
+
+
+def _bench_profiles(ws, ids, rng, poses_per_world, repeats, const_planner) -> dict:
+    """Every simulator profile on the same worlds and poses, interleaved (so machine load hits them
+    alike): the median of one step plus what the planner is given (``observe``: the scan, and under
+    a profile the estimate), and the episode loop per physics step; ratios against ``ideal``."""
+    from barn_eval.api import PlannerConfig
+    from barn_eval.episode import EpisodeOptions, run_episode
+    from barn_eval.sim import Simulator
+    from barn_eval.specs import PROFILES, resolve_lidar
+
+    perf = time.perf_counter
+    t = {name: [] for name in PROFILES}
+    loop = {name: [] for name in PROFILES}
+    for wid in ids:
+        world = ws.load(wid)
+        sims = {n: Simulator(world, lidar=resolve_lidar(p, None), profile=p) for n, p in PROFILES.items()}
+        for sim in sims.values():
+            sim.observe()  # compile / warm up
+        for pose in _free_poses(sims["ideal"], world, poses_per_world, rng):
+            try:
+                for sim in sims.values():
+                    sim.reset(pose)
+            except Exception:  # noqa: BLE001 - a pose free for one body may touch another's
+                continue
+            for _ in range(repeats):
+                for name, sim in sims.items():
+                    sim.reset(pose)
+                    sim.command(0.5, 0.2)
+                    t0 = perf()
+                    sim.step()
+                    sim.observe()
+                    t[name].append(perf() - t0)
+    for wid in ids[:3]:
+        world = ws.load(wid)
+        for name, p in PROFILES.items():
+            t0 = perf()
+            res = run_episode(world, const_planner(PlannerConfig()), max_speed=0.5, seed=0,
+                              options=EpisodeOptions(profile=p, timeout_s=20.0, record_trajectory=False))
+            loop[name].append(1e6 * (perf() - t0) / max(1, res.info["physics_steps"]))
+    ideal = _median_us(t["ideal"])
+    ideal_loop = float(np.median(loop["ideal"]))
+    return {name: {"step_with_observe_us": _median_us(t[name]), "ratio_to_ideal": _median_us(t[name]) / ideal,
+                   "episode_loop_us_per_physics_step": float(np.median(loop[name])),
+                   "episode_loop_ratio_to_ideal": float(np.median(loop[name])) / ideal_loop,
+                   "lidar_beams": resolve_lidar(PROFILES[name], None).n_beams, "samples": len(t[name])}
+            for name in PROFILES}
 
 
 def _irsim_note():
@@ -222,6 +271,10 @@ def _cmd_bench_sim(args) -> int:
           f"scan x{out['speedup_vs_dense']['scan']:.1f} (max |diff| {out['dense_max_abs_diff_m']:.1e} m)")
     print(f"  episode loop: {out['episode_loop_us_per_physics_step']:.2f} us per physics step "
           f"(zero-cost planner, 20 Hz scans)")
+    for name, pr in out["profiles"].items():
+        print(f"  profile {name:7s} step + observe {pr['step_with_observe_us']:8.2f} us (x{pr['ratio_to_ideal']:.2f} "
+              f"ideal), episode loop {pr['episode_loop_us_per_physics_step']:.2f} us per physics step "
+              f"(x{pr['episode_loop_ratio_to_ideal']:.2f}), {pr['lidar_beams']} beams")
     print(f"  target {TARGET_STEP_US:g} us per step: {'met' if out['meets_target'] else 'NOT met'}; "
           f"IR-SIM: {out['irsim']}")
     return 0

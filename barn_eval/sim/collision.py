@@ -236,15 +236,37 @@ def clearance_kernel(x, y, yaw, hl, hw, cyl, boxes):
 
 
 @njit(cache=True)
-def body_clearance_kernel(x, y, yaw, parts, cyl, boxes):
-    """Min distance from a union of rectangles to the obstacles; parts (n, 4): centre x, y and half
-    length, half width in the robot frame (all parts share the robot's yaw)."""
+def _rect_circle(px, py, c, s, hl, hw, cx, cy, r):
+    dx, dy = cx - px, cy - py
+    lx = max(abs(c * dx + s * dy) - hl, 0.0)
+    ly = max(abs(-s * dx + c * dy) - hw, 0.0)
+    return math.sqrt(lx * lx + ly * ly) - r
+
+
+@njit(cache=True)
+def body_clearance_kernel(x, y, yaw, parts, bound, cyl, boxes):
+    """Min distance from a union of rectangles to the obstacles; 0 on contact. parts (n, 4): centre
+    x, y and half length, half width in the robot frame (all parts share the robot's yaw); bound (4,):
+    the rectangle bounding them all, same layout. An obstacle is measured against the parts only when
+    its distance to the bound (a lower bound of the true one) could beat the best so far."""
     c, s = math.cos(yaw), math.sin(yaw)
+    bx = x + c * bound[0] - s * bound[1]
+    by = y + s * bound[0] + c * bound[1]
     best = 1e300
-    for k in range(parts.shape[0]):
-        px = x + c * parts[k, 0] - s * parts[k, 1]
-        py = y + s * parts[k, 0] + c * parts[k, 1]
-        d = clearance_kernel(px, py, yaw, parts[k, 2], parts[k, 3], cyl, boxes)
-        if d < best:
-            best = d
-    return best
+    for j in range(cyl.shape[0]):
+        if _rect_circle(bx, by, c, s, bound[2], bound[3], cyl[j, 0], cyl[j, 1], cyl[j, 2]) >= best:
+            continue
+        for k in range(parts.shape[0]):
+            px = x + c * parts[k, 0] - s * parts[k, 1]
+            py = y + s * parts[k, 0] + c * parts[k, 1]
+            d = _rect_circle(px, py, c, s, parts[k, 2], parts[k, 3], cyl[j, 0], cyl[j, 1], cyl[j, 2])
+            if d < best:
+                best = d
+    if boxes.shape[0]:
+        for k in range(parts.shape[0]):
+            px = x + c * parts[k, 0] - s * parts[k, 1]
+            py = y + s * parts[k, 0] + c * parts[k, 1]
+            d = clearance_kernel(px, py, yaw, parts[k, 2], parts[k, 3], cyl[:0], boxes)
+            if d < best:
+                best = d
+    return max(best, 0.0)

@@ -49,10 +49,12 @@ class OdomEstimate:
         self.x, self.y, self.yaw = float(x), float(y), wrap_angle(float(yaw))
         self.v = self.w = 0.0
         self.bias = 0.0
-        self._bi = len(self._buf)
+        if self._noise > 0.0 or self._bias_kick > 0.0:  # the first block now, not inside a step
+            self._buf = self._rng.standard_normal(1024)
+        self._bi = 0
 
     def _normal(self) -> float:
-        # standard normals drawn in blocks: one generator call per 512 steps, not per step
+        # standard normals drawn in blocks of 1024 (two a step: about one generator call per 512 steps)
         if self._bi >= len(self._buf):
             self._buf = self._rng.standard_normal(1024)
             self._bi = 0

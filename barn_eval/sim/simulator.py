@@ -113,6 +113,11 @@ class Simulator:
         self._hw = 0.5 * robot.footprint.width
         self._parts = None if profile.body is None else np.array(
             [(cx, cy, 0.5 * ln, 0.5 * wd) for cx, cy, ln, wd in profile.body], dtype=np.float64)
+        if self._parts is not None:
+            p = self._parts
+            x0, x1 = np.min(p[:, 0] - p[:, 2]), np.max(p[:, 0] + p[:, 2])
+            y0, y1 = np.min(p[:, 1] - p[:, 3]), np.max(p[:, 1] + p[:, 3])
+            self._bound = np.array([(x0 + x1) / 2, (y0 + y1) / 2, (x1 - x0) / 2, (y1 - y0) / 2])
         self._odom: OdomEstimate | None = None
         # timing: scans every `_scan_steps` physics steps (at a phase drawn per episode); commands act
         # `_latency_steps` after they are given
@@ -154,7 +159,7 @@ class Simulator:
         if self._delayed:
             self._trng = np.random.default_rng(np.random.SeedSequence([self.seed, 0x7131]))
             self._scan_phase = int(self._trng.integers(self._scan_steps))
-            self._hist = [self._state()] * self._scan_steps  # the last _scan_steps states, newest last
+            self._scan_state = self._state()  # the state at the last LiDAR update (steps k = phase mod n)
             self._pending: list[tuple[int, float, float]] = []  # (step at which it acts, v, w)
         for m in self._moving:
             m.reset()
@@ -199,8 +204,7 @@ class Simulator:
         if not self._delayed:
             st = self._state()
             return self.scan(), (st[3], st[4], st[5]), (st[6], st[7])
-        age = (self._k - self._scan_phase) % self._scan_steps
-        st = self._hist[-1 - age]
+        st = self._scan_state
         cyl, box = self._obstacle_arrays()
         ranges = self._lidar.scan(st[0], st[1], st[2], cyl, box, self._rng)
         return ranges, (st[3], st[4], st[5]), (st[6], st[7])
@@ -271,9 +275,8 @@ class Simulator:
                         m.trigger_t = t
                 m.update(t)
         self._col.set_pose(b.x, b.y, b.yaw)
-        if self._delayed:
-            self._hist.append(self._state())
-            del self._hist[0]
+        if self._delayed and (self._k - self._scan_phase) % self._scan_steps == 0:
+            self._scan_state = self._state()
         hit = self._in_contact()
         if hit:
             self.collided = True
@@ -314,7 +317,7 @@ class Simulator:
         b = self._base
         cyl, box = self._obstacle_arrays()
         if self._parts is not None:
-            return float(body_clearance_kernel(b.x, b.y, b.yaw, self._parts, cyl, box))
+            return float(body_clearance_kernel(b.x, b.y, b.yaw, self._parts, self._bound, cyl, box))
         return float(clearance_kernel(b.x, b.y, b.yaw, self._hl, self._hw, cyl, box))
 
     def tracks(self, max_range: float) -> tuple[TrackedObstacle, ...]:
