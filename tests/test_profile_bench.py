@@ -85,3 +85,16 @@ def test_cli_profile_errors_exit_2(args, needle, tmp_path):
     p = subprocess.run(cmd, capture_output=True, text=True, cwd=Path(__file__).resolve().parent.parent)
     assert p.returncode == 2, p.stderr
     assert needle in p.stderr and "Traceback" not in p.stderr
+
+
+def test_profiles_table_side_by_side(tmp_path):
+    from barn_eval.profile_table import write_profiles
+
+    for prof in ("ideal", "gazebo"):
+        run_benchmark(_cfg(worlds=(0,), runs=2, profile=prof, planners=("fake_seeker", "fake_cautious")),
+                      tmp_path / prof, workers=1, progress=False, timing=False)
+    md = write_profiles([tmp_path / "ideal", tmp_path / "gazebo"], tmp_path / "out")[0].read_text()
+    assert "| ideal SR/CR/TO [SR CI] | gazebo SR/CR/TO [SR CI] | dSR gazebo |" in md
+    assert md.count("| fake_") == 2
+    with pytest.raises(BenchmarkError, match="at least two profiles"):
+        write_profiles([tmp_path / "ideal"], tmp_path / "out2")

@@ -13,13 +13,21 @@ def add_commands(sub) -> None:
     r.add_argument("dirs", nargs="+", metavar="DIR", help="benchmark folders (from barn-eval benchmark --out)")
     r.add_argument("--out", default="results", help="output folder (default: results)")
     r.add_argument("--no-plots", action="store_true", help="tables only")
+    r.add_argument("--compare-profiles", action="store_true",
+                   help="the DIRs are one benchmark under different simulator profiles (e.g. ideal and "
+                   "gazebo): write OUT/profiles.md and profiles.csv side by side with the paper's Table I")
     r.set_defaults(func=cmd_report)
 
 
 def cmd_report(args) -> int:
-    from barn_eval.report import write_report
+    if args.compare_profiles:
+        from barn_eval.profile_table import write_profiles
 
-    written = write_report(args.dirs, args.out, plots=not args.no_plots)
+        written = write_profiles(args.dirs, args.out)
+    else:
+        from barn_eval.report import write_report
+
+        written = write_report(args.dirs, args.out, plots=not args.no_plots)
     for p in written:
         print(p)
     return 0
