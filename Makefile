@@ -12,7 +12,7 @@ TORCH_VERSION   ?= 2.13.0
 TORCH_CPU_INDEX ?= https://download.pytorch.org/whl/cpu
 TORCH_INDEX     ?= $(shell $(BIN)/python -c "import urllib.request as u; u.urlopen('$(TORCH_CPU_INDEX)/torch/', timeout=5).close(); print('$(TORCH_CPU_INDEX)')" 2>/dev/null)
 
-.PHONY: install test test-fast lint bench worlds benchmark results train clean-venv
+.PHONY: install test test-fast lint bench worlds benchmark results calibrate train clean-venv
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -50,18 +50,37 @@ endif
 	$(BIN)/barn-eval worlds generate --seed 0 --out worlds/barn300 --force
 	$(BIN)/barn-eval worlds generate --seed 1 --out worlds/train --force
 
-# The paper's protocol, every registered planner, both speeds. It runs into $(BENCH_OUT) (resumable:
-# an interrupted `make benchmark` continues where it stopped), then that episode file becomes
-# results/paper and the tables and plots are regenerated from it.
-BENCH_OUT ?= runs/paper
+# The paper's protocol on the real BARN worlds (worlds/barn_real), the built-in planners, both speeds,
+# under both simulator profiles: `ideal` (the exact simulator) and `gazebo` (the challenge's Gazebo
+# Jackal, calibrated: results/calibration). Each runs into $(BENCH_OUT)/<profile> (resumable: an
+# interrupted `make benchmark` continues where it stopped) with --no-timing, so the committed files
+# come out byte-identical on a rerun; then each episode file is installed under results/ and the
+# tables and plots are regenerated: results/ (ideal), results/gazebo/ and results/profiles.md.
+BENCH_OUT ?= runs
+PLANNERS  ?= dwa,fast_dwa,eband,e2e,drl_vo,drl_nsuo,ipaprec
 benchmark: $(STAMP)
-	$(BIN)/barn-eval benchmark --protocol paper --out $(BENCH_OUT) --resume --retry-errors
-	rm -rf results/paper.new && cp -r $(BENCH_OUT) results/paper.new
+	$(BIN)/barn-eval benchmark --protocol paper --planners $(PLANNERS) --profile ideal \
+	  --out $(BENCH_OUT)/ideal --resume --retry-errors --no-timing
+	$(BIN)/barn-eval benchmark --protocol paper --planners $(PLANNERS) --profile gazebo \
+	  --out $(BENCH_OUT)/gazebo --resume --retry-errors --no-timing
+	rm -rf results/paper.new && cp -r $(BENCH_OUT)/ideal results/paper.new
 	rm -rf results/paper && mv results/paper.new results/paper
-	$(BIN)/barn-eval report results/paper --out results
+	mkdir -p results/gazebo && rm -rf results/gazebo/paper.new && cp -r $(BENCH_OUT)/gazebo results/gazebo/paper.new
+	rm -rf results/gazebo/paper && mv results/gazebo/paper.new results/gazebo/paper
+	$(MAKE) results
 
 results: $(STAMP)
 	$(BIN)/barn-eval report results/paper --out results
+	$(BIN)/barn-eval report results/gazebo/paper --out results/gazebo
+	$(BIN)/barn-eval report --compare-profiles results/paper results/gazebo/paper --out results
+
+# The gazebo profile's fitted values (lag, slip, latency, jitter) against the challenge's Gazebo DWA
+# log (../shared/gazebo_dwa_calibration): about an hour on 2 cores. Writes results/calibration/.
+CALIB_DATA ?= ../shared/gazebo_dwa_calibration
+calibrate: $(STAMP)
+	$(BIN)/python scripts/calibrate.py --data $(CALIB_DATA) --out results/calibration --force \
+	  --param lag_s=0.15,0.3 --param wheel_slip=0,0.1,0.2 --param turn_slip=0,0.15,0.3 \
+	  --param plan_latency_s=0,0.05,0.1 --param period_jitter_s=0,0.01
 
 train: $(STAMP)
 	$(BIN)/barn-eval train drl_nsuo

@@ -114,12 +114,15 @@ def test_plots_from_the_fixture(tmp_path):
         assert w > 300 and h > 200
 
 
-def test_make_results_reproduces_the_committed_tables(tmp_path):
-    """`make results` = `barn-eval report results/paper --out results`: the committed tables follow from the
-    committed episode file."""
-    src = ROOT / "results" / "paper"
-    if not (src / "episodes.csv").is_file() or not (ROOT / "results" / "table.md").is_file():
-        pytest.skip("no committed results/paper yet")
+@pytest.mark.parametrize("src,out", [("results/paper", "results"), ("results/gazebo/paper", "results/gazebo"),
+                                     ("results/generated/paper", "results/generated"),
+                                     ("results/generated/all300", "results/generated/all300/report")])
+def test_make_results_reproduces_the_committed_tables(tmp_path, src, out):
+    """`make results` (barn-eval report SRC --out OUT for each committed run): the committed tables follow
+    from the committed episode files."""
+    src, out = ROOT / src, ROOT / out
+    if not (src / "episodes.csv").is_file() or not (out / "table.md").is_file():
+        pytest.skip(f"no committed {src.relative_to(ROOT)} yet")
     write_report([src], tmp_path, plots=False)
     for name in ("table.md", "table.tex", "table.csv"):
-        assert (tmp_path / name).read_bytes() == (ROOT / "results" / name).read_bytes(), name
+        assert (tmp_path / name).read_bytes() == (out / name).read_bytes(), name
