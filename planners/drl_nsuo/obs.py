@@ -5,6 +5,10 @@ never disagree on it. Layout (``ObsSpec.dim`` = n_sectors + 5 values)::
 
     [0 : n_sectors]   min-pooled LiDAR ranges, metres (the network applies the
                       inverse perception 1 / (d - beta) itself, beta trainable)
+                      over n_sectors equal angular sectors of the field of view: the
+                      trained 1080 beams in windows of 36; another beam count over the
+                      same field of view by the angle rule of planners._sectors (720
+                      beams: windows of 24)
     [n_sectors + 0]   goal distance / goal_scale, clipped to [0, goal_clip]
     [n_sectors + 1]   goal bearing / pi, in [-1, 1] (robot frame, x forward, CCW)
     [n_sectors + 2]   measured v / vmax
@@ -18,6 +22,8 @@ import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
+
+from planners._sectors import sector_min
 
 
 @dataclass(frozen=True)
@@ -72,13 +78,16 @@ def build_observation(
 ) -> np.ndarray:
     """The network input (float32, shape (spec.dim,)) of one robot at one control step.
 
-    ranges: (n_beams,) metres; goal_robot: (2,) goal in the robot frame; velocity: (2,) v, w.
-    Raises ValueError on a scan of the wrong size or any non-finite input.
+    ranges: (n,) metres over the trained field of view: n = spec.n_beams (the trained LiDAR,
+    equal windows) or any other n >= spec.n_sectors (angular sectors, planners._sectors; the
+    caller checks the field of view); goal_robot: (2,) goal in the robot frame; velocity: (2,) v, w.
+    Raises ValueError on a scan with fewer beams than sectors or any non-finite input.
     """
     ranges = np.asarray(ranges, dtype=np.float64)
-    if ranges.shape != (spec.n_beams,):
+    if ranges.ndim != 1 or len(ranges) < spec.n_sectors:
         raise ValueError(
-            f"scan has shape {ranges.shape}, the policy was trained with {spec.n_beams} beams"
+            f"scan has shape {ranges.shape}, the policy (trained with {spec.n_beams} beams) needs "
+            f"at least {spec.n_sectors} beams, one per sector"
         )
     goal_robot = np.asarray(goal_robot, dtype=np.float64)
     velocity = np.asarray(velocity, dtype=np.float64)
@@ -88,7 +97,11 @@ def build_observation(
             "goal" if not np.all(np.isfinite(goal_robot)) else "velocity")
         raise ValueError(f"non-finite value (NaN or inf) in the {bad} observation")
     out = np.empty(spec.dim, dtype=np.float32)
-    out[: spec.n_sectors] = min_pool(np.minimum(ranges, spec.range_clip), spec.n_sectors)
+    clipped = np.minimum(ranges, spec.range_clip)
+    if len(ranges) == spec.n_beams:  # the trained LiDAR: equal windows, as trained
+        out[: spec.n_sectors] = min_pool(clipped, spec.n_sectors)
+    else:  # same field of view, other beam count: the same angular sectors
+        out[: spec.n_sectors] = sector_min(clipped, spec.n_sectors)
     n = spec.n_sectors
     dist = math.hypot(goal_robot[0], goal_robot[1])
     out[n] = min(dist / spec.goal_scale, spec.goal_clip)

@@ -1,6 +1,9 @@
 """The DRLNSUOPlanner and IPAPRecPlanner: a trained actor's deterministic mean action.
 
-At every control step (5 Hz): the scan is min-pooled to 30 values, the goal
+At every control step (5 Hz): the scan is min-pooled to 30 values (30 angular
+sectors of 9 deg over the trained 270 deg field of view; a LiDAR with another beam
+count over that field of view, e.g. the UST-10's 720, reads the same sectors, see
+planners._sectors; another field of view is refused), the goal
 (distance, bearing) and the measured (v, w) are appended with the run's
 maximal speed (the one policy is conditioned on it), and the actor's mean
 tanh(mu) in [-1, 1]^2 is mapped to v in [0, ctx.max_speed], w in [-wmax, wmax].
@@ -18,6 +21,7 @@ import numpy as np
 
 from barn_eval.api import EpisodeContext, Observation, Planner, PlannerConfig, PlannerError
 from barn_eval.weights import WeightsError, load_weights_blob
+from planners._sectors import check_lidar, trained_lidar
 
 from .obs import ObsSpec, action_to_command, build_observation
 
@@ -54,6 +58,16 @@ def load_weights(path: Path, agent: str) -> dict:
     """The checked weights blob of ``agent`` (raises WeightsError with the fix)."""
     return load_weights_blob(path, WEIGHTS_FORMAT, ("actor", "net", "obs", "speeds", "wmax", "control_rate"),
                              _regen_cmd(agent))
+
+
+def _trained_preset(blob: dict) -> str | None:
+    """The LiDAR preset named in the blob's training config (None if it names none: the paper's)."""
+    cfg = blob.get("train_config")
+    try:
+        cfg = json.loads(cfg) if isinstance(cfg, str) else cfg
+        return cfg["env"]["lidar"]
+    except (TypeError, ValueError, KeyError):
+        return None
 
 
 class DRLNSUOPlanner(Planner):
@@ -98,17 +112,15 @@ class DRLNSUOPlanner(Planner):
         self._torch = torch
         self._actor, self._obs_spec, self._blob = actor, obs_spec, blob
         self.trained_speeds = tuple(float(s) for s in blob["speeds"])
+        self._trained_lidar = trained_lidar(_trained_preset(blob))
 
     def reset(self, ctx: EpisodeContext) -> None:
         super().reset(ctx)
         if self._actor is None:
             self._load()
         spec, path = self._obs_spec, self.weights_path
-        if ctx.lidar.n_beams != spec.n_beams:
-            raise WeightsError(
-                f"{path}: trained with a {spec.n_beams}-beam LiDAR (observation size {spec.dim}), "
-                f"this episode's LiDAR has {ctx.lidar.n_beams} beams; run with a {spec.n_beams}-beam "
-                f"LiDAR or retrain with 'barn-eval train {self.name}'")
+        # another beam count over the trained field of view reads the same 30 angular sectors
+        check_lidar(f"{self.name} ({path})", self._trained_lidar, ctx.lidar, spec.n_sectors, spec.n_beams)
         lo, hi = min(self.trained_speeds), max(self.trained_speeds)
         if not (lo - SPEED_TOL <= ctx.max_speed <= hi + SPEED_TOL):
             raise WeightsError(

@@ -3,7 +3,9 @@
 Per control step (5 Hz here; 20 Hz in DRL-VO):
 
 - lidar: the last ``n_scans`` (4, i.e. 0.8 s; DRL-VO: 10 scans, 0.5 s) scans,
-  each cut into ``n_sectors`` (40; DRL-VO: 80) equal sectors, per sector the
+  each cut into ``n_sectors`` (40; DRL-VO: 80) equal angular sectors (the
+  trained 1080 beams: windows of 27; another beam count over the same 270 deg
+  by the angle rule of planners._sectors, 720 beams: 18), per sector the
   minimum and the mean range, clipped at ``range_clip`` (10 m, as its BARN
   deployment) and divided by it; oldest scan first, at the start of an episode
   the first scan fills the history. Layout (n_scans, 2, n_sectors).
@@ -28,6 +30,8 @@ import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
+
+from planners._sectors import sector_edges
 
 
 @dataclass(frozen=True)
@@ -73,7 +77,7 @@ def sector_features(spec: DRLVOObsSpec, ranges: np.ndarray) -> np.ndarray:
     if r.ndim != 1 or len(r) < n:
         raise ValueError(f"scan must be 1-D with at least {n} beams, got shape {r.shape}")
     r = np.clip(np.nan_to_num(r, nan=0.0, posinf=spec.range_clip), 0.0, spec.range_clip)
-    edges = np.linspace(0, len(r), n + 1).astype(np.int64)
+    edges = sector_edges(len(r), n)  # by angle; equal windows when n divides the beam count
     mins = np.minimum.reduceat(r, edges[:-1])
     means = np.add.reduceat(r, edges[:-1]) / np.diff(edges)
     return np.stack([mins, means]) / spec.range_clip

@@ -19,7 +19,8 @@ from typing import ClassVar
 import numpy as np
 
 from barn_eval.api import EpisodeContext, Observation, Planner, PlannerConfig, PlannerError
-from planners.e2e.planner import WeightsError, load_blob
+from planners._sectors import check_lidar, trained_lidar
+from planners.e2e.planner import WeightsError, load_blob, trained_preset
 
 from .features import Perception
 from .obs import DRLVOObsSpec, action_to_command
@@ -79,11 +80,14 @@ class DRLVOPlanner(Planner):
         model.eval()
         torch.set_num_threads(1)
         self._torch, self._model, self._spec, self._blob = torch, model, spec, blob
+        self._trained_lidar = trained_lidar(trained_preset(blob))
 
     def reset(self, ctx: EpisodeContext) -> None:
         super().reset(ctx)
         if self._model is None:
             self._load()
+        # another beam count over the trained field of view reads the same angular sectors
+        check_lidar(f"{self.name} ({self.weights_path})", self._trained_lidar, ctx.lidar, self._spec.n_sectors)
         self.perception = Perception(self._spec, ctx, self.control_rate)
         self.last = None
 

@@ -2,8 +2,9 @@
 
 One frame = the scan min-pooled to ``n_sectors`` values (the challenge uses all
 720 beams; here 1080 beams pool to 36 sectors of 7.5 deg so that two CPU cores
-can train it), each clipped at ``range_clip`` (5 m) and scaled to [-1, 1]
-(``2 r / 5 - 1``); the goal in the robot frame (x forward, y left), clipped to
+can train it; another beam count over the same 270 deg pools into the same
+angular sectors, planners._sectors: 720 beams in windows of 20), each clipped
+at ``range_clip`` (5 m) and scaled to [-1, 1] (``2 r / 5 - 1``); the goal in the robot frame (x forward, y left), clipped to
 ``goal_clip`` m of norm and divided by it; the previous action in [-1, 1]^2.
 ``n_frames`` (4) consecutive frames are stacked, oldest first; at the start of
 an episode the first frame fills the stack.
@@ -18,6 +19,8 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 
 import numpy as np
+
+from planners._sectors import sector_edges
 
 
 @dataclass(frozen=True)
@@ -47,11 +50,12 @@ class E2EObsSpec:
 
 
 def pool_min(ranges: np.ndarray, n: int) -> np.ndarray:
-    """Minimum of each of ``n`` contiguous, nearly equal beam windows (first beam first)."""
+    """Minimum of each of ``n`` equal angular sectors (first beam first): contiguous beam windows by
+    the angle rule of planners._sectors (equal windows when n divides the beam count)."""
     r = np.asarray(ranges, dtype=np.float64)
     if r.ndim != 1 or len(r) < n:
         raise ValueError(f"scan must be 1-D with at least {n} beams, got shape {r.shape}")
-    edges = np.linspace(0, len(r), n + 1).astype(np.int64)
+    edges = sector_edges(len(r), n)
     return np.minimum.reduceat(r, edges[:-1])
 
 

@@ -20,6 +20,7 @@ import numpy as np
 
 from barn_eval.api import EpisodeContext, Observation, Planner, PlannerConfig, PlannerError
 from barn_eval.weights import WeightsError, load_weights_blob
+from planners._sectors import check_lidar, trained_lidar
 
 from .obs import E2EObsSpec, FrameStack, action_to_command, frame
 
@@ -43,6 +44,14 @@ class E2EConfig(PlannerConfig):
 def load_blob(path: Path, fmt: str, keys: tuple[str, ...], regen: str) -> dict:
     """The checked weights dict at ``path`` or WeightsError naming ``regen``, the command that remakes it."""
     return load_weights_blob(path, fmt, keys, f"'{regen}'")
+
+
+def trained_preset(blob: dict) -> str | None:
+    """The LiDAR preset named in the blob's meta training config (None if it names none: the paper's)."""
+    try:
+        return json.loads(blob.get("meta", "{}"))["config"]["lidar"]
+    except (TypeError, ValueError, KeyError):
+        return None
 
 
 class E2EPlanner(Planner):
@@ -88,11 +97,14 @@ class E2EPlanner(Planner):
         actor.eval()
         torch.set_num_threads(1)
         self._torch, self._actor, self._spec, self._blob = torch, actor, obs_spec, blob
+        self._trained_lidar = trained_lidar(trained_preset(blob))
 
     def reset(self, ctx: EpisodeContext) -> None:
         super().reset(ctx)
         if self._actor is None:
             self._load()
+        # another beam count over the trained field of view pools into the same angular sectors
+        check_lidar(f"{self.name} ({self.weights_path})", self._trained_lidar, ctx.lidar, self._spec.n_sectors)
         self._stack = FrameStack(self._spec)
         self._prev = np.zeros(2)
         self._started = False

@@ -1,0 +1,81 @@
+"""Angular sectors of a LiDAR scan, shared by the learned planners (DRL-NSUO / IPAPRec, E2E, DRL-VO).
+
+The learned planners read a scan as ``n_sectors`` equal angular sectors of the field of view they
+were trained with (the ``paper`` LiDAR: 1080 beams over 270 deg). A LiDAR with another beam count
+over the same field of view (the Gazebo Jackal's UST-10: 720 beams) gives the same sectors.
+
+Rule (by the angle of each beam's centre, exact integer arithmetic): beam i of n spread over the
+field of view ``fov`` has angle ``-fov/2 + i fov / (n - 1)`` (LidarSpec, ROS angle_min..angle_max
+inclusive); sector k of N covers ``[-fov/2 + k fov / N, -fov/2 + (k + 1) fov / N)``, the last sector
+also holding the beam at ``+fov/2``. So beam i is in sector ``min(N - 1, floor(i N / (n - 1)))`` and
+sector k starts at beam ``ceil(k (n - 1) / N)``; a beam exactly on a boundary belongs to the sector
+on its left (larger angle, CCW). The sectors are contiguous runs of beams; with n >= N none is
+empty. When N divides n this is exactly the consecutive windows of n / N beams (720 / 30 = 24,
+1080 / 30 = 36), so the trained 1080-beam case is unchanged bit for bit.
+
+A LiDAR whose field of view differs from the trained one, or with fewer beams than sectors, is
+refused (:func:`check_lidar`, a PlannerError naming both sensors).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from barn_eval.api import PlannerError
+from barn_eval.specs import LidarSpec, lidar_preset
+
+FOV_TOL = 1e-6  # rad, a field of view within this of the trained one is the same
+
+
+def sector_edges(n_beams: int, n_sectors: int) -> np.ndarray:
+    """(n_sectors + 1,) int64: sector k holds beams ``edges[k]:edges[k + 1]`` (edges[-1] = n_beams)."""
+    n, m = int(n_beams), int(n_sectors)
+    if m < 1 or n < m or n < 2:
+        raise ValueError(f"{n} beams cannot be split into {m} angular sectors (needs at least {m} beams)")
+    k = np.arange(m, dtype=np.int64)
+    starts = (k * (n - 1) + m - 1) // m  # ceil(k (n - 1) / m)
+    return np.append(starts, np.int64(n))
+
+
+def sector_min(ranges: np.ndarray, n_sectors: int) -> np.ndarray:
+    """(n,) ranges -> (n_sectors,) minimum of each angular sector (see the module rule).
+
+    A beam count that is a multiple of n_sectors takes the reshape path (equal windows)."""
+    r = np.asarray(ranges, dtype=np.float64)
+    if r.ndim != 1:
+        raise ValueError(f"scan must be 1-D, got shape {r.shape}")
+    n = len(r)
+    if n_sectors >= 1 and n >= n_sectors and n % n_sectors == 0:
+        return r.reshape(n_sectors, n // n_sectors).min(axis=-1)
+    return np.minimum.reduceat(r, sector_edges(n, n_sectors)[:-1])
+
+
+def trained_lidar(preset: object) -> LidarSpec:
+    """The LiDAR a weights file was trained with: its recorded preset name (the ``paper`` one if none)."""
+    name = preset if isinstance(preset, str) and preset else "paper"
+    try:
+        return lidar_preset(name)
+    except KeyError as e:
+        raise PlannerError(f"the weights were trained with an unknown LiDAR preset: {e.args[0]}") from None
+
+
+def describe(lidar: LidarSpec, n_beams: int | None = None) -> str:
+    n = lidar.n_beams if n_beams is None else int(n_beams)
+    return f"{n} beams over {math.degrees(lidar.fov):g} deg"
+
+
+def check_lidar(who: str, trained: LidarSpec, lidar: LidarSpec, n_sectors: int,
+                trained_beams: int | None = None) -> None:
+    """Raise PlannerError unless ``lidar`` covers the trained field of view with >= n_sectors beams."""
+    sector_deg = math.degrees(trained.fov) / n_sectors
+    what = (f"{who}: trained with a LiDAR of {describe(trained, trained_beams)} read as {n_sectors} "
+            f"sectors of {sector_deg:g} deg; this episode's LiDAR has {describe(lidar)}")
+    if abs(float(lidar.fov) - float(trained.fov)) > FOV_TOL:
+        raise PlannerError(f"{what}: its field of view differs from the trained "
+                           f"{math.degrees(trained.fov):g} deg; run with a {math.degrees(trained.fov):g} deg "
+                           f"LiDAR (any beam count >= {n_sectors}) or retrain")
+    if lidar.n_beams < n_sectors:
+        raise PlannerError(f"{what}: fewer beams than the {n_sectors} sectors; run with at least "
+                           f"{n_sectors} beams or retrain")
