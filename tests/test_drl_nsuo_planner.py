@@ -76,14 +76,17 @@ def test_corrupt_weights_is_a_clear_error(tmp_path):
     assert str(bad) in str(e.value) and "barn-eval train ipaprec" in str(e.value)
 
 
-def test_other_observation_size_and_speed_rejected(tmp_path):
+def test_other_beam_count_read_as_sectors_other_speed_rejected(tmp_path):
     from planners.drl_nsuo import WeightsError
 
     w720 = _fake_weights(tmp_path / "w720.pt", n_beams=720)
     p = registry.make("drl_nsuo", {"weights": str(w720)})
-    with pytest.raises(WeightsError, match="720-beam LiDAR .*this episode.s LiDAR has 1080 beams"):
-        p.reset(_ctx())
-    p.reset(_ctx(lidar="ust10"))  # the matching sensor is accepted
+    p.reset(_ctx())  # 1080 beams over the trained 270 deg: the same 30 sectors (tests/test_lidar_sectors.py)
+    v, w_ = p.act(_obs(1080))
+    assert math.isfinite(v) and math.isfinite(w_)
+    p.reset(_ctx(lidar="ust10"))  # the trained sensor
+    v, w_ = p.act(_obs(720))
+    assert math.isfinite(v) and math.isfinite(w_)
     w05 = _fake_weights(tmp_path / "w05.pt", speeds=(0.5,))
     p = registry.make("drl_nsuo", {"weights": str(w05)})
     with pytest.raises(WeightsError, match=r"trained for maximal speeds \[0.5\] m/s, asked for 1 m/s"):

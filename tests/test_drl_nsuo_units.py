@@ -112,8 +112,9 @@ def test_build_observation_layout():
     bad[5] = np.nan
     with pytest.raises(ValueError, match="scan"):
         build_observation(spec, bad, np.ones(2), np.zeros(2), 0.5, 1.0)
-    with pytest.raises(ValueError, match="1080 beams"):
-        build_observation(spec, np.ones(720), np.ones(2), np.zeros(2), 0.5, 1.0)
+    assert build_observation(spec, np.ones(720), np.ones(2), np.zeros(2), 0.5, 1.0).shape == (35,)
+    with pytest.raises(ValueError, match="trained with 1080 beams.*at least 30 beams"):
+        build_observation(spec, np.ones(29), np.ones(2), np.zeros(2), 0.5, 1.0)
 
 
 def test_action_mapping():
