@@ -13,8 +13,10 @@ on its left (larger angle, CCW). The sectors are contiguous runs of beams; with 
 empty. When N divides n this is exactly the consecutive windows of n / N beams (720 / 30 = 24,
 1080 / 30 = 36), so the trained 1080-beam case is unchanged bit for bit.
 
-A LiDAR whose field of view differs from the trained one, or with fewer beams than sectors, is
-refused (:func:`check_lidar`, a PlannerError naming both sensors).
+The trained LiDAR is the preset the weights file's training config names (:func:`trained_lidar`;
+the ``paper`` preset when it names none). A LiDAR whose field of view differs from the trained one
+(by more than FOV_TOL), or with fewer beams than sectors, is refused (:func:`check_lidar`, a
+PlannerError naming both sensors). The sensor's mounting offset and range limits are not adapted.
 """
 
 from __future__ import annotations
