@@ -283,3 +283,29 @@ def test_check_lidar_tolerates_rounding_of_the_field_of_view():
     check_lidar("x", trained, LidarSpec(fov=trained.fov + 1e-9, n_beams=720), 30)
     with pytest.raises(PlannerError, match="x: trained with a LiDAR of 1080 beams over 270 deg"):
         check_lidar("x", trained, LidarSpec(fov=trained.fov - 1e-3, n_beams=720), 30)
+
+
+@pytest.mark.parametrize("name", LEARNED)
+def test_1080_beam_episode_equals_the_one_with_the_old_observation_code(name, monkeypatch):
+    """A whole paper-LiDAR episode (poses and commands) is bit-identical with the old functions patched in."""
+    _need(name)
+    pytest.importorskip("torch")
+    import planners.drl_nsuo.planner as nsuo
+    import planners.drl_vo.features as vo
+    import planners.e2e.planner as e2e
+
+    opt = EpisodeOptions(timeout_s=5.0, act_budget_s=30.0)
+
+    def episode():
+        return run_episode(corridor_world(), registry.make(name), max_speed=1.0, seed=0, options=opt)
+
+    new = episode()
+    with monkeypatch.context() as m:
+        m.setattr(nsuo, "build_observation", old_build_observation)
+        m.setattr(e2e, "frame", old_frame)
+        m.setattr(vo, "sector_features", old_sector_features)
+        old = episode()
+    assert new.status == old.status and new.status.value != "error", (new.error, old.error)
+    assert len(new.trajectory.cmd) >= 20
+    assert new.trajectory.cmd.tobytes() == old.trajectory.cmd.tobytes()
+    assert new.trajectory.pose.tobytes() == old.trajectory.pose.tobytes()
