@@ -32,13 +32,8 @@ import numpy as np
 from barn_eval import generator as G
 from barn_eval import metrics as M
 from barn_eval import protocol as P
-from barn_eval.world import (
-    MAX_CYLINDER_RADIUS,
-    World,
-    WorldError,
-    _atomic_write_bytes,
-    atomic_write_text,
-)
+from barn_eval import world as W
+from barn_eval.world import World, WorldError, _atomic_write_bytes, atomic_write_text
 
 _WORLD_RE = re.compile(r"^world_(\d+)\.world$")
 _CYL_RE = re.compile(r"^unit_cylinder_\d+$")
@@ -85,10 +80,8 @@ def path_file_for(worlds_dir: Path, root: Path, n: int) -> Path:
 # Parsing
 # ----------------------------------------------------------------------------
 def parse_world_file(path: str | os.PathLike, notes: list[str] | None = None) -> np.ndarray:
-    """(n, 3) x, y, radius of the ``unit_cylinder_*`` models of a BARN ``.world``, in file order.
-
-    A radius outside (0, 5] m is refused; exact duplicates (same x, y and radius) are merged into
-    one, with a line added to ``notes``."""
+    """(n, 3) x, y, radius of the ``unit_cylinder_*`` models of a BARN ``.world``, in file order; a radius
+    outside (0, 5] m is refused, exact duplicates are merged into one (noted in ``notes``)."""
     import defusedxml.ElementTree as DET
     from defusedxml import DefusedXmlException
 
@@ -127,12 +120,9 @@ def parse_world_file(path: str | os.PathLike, notes: list[str] | None = None) ->
             if len(vals) < 2:
                 raise ValueError("no x y in <pose>")
             r = float(radius.text) if radius is not None and radius.text else P.CYLINDER_RADIUS
-            if not (np.isfinite(vals[:2]).all() and np.isfinite(r) and r > 0):
-                raise ValueError("non-finite pose or radius")
-            if max(abs(vals[0]), abs(vals[1])) > 1e4:
-                raise ValueError(f"pose x, y = {vals[0]:g}, {vals[1]:g} m, beyond 10 km of the origin")
-            if r > MAX_CYLINDER_RADIUS:
-                raise ValueError(f"radius {r:g} m outside (0, {MAX_CYLINDER_RADIUS:g}] m")
+            if not (np.isfinite(vals[:2]).all() and max(map(abs, vals[:2])) <= 1e4 and 0 < r <= W.MAX_CYLINDER_RADIUS):
+                raise ValueError(f"x, y = {vals[0]:g}, {vals[1]:g} m, radius {r:g} m: x, y must lie within 10 km, "
+                                 f"the radius in (0, {W.MAX_CYLINDER_RADIUS:g}] m")
         except ValueError as e:
             raise WorldError(f"{path}: model {name}: bad pose or radius ({e})") from None
         out.append((vals[0], vals[1], r))
@@ -259,8 +249,7 @@ def import_world(world_file: str | os.PathLike, path_file, name: str, barn_id: i
 
 def import_barn_dir(root: str | os.PathLike, set_name: str = "barn_real",
                     notes: list[str] | None = None) -> dict[int, World]:
-    """All worlds of a BARN directory, keyed by their BARN number, with set-normalised metrics
-    (what was merged on the way is added to ``notes``)."""
+    """All worlds of a BARN directory, keyed by their BARN number, with set-normalised metrics."""
     root = Path(root)
     wdir, files = find_barn_files(root)
     worlds = {}

@@ -264,8 +264,9 @@ def test_no_ray_process_outlives_a_killed_runner(tmp_path, tiny):
     assert _ray_processes(prefix), "no Ray process found while the run was going"
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
-    time.sleep(10)
-    left = _ray_processes(prefix)
+    deadline = time.monotonic() + 10
+    while (left := _ray_processes(prefix)) and time.monotonic() < deadline:
+        time.sleep(0.25)
     for pid in left:
         try:
             os.kill(pid, signal.SIGKILL)

@@ -264,13 +264,7 @@ def test_cli_bad_input_is_a_one_line_error(tmp_path, capsys):
     assert "not in set 'barn300'" in capsys.readouterr().err
 
 
-# --------------------------------------------------------------------------- Ray
-def test_ray_executor_matches_local(tmp_path, tiny):
-    pytest.importorskip("ray")
-    cfg = _cfg(tiny, runs=1, worlds=(0, 1, 2))
-    run_benchmark(cfg, tmp_path / "local", workers=2, episode_fn=FAKE, progress=False)
-    run_benchmark(cfg, tmp_path / "ray", workers=2, executor="ray", episode_fn=FAKE, progress=False)
-    assert (tmp_path / "ray" / "episodes.csv").read_bytes() == (tmp_path / "local" / "episodes.csv").read_bytes()
+# The Ray executor: tests/test_bench_safety.py (a real planner, and no Ray process outliving its runner).
 
 
 def test_a_world_without_reference_path_is_refused(tmp_path):
