@@ -8,6 +8,7 @@ runner: on a normal exit, on SIGTERM / SIGHUP / Ctrl-C, and within seconds of a 
 
 from __future__ import annotations
 
+import logging
 import os
 import shutil
 import signal
@@ -87,7 +88,7 @@ def private_cluster(ray, workers: int):
                 if time.monotonic() > deadline:
                     raise BenchmarkError(f"the private Ray cluster did not come up in {HEAD_START_S:g} s") from None
                 time.sleep(0.5)
-        ray.init(address=f"127.0.0.1:{port}", log_to_driver=False)
+        ray.init(address=f"127.0.0.1:{port}", log_to_driver=False, logging_level=logging.WARNING)
         yield
     finally:
         try:
@@ -111,21 +112,25 @@ def run_ray(payload: dict, tasks: list[tuple], workers: int, episode_wall_s: flo
     except ImportError:
         raise BenchmarkError("--executor ray needs Ray: pip install 'barn-eval[ray]'") from None
     address = address or os.environ.get("RAY_ADDRESS")
-    with _signals_raise():
-        if ray.is_initialized():
+    if ray.is_initialized():
+        yield from _run(ray, payload, tasks, workers, episode_wall_s)
+    elif address:
+        ray.init(address=address, log_to_driver=False, logging_level=logging.WARNING)
+        try:
             yield from _run(ray, payload, tasks, workers, episode_wall_s)
-        elif address:
-            ray.init(address=address, log_to_driver=False)
-            try:
-                yield from _run(ray, payload, tasks, workers, episode_wall_s)
-            finally:
-                ray.shutdown()
-        else:
-            with private_cluster(ray, workers):
-                yield from _run(ray, payload, tasks, workers, episode_wall_s)
+        finally:
+            ray.shutdown()
+    else:
+        with private_cluster(ray, workers):
+            yield from _run(ray, payload, tasks, workers, episode_wall_s)
 
 
 def _run(ray, payload: dict, tasks: list[tuple], workers: int, episode_wall_s: float):
+    with _signals_raise():  # installed after ray.init, which sets handlers of its own
+        yield from _run_tasks(ray, payload, tasks, workers, episode_wall_s)
+
+
+def _run_tasks(ray, payload: dict, tasks: list[tuple], workers: int, episode_wall_s: float):
     cpus = int(ray.cluster_resources().get("CPU", workers))
     remote = ray.remote(num_cpus=1, max_retries=0)(_ray_task)
     pref = ray.put(payload)
