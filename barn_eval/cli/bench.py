@@ -21,6 +21,8 @@ import time
 
 import numpy as np
 
+from barn_eval.cli._args import positive_int
+
 TARGET_STEP_US = 50.0  # issue 3: <= 50 us per step median on the 2-core machine
 
 
@@ -246,9 +248,9 @@ def add_commands(subparsers) -> None:
     s = sub.add_parser("sim", help="median time of one simulation step and of each part")
     s.add_argument("--json", action="store_true", help="print one JSON object")
     s.add_argument("--worlds", default="barn300", help="world set (name under worlds/ or a folder)")
-    s.add_argument("--n-worlds", type=int, default=10, help="how many worlds of the set (challenge ids first)")
-    s.add_argument("--poses", type=int, default=50, help="collision-free poses per world")
-    s.add_argument("--repeats", type=int, default=20, help="timed repeats per pose")
+    s.add_argument("--n-worlds", type=positive_int, default=10, help="how many worlds of the set (challenge ids first)")
+    s.add_argument("--poses", type=positive_int, default=50, help="collision-free poses per world")
+    s.add_argument("--repeats", type=positive_int, default=20, help="timed repeats per pose")
     s.set_defaults(func=_cmd_bench_sim)
     q = sub.add_parser("planners", help="time per act() of each planner (barn_eval.planner_bench)")
     q.add_argument("--json", action="store_true", help="print one JSON object")

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import json
 
+from barn_eval.cli._args import positive_int
+
 
 class UserError(ValueError):
     """Bad command-line input (one-line message)."""
@@ -35,7 +37,7 @@ def add_commands(subparsers) -> None:
     p.add_argument("--speed", action="append", default=None, metavar="M/S",
                    help="maximal speed(s) to train for (repeat or comma-separate; default 0.5,1.0: "
                         "one policy conditioned on the speed)")
-    p.add_argument("--steps", type=int, default=None, help="training transitions (default 200000)")
+    p.add_argument("--steps", type=positive_int, default=None, help="training transitions (default 200000)")
     p.add_argument("--out", default=None, help="output folder (default planners/drl_nsuo/weights)")
     p.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
     p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",

@@ -7,6 +7,7 @@ import sys
 import time
 from pathlib import Path
 
+from barn_eval.cli._args import positive_int
 from barn_eval.world import WorldError, parse_world_ref, resolve_world_set, write_world_set
 
 
@@ -31,7 +32,7 @@ def add_commands(subparsers) -> None:
     )
     g.add_argument(
         "--count",
-        type=int,
+        type=positive_int,
         default=None,
         help="number of worlds (default 300; world i uses parameter set (i // 25) mod 12)",
     )
