@@ -7,7 +7,6 @@ import sys
 import time
 from pathlib import Path
 
-from barn_eval.cli._args import positive_int
 from barn_eval.world import WorldError, parse_world_ref, resolve_world_set, write_world_set
 
 
@@ -32,7 +31,7 @@ def add_commands(subparsers) -> None:
     )
     g.add_argument(
         "--count",
-        type=positive_int,
+        type=int,
         default=None,
         help="number of worlds (default 300; world i uses parameter set (i // 25) mod 12)",
     )
