@@ -14,6 +14,7 @@ import threading
 import time
 
 HANG_FACTOR = 5.0  # wall-clock backstop = HANG_FACTOR x the CPU budget
+WARMUP_WALL_S = 120.0  # s, the least wall-clock backstop of a warm-up call (imports, JIT compilation)
 
 
 class BudgetExceeded(Exception):
@@ -36,10 +37,12 @@ def alarm_usable() -> bool:
 class CallGuard:
     """``with CallGuard(budget) as g: out, wall_s = g.call("act()", planner.act, obs)``."""
 
-    def __init__(self, budget_s: float, hang_factor: float = HANG_FACTOR):
+    def __init__(self, budget_s: float, hang_factor: float = HANG_FACTOR, *, warm_up: bool = False):
         self.budget = float(budget_s)
         self.wall_limit = self.budget * hang_factor
-        self.factor = hang_factor
+        if warm_up:  # first calls may import and compile: only a real hang is cut short
+            self.wall_limit = max(self.wall_limit, WARMUP_WALL_S)
+        self.factor = self.wall_limit / self.budget
         self.use_alarm = False
         self._old = None
 

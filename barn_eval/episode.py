@@ -268,8 +268,8 @@ def warm_up(planner: Planner, world: World, *, max_speed: float, seed: int = 0,
             options: EpisodeOptions | None = None, act: bool = True) -> None:
     """One untimed reset() and (with ``act``) act() on a blank observation (nothing in sight, at the
     start), so that first-call costs (imports, weights, JIT) stay out of the act() budget. Raises what
-    the planner raises (a WeightsError for unusable weights); a hang is still interrupted
-    (barn_eval.budget)."""
+    the planner raises (a WeightsError for unusable weights); a hang is still interrupted, after
+    barn_eval.budget.WARMUP_WALL_S at least."""
     opt = EpisodeOptions() if options is None else options
     goal = np.array(world.goal, dtype=np.float64)
     goal.setflags(write=False)
@@ -281,7 +281,7 @@ def warm_up(planner: Planner, world: World, *, max_speed: float, seed: int = 0,
     obs = Observation(ranges=np.full(len(angles), opt.lidar.range_max), angles=angles, pose=np.array([x, y, yaw]),
                       velocity=np.zeros(2), goal=goal, goal_robot=np.array([c * dx + s * dy, -s * dx + c * dy]),
                       time=0.0, tracks=() if getattr(planner, "wants_tracks", False) else None)
-    with CallGuard(opt.act_budget_s) as g:
+    with CallGuard(opt.act_budget_s, warm_up=True) as g:
         g.call("reset() (warm-up)", planner.reset, ctx, timed=False)
         if act:
             g.call("act() (warm-up)", planner.act, obs, timed=False)
