@@ -46,7 +46,7 @@ class BenchmarkConfig:
     lidar: str = "paper"  # LiDAR preset name (barn_eval.specs.LIDAR_PRESETS)
     clock_start: str = P.DEFAULT_CLOCK_START.value  # zero | moved (the challenge's rule)
     timeout_s: float = P.TIMEOUT_S  # s, episode time limit
-    act_budget_s: float = 2.0  # s, CPU-time budget of one planner call (constructor, reset(), act())
+    act_budget_s: float = 2.0  # s, CPU-time budget of one reset() / act() call (barn_eval.budget)
     planner_overrides: tuple[tuple[str, tuple[tuple[str, str], ...]], ...] = ()  # (planner, ((key, value), ...))
     trace_worlds: tuple[int, ...] = ()  # worlds whose trajectories are stored under DIR/traces
 

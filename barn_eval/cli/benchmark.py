@@ -54,7 +54,7 @@ def add_commands(sub) -> None:
                    help="when the episode clock starts: zero, or moved (the challenge's 0.1 m rule)")
     b.add_argument("--seed", type=nonnegative_int, default=0, help="base seed of the episode seeds (default: 0)")
     b.add_argument("--act-budget", type=positive_seconds, default=2.0,
-                   help="CPU-time budget of one planner call (constructor, reset(), act()), s; a call still "
+                   help="CPU-time budget of one planner reset() or act() call, s; any planner call still "
                    "running after 5x this wall time is interrupted (default: 2)")
     b.add_argument("--set", action="append", default=[], metavar="PLANNER.KEY=VALUE",
                    help="override a planner config field (repeatable), e.g. dwa.control_rate=10")
