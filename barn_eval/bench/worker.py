@@ -132,9 +132,9 @@ def _load_planner(st: _WorkerState, key: EpisodeKey, world):
             planner, files = load_planner(key.planner, dict(c["planner_overrides"].get(key.planner, {})),
                                           world=world, max_speed=key.speed,
                                           options=_episode_options(st.payload, False))
-            expected = st.payload.get("planner_files", {}).get(key.planner)
-            if expected is not None and files != expected:
-                changed = sorted(p for p in set(files) | set(expected) if files.get(p) != expected.get(p))
+            expected = st.payload.get("planner_files", {}).get(key.planner, {})
+            changed = sorted(p for p in set(files) & set(expected) if files[p] != expected[p])
+            if changed:
                 planner.close()
                 planner = (f"planner {key.planner!r} failed to load: {changed[0]} is not the file the run "
                            f"started with (its sha256 changed during the run)")
