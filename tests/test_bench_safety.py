@@ -301,3 +301,18 @@ def test_a_hang_in_the_warm_up_is_bounded_too(monkeypatch):
     with pytest.raises(budget.BudgetExceeded, match=r"reset\(\) \(warm-up\) did not return within 0\.5 s"):
         warm_up(Hang(), corridor_world(), max_speed=1.0, options=EpisodeOptions(act_budget_s=0.05))
     assert time.monotonic() - t0 < 2
+
+
+def test_a_file_changed_during_the_run_fails_the_planner_in_the_worker(tmp_path, tiny):
+    from barn_eval.bench.worker import run_one
+
+    weights = tmp_path / "w.bin"
+    weights.write_bytes(b"network two")
+    cfg = _cfg(tiny, planners=("fake_file",), planner_overrides=(("fake_file", (("file", str(weights)),)),))
+    base = {"config": cfg.to_dict(), "episode_fn": FAKE, "trace_worlds": [], "path_lengths": {},
+            "world_root": str(tiny.root), "runtime_planners": {"fake_file": "runner_fakes:FilePlanner"}}
+    key = ("fake_file", 0.5, "tiny", 0, 0)
+    bad = run_one(dict(base, id="same", planner_files={"fake_file": {str(weights.resolve()): "0" * 64}}), key)[1]
+    assert bad["status"] == "error" and f"{weights.resolve()} is not the file the run started with" in bad["error"]
+    other = run_one(dict(base, id="other", planner_files={"fake_file": {"/elsewhere/x.pt": "0" * 64}}), key)[1]
+    assert other["status"] != "error"
