@@ -264,8 +264,9 @@ def test_no_ray_process_outlives_a_killed_runner(tmp_path, tiny):
     assert _ray_processes(prefix), "no Ray process found while the run was going"
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
-    time.sleep(10)
-    left = _ray_processes(prefix)
+    deadline = time.monotonic() + 10
+    while (left := _ray_processes(prefix)) and time.monotonic() < deadline:
+        time.sleep(0.25)
     for pid in left:
         try:
             os.kill(pid, signal.SIGKILL)
@@ -284,3 +285,34 @@ def _ray_processes(prefix: bytes) -> list[int]:
             except OSError:
                 continue
     return out
+
+
+def test_a_hang_in_the_warm_up_is_bounded_too(monkeypatch):
+    from barn_eval import budget
+    from barn_eval.episode import EpisodeOptions, warm_up
+    from barn_eval.sim.testworlds import corridor_world
+
+    class Hang(fakes.GoodPlanner):
+        def reset(self, ctx):
+            time.sleep(30)
+
+    monkeypatch.setattr(budget, "WARMUP_WALL_S", 0.5)  # 120 s by default: imports and JIT may be slow
+    t0 = time.monotonic()
+    with pytest.raises(budget.BudgetExceeded, match=r"reset\(\) \(warm-up\) did not return within 0\.5 s"):
+        warm_up(Hang(), corridor_world(), max_speed=1.0, options=EpisodeOptions(act_budget_s=0.05))
+    assert time.monotonic() - t0 < 2
+
+
+def test_a_file_changed_during_the_run_fails_the_planner_in_the_worker(tmp_path, tiny):
+    from barn_eval.bench.worker import run_one
+
+    weights = tmp_path / "w.bin"
+    weights.write_bytes(b"network two")
+    cfg = _cfg(tiny, planners=("fake_file",), planner_overrides=(("fake_file", (("file", str(weights)),)),))
+    base = {"config": cfg.to_dict(), "episode_fn": FAKE, "trace_worlds": [], "path_lengths": {},
+            "world_root": str(tiny.root), "runtime_planners": {"fake_file": "runner_fakes:FilePlanner"}}
+    key = ("fake_file", 0.5, "tiny", 0, 0)
+    bad = run_one(dict(base, id="same", planner_files={"fake_file": {str(weights.resolve()): "0" * 64}}), key)[1]
+    assert bad["status"] == "error" and f"{weights.resolve()} is not the file the run started with" in bad["error"]
+    other = run_one(dict(base, id="other", planner_files={"fake_file": {"/elsewhere/x.pt": "0" * 64}}), key)[1]
+    assert other["status"] != "error"
