@@ -14,7 +14,7 @@ import threading
 import time
 
 HANG_FACTOR = 5.0  # wall-clock backstop = HANG_FACTOR x the CPU budget
-WARMUP_WALL_S = 120.0  # s, the least wall-clock backstop of a warm-up call (imports, JIT compilation)
+WARMUP_WALL_S = 60.0  # s, the least wall-clock backstop of a warm-up call (imports, JIT compilation)
 
 
 class BudgetExceeded(Exception):

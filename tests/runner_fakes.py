@@ -60,12 +60,14 @@ class NaNPlanner(GoodPlanner):
 
 
 class SleepyPlanner(GoodPlanner):
-    """Hangs in act() (interruptible: the episode loop's budget must catch it)."""
+    """Hangs in act() after its warm-up call (interruptible: the episode loop's budget must catch it)."""
 
     name = "fake_sleepy"
 
     def act(self, obs):
-        time.sleep(60)
+        self.calls = getattr(self, "calls", 0) + 1
+        if self.calls > 1:
+            time.sleep(60)
         return (0.0, 0.0)
 
 

@@ -296,7 +296,7 @@ def test_a_hang_in_the_warm_up_is_bounded_too(monkeypatch):
         def reset(self, ctx):
             time.sleep(30)
 
-    monkeypatch.setattr(budget, "WARMUP_WALL_S", 0.5)  # 120 s by default: imports and JIT may be slow
+    monkeypatch.setattr(budget, "WARMUP_WALL_S", 0.5)  # 60 s by default: imports and JIT may be slow
     t0 = time.monotonic()
     with pytest.raises(budget.BudgetExceeded, match=r"reset\(\) \(warm-up\) did not return within 0\.5 s"):
         warm_up(Hang(), corridor_world(), max_speed=1.0, options=EpisodeOptions(act_budget_s=0.05))
