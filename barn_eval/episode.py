@@ -20,6 +20,7 @@ time reaches timeout_s (the challenge would wait forever).
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -58,6 +59,20 @@ class EpisodeOptions:
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ValueError(f"EpisodeOptions.{name} must be a positive number of seconds, got {v!r}")
         object.__setattr__(self, "moving", tuple(self.moving))
+
+
+_RESET_BEFORE: weakref.WeakSet = weakref.WeakSet()  # planners whose first reset() (a first call) is done
+
+
+def _first_reset(planner) -> bool:
+    """True the first time ``planner`` is reset here: that call, like a warm-up, is not CPU-timed."""
+    try:
+        if planner in _RESET_BEFORE:
+            return False
+        _RESET_BEFORE.add(planner)
+    except TypeError:  # not weak-referenceable or unhashable: never CPU-timed, still bounded
+        pass
+    return True
 
 
 def _not_real(x) -> bool:
@@ -175,8 +190,9 @@ def run_episode(world: World, planner: Planner, *, max_speed: float, seed: int,
     # --- planner reset
     ctx = EpisodeContext(seed=seed, max_speed=max_speed, robot=opt.robot, lidar=lidar, goal=goal)
     try:
-        with CallGuard(opt.act_budget_s) as g:
-            g.call("reset()", planner.reset, ctx)
+        first = _first_reset(planner)
+        with CallGuard(opt.act_budget_s, warm_up=first) as g:
+            g.call("reset()", planner.reset, ctx, timed=not first)
     except BudgetExceeded as e:
         status, error = Status.ERROR, str(e)
         return finish()
@@ -281,6 +297,7 @@ def warm_up(planner: Planner, world: World, *, max_speed: float, seed: int = 0,
     obs = Observation(ranges=np.full(len(angles), opt.lidar.range_max), angles=angles, pose=np.array([x, y, yaw]),
                       velocity=np.zeros(2), goal=goal, goal_robot=np.array([c * dx + s * dy, -s * dx + c * dy]),
                       time=0.0, tracks=() if getattr(planner, "wants_tracks", False) else None)
+    _first_reset(planner)
     with CallGuard(opt.act_budget_s, warm_up=True) as g:
         g.call("reset() (warm-up)", planner.reset, ctx, timed=False)
         if act:

@@ -316,3 +316,21 @@ def test_a_file_changed_during_the_run_fails_the_planner_in_the_worker(tmp_path,
     assert bad["status"] == "error" and f"{weights.resolve()} is not the file the run started with" in bad["error"]
     other = run_one(dict(base, id="other", planner_files={"fake_file": {"/elsewhere/x.pt": "0" * 64}}), key)[1]
     assert other["status"] != "error"
+
+
+def test_reset_is_cpu_timed_after_the_planners_first_reset():
+    from barn_eval.episode import EpisodeOptions, run_episode
+    from barn_eval.sim.testworlds import corridor_world
+
+    class SlowReset(fakes.GoodPlanner):
+        def reset(self, ctx):
+            super().reset(ctx)
+            t0 = time.thread_time()
+            while time.thread_time() - t0 < 0.3:
+                pass
+
+    p, opt = SlowReset(), EpisodeOptions(act_budget_s=0.1)
+    first = run_episode(corridor_world(), p, max_speed=1.0, seed=0, options=opt)  # a first call: untimed
+    second = run_episode(corridor_world(), p, max_speed=1.0, seed=0, options=opt)
+    assert first.status.value == "success", first.error
+    assert second.status.value == "error" and "reset() used 0." in second.error and "budget of 0.1 s" in second.error
