@@ -116,6 +116,7 @@ def test_bad_config_files_and_run_json_are_one_line_errors(tmp_path, capsys):
     (out / "run.json").write_text('{"config": ')
     capsys.readouterr()
     assert "not a readable barn-eval run.json" in _err(capsys, [*bench, "--resume"])
+    assert f"{out / 'run.json'}: not a readable run.json" in _err(capsys, ["report", str(out), "--out", str(tmp_path / "r")])
 
 
 @pytest.mark.parametrize("option, value, message", [

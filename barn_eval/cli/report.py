@@ -16,9 +16,27 @@ def add_commands(sub) -> None:
     r.set_defaults(func=cmd_report)
 
 
+def _check_run_json(dirs) -> None:
+    """A run.json that is not JSON is named before the scorer reads it."""
+    import json
+    from pathlib import Path
+
+    from barn_eval.bench.config import BenchmarkError
+    from barn_eval.bench.files import RUN_JSON_NAME
+
+    for d in dirs:
+        p = Path(d) / RUN_JSON_NAME
+        if p.is_file():
+            try:
+                json.loads(p.read_text())
+            except ValueError as e:
+                raise BenchmarkError(f"{p}: not a readable run.json ({e})") from None
+
+
 def cmd_report(args) -> int:
     from barn_eval.report import write_report
 
+    _check_run_json(args.dirs)
     written = write_report(args.dirs, args.out, plots=not args.no_plots)
     for p in written:
         print(p)
