@@ -12,6 +12,7 @@ from __future__ import annotations
 import signal
 import threading
 import time
+import weakref
 
 HANG_FACTOR = 5.0  # wall-clock backstop = HANG_FACTOR x the CPU budget
 WARMUP_WALL_S = 60.0  # s, the least wall-clock backstop of a warm-up call (imports, JIT compilation)
@@ -90,3 +91,18 @@ def bounded_call(what: str, fn, *args, budget_s: float, timed: bool = True):
     """One guarded call outside an episode (a constructor, a warm-up): its result."""
     with CallGuard(budget_s) as g:
         return g.call(what, fn, *args, timed=timed)[0]
+
+
+_CALLED_BEFORE: weakref.WeakSet = weakref.WeakSet()  # objects whose first (warm-up) call is done
+
+
+def first_call(obj) -> bool:
+    """True the first time this is asked about ``obj`` (a planner): its first call, like a warm-up,
+    is not CPU-timed. Objects that cannot be weakly referenced always count as first (never timed)."""
+    try:
+        if obj in _CALLED_BEFORE:
+            return False
+        _CALLED_BEFORE.add(obj)
+    except TypeError:
+        pass
+    return True

@@ -20,14 +20,13 @@ time reaches timeout_s (the challenge would wait forever).
 from __future__ import annotations
 
 import math
-import weakref
 from dataclasses import dataclass
 
 import numpy as np
 
 from barn_eval import protocol as P
 from barn_eval.api import EpisodeContext, Observation, Planner
-from barn_eval.budget import BudgetExceeded, CallGuard
+from barn_eval.budget import BudgetExceeded, CallGuard, first_call
 from barn_eval.change_rate import change_rate_from_sums, scan_sum
 from barn_eval.protocol import ClockStart, Status
 from barn_eval.records import EpisodeResult, Trajectory
@@ -59,20 +58,6 @@ class EpisodeOptions:
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ValueError(f"EpisodeOptions.{name} must be a positive number of seconds, got {v!r}")
         object.__setattr__(self, "moving", tuple(self.moving))
-
-
-_RESET_BEFORE: weakref.WeakSet = weakref.WeakSet()  # planners whose first reset() (a first call) is done
-
-
-def _first_reset(planner) -> bool:
-    """True the first time ``planner`` is reset here: that call, like a warm-up, is not CPU-timed."""
-    try:
-        if planner in _RESET_BEFORE:
-            return False
-        _RESET_BEFORE.add(planner)
-    except TypeError:  # not weak-referenceable or unhashable: never CPU-timed, still bounded
-        pass
-    return True
 
 
 def _not_real(x) -> bool:
@@ -190,7 +175,7 @@ def run_episode(world: World, planner: Planner, *, max_speed: float, seed: int,
     # --- planner reset
     ctx = EpisodeContext(seed=seed, max_speed=max_speed, robot=opt.robot, lidar=lidar, goal=goal)
     try:
-        first = _first_reset(planner)
+        first = first_call(planner)  # a planner's first reset() is not CPU-timed (a warm-up)
         with CallGuard(opt.act_budget_s, warm_up=first) as g:
             g.call("reset()", planner.reset, ctx, timed=not first)
     except BudgetExceeded as e:
@@ -279,26 +264,3 @@ def run_episode(world: World, planner: Planner, *, max_speed: float, seed: int,
             rec_moving.append(sim.moving_states())
     return finish()
 
-
-def warm_up(planner: Planner, world: World, *, max_speed: float, seed: int = 0,
-            options: EpisodeOptions | None = None, act: bool = True) -> None:
-    """One untimed reset() and (with ``act``) act() on a blank observation (nothing in sight, at the
-    start), so that first-call costs (imports, weights, JIT) stay out of the act() budget. Raises what
-    the planner raises (a WeightsError for unusable weights); a hang is still interrupted, after
-    barn_eval.budget.WARMUP_WALL_S at least."""
-    opt = EpisodeOptions() if options is None else options
-    goal = np.array(world.goal, dtype=np.float64)
-    goal.setflags(write=False)
-    ctx = EpisodeContext(seed=int(seed), max_speed=float(max_speed), robot=opt.robot, lidar=opt.lidar, goal=goal)
-    x, y, yaw = (float(v) for v in world.start)
-    c, s = math.cos(yaw), math.sin(yaw)
-    dx, dy = goal[0] - x, goal[1] - y
-    angles = opt.lidar.angles
-    obs = Observation(ranges=np.full(len(angles), opt.lidar.range_max), angles=angles, pose=np.array([x, y, yaw]),
-                      velocity=np.zeros(2), goal=goal, goal_robot=np.array([c * dx + s * dy, -s * dx + c * dy]),
-                      time=0.0, tracks=() if getattr(planner, "wants_tracks", False) else None)
-    _first_reset(planner)
-    with CallGuard(opt.act_budget_s, warm_up=True) as g:
-        g.call("reset() (warm-up)", planner.reset, ctx, timed=False)
-        if act:
-            g.call("act() (warm-up)", planner.act, obs, timed=False)

@@ -161,7 +161,8 @@ def test_warm_up_is_untimed_and_unusable_weights_fail_at_load(tmp_path):
                     pass
             return (0.5, 0.0)
 
-    from barn_eval.episode import run_episode, warm_up
+    from barn_eval.episode import run_episode
+    from barn_eval.warmup import warm_up
 
     p = SlowFirst()
     warm_up(p, corridor_world(), max_speed=1.0, options=EpisodeOptions(act_budget_s=0.1))
@@ -289,8 +290,9 @@ def _ray_processes(prefix: bytes) -> list[int]:
 
 def test_a_hang_in_the_warm_up_is_bounded_too(monkeypatch):
     from barn_eval import budget
-    from barn_eval.episode import EpisodeOptions, warm_up
+    from barn_eval.episode import EpisodeOptions
     from barn_eval.sim.testworlds import corridor_world
+    from barn_eval.warmup import warm_up
 
     class Hang(fakes.GoodPlanner):
         def reset(self, ctx):

@@ -57,13 +57,13 @@ def display_path(path: str) -> str:
 def load_planner(name: str, overrides: dict, *, world, max_speed: float, options,
                  act: bool = True) -> tuple[object, dict]:
     """(planner, {file: sha256}): constructed (a hang bounded by the per-call budget's wall-clock
-    limit) and warmed up (barn_eval.episode.warm_up; without ``act`` only its reset(), which loads the
+    limit) and warmed up (barn_eval.warmup.warm_up; without ``act`` only its reset(), which loads the
     weights: what the runner's own process does, so that a planner crashing its process in act()
     cannot take the runner down). Raises what construction raises, BudgetExceeded for a hang,
     WeightsError for unusable weights; other warm-up failures are left to the episode."""
     from barn_eval import registry
     from barn_eval.budget import BudgetExceeded, bounded_call
-    from barn_eval.episode import warm_up
+    from barn_eval.warmup import warm_up
     from barn_eval.weights import WeightsError, tracking_loads
 
     with tracking_loads() as files:
