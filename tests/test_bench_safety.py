@@ -161,7 +161,8 @@ def test_warm_up_is_untimed_and_unusable_weights_fail_at_load(tmp_path):
                     pass
             return (0.5, 0.0)
 
-    from barn_eval.episode import run_episode, warm_up
+    from barn_eval.episode import run_episode
+    from barn_eval.warmup import warm_up
 
     p = SlowFirst()
     warm_up(p, corridor_world(), max_speed=1.0, options=EpisodeOptions(act_budget_s=0.1))
@@ -289,14 +290,15 @@ def _ray_processes(prefix: bytes) -> list[int]:
 
 def test_a_hang_in_the_warm_up_is_bounded_too(monkeypatch):
     from barn_eval import budget
-    from barn_eval.episode import EpisodeOptions, warm_up
+    from barn_eval.episode import EpisodeOptions
     from barn_eval.sim.testworlds import corridor_world
+    from barn_eval.warmup import warm_up
 
     class Hang(fakes.GoodPlanner):
         def reset(self, ctx):
             time.sleep(30)
 
-    monkeypatch.setattr(budget, "WARMUP_WALL_S", 0.5)  # 120 s by default: imports and JIT may be slow
+    monkeypatch.setattr(budget, "WARMUP_WALL_S", 0.5)  # 60 s by default: imports and JIT may be slow
     t0 = time.monotonic()
     with pytest.raises(budget.BudgetExceeded, match=r"reset\(\) \(warm-up\) did not return within 0\.5 s"):
         warm_up(Hang(), corridor_world(), max_speed=1.0, options=EpisodeOptions(act_budget_s=0.05))
@@ -316,3 +318,21 @@ def test_a_file_changed_during_the_run_fails_the_planner_in_the_worker(tmp_path,
     assert bad["status"] == "error" and f"{weights.resolve()} is not the file the run started with" in bad["error"]
     other = run_one(dict(base, id="other", planner_files={"fake_file": {"/elsewhere/x.pt": "0" * 64}}), key)[1]
     assert other["status"] != "error"
+
+
+def test_reset_is_cpu_timed_after_the_planners_first_reset():
+    from barn_eval.episode import EpisodeOptions, run_episode
+    from barn_eval.sim.testworlds import corridor_world
+
+    class SlowReset(fakes.GoodPlanner):
+        def reset(self, ctx):
+            super().reset(ctx)
+            t0 = time.thread_time()
+            while time.thread_time() - t0 < 0.3:
+                pass
+
+    p, opt = SlowReset(), EpisodeOptions(act_budget_s=0.1)
+    first = run_episode(corridor_world(), p, max_speed=1.0, seed=0, options=opt)  # a first call: untimed
+    second = run_episode(corridor_world(), p, max_speed=1.0, seed=0, options=opt)
+    assert first.status.value == "success", first.error
+    assert second.status.value == "error" and "reset() used 0." in second.error and "budget of 0.1 s" in second.error
