@@ -37,19 +37,15 @@ def _check_run_json(dirs) -> None:
 
 
 def cmd_report(args) -> int:
+    _check_run_json(args.dirs)
     if args.compare_profiles:
         from barn_eval.profile_table import write_profiles
 
-<<<<<<< HEAD
         written = write_profiles(args.dirs, args.out)
     else:
         from barn_eval.report import write_report
 
         written = write_report(args.dirs, args.out, plots=not args.no_plots)
-=======
-    _check_run_json(args.dirs)
-    written = write_report(args.dirs, args.out, plots=not args.no_plots)
->>>>>>> issue10
     for p in written:
         print(p)
     return 0
