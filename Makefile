@@ -74,13 +74,13 @@ results: $(STAMP)
 	$(BIN)/barn-eval report results/gazebo/paper --out results/gazebo
 	$(BIN)/barn-eval report --compare-profiles results/paper results/gazebo/paper --out results
 
-# The gazebo profile's fitted values (lag, slip, latency, jitter) against the challenge's Gazebo DWA
-# log (../shared/gazebo_dwa_calibration): about an hour on 2 cores. Writes results/calibration/.
+# The gazebo profile's fitted values (lag, slip, latency) against the challenge's Gazebo DWA log
+# (../shared/gazebo_dwa_calibration); about 45 min on 2 cores. Writes results/calibration/. The lag
+# (0.15 s) was chosen by a first pass over lag_s=0.05,0.15,0.3 (results/calibration/first_pass.log).
 CALIB_DATA ?= ../shared/gazebo_dwa_calibration
 calibrate: $(STAMP)
 	$(BIN)/python scripts/calibrate.py --data $(CALIB_DATA) --out results/calibration --force \
-	  --param lag_s=0.15,0.3 --param wheel_slip=0,0.1,0.2 --param turn_slip=0,0.15,0.3 \
-	  --param plan_latency_s=0,0.05,0.1 --param period_jitter_s=0,0.01
+	  --fixed lag_s=0.15 --param wheel_slip=0,0.04 --param turn_slip=0,0.2 --param plan_latency_s=0,0.08
 
 train: $(STAMP)
 	$(BIN)/barn-eval train drl_nsuo
