@@ -70,9 +70,9 @@ benchmark: $(STAMP)
 	$(MAKE) results
 
 results: $(STAMP)
-	$(BIN)/barn-eval report results/paper --out results
-	$(BIN)/barn-eval report results/gazebo/paper --out results/gazebo
-	$(BIN)/barn-eval report --compare-profiles results/paper results/gazebo/paper --out results
+	$(BIN)/barn-eval report results/paper --out results --force
+	$(BIN)/barn-eval report results/gazebo/paper --out results/gazebo --force
+	$(BIN)/barn-eval report --compare-profiles results/paper results/gazebo/paper --out results --force
 
 # The gazebo profile's fitted values (lag, slip, latency, jitter) against the challenge's Gazebo DWA
 # log (../shared/gazebo_dwa_calibration): about an hour on 2 cores. Writes results/calibration/.
@@ -83,10 +83,10 @@ calibrate: $(STAMP)
 	  --param plan_latency_s=0,0.05,0.1 --param period_jitter_s=0,0.01
 
 train: $(STAMP)
-	$(BIN)/barn-eval train drl_nsuo
-	$(BIN)/barn-eval train ipaprec
-	$(BIN)/barn-eval train e2e
-	$(BIN)/barn-eval train drl_vo
+	$(BIN)/barn-eval train drl_nsuo --force
+	$(BIN)/barn-eval train ipaprec --force
+	$(BIN)/barn-eval train e2e --force
+	$(BIN)/barn-eval train drl_vo --force
 
 clean-venv:
 	rm -rf $(VENV)

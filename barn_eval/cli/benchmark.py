@@ -120,5 +120,5 @@ def cmd_benchmark(args) -> int:
     counts = ", ".join(f"{k} {v}" for k, v in s.status_counts.items())
     print(f"benchmark: {s.total} episodes in {s.out} ({s.ran} run now, {s.resumed_from} already there) "
           f"in {s.wall_s:.1f} s, {rate:.2f} episodes/s; {counts}")
-    print(f"next: barn-eval report {s.out} --out results")
+    print(f"next: barn-eval report {s.out} --out {s.out / 'report'}")
     return 0

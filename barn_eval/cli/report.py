@@ -11,7 +11,11 @@ def add_commands(sub) -> None:
         "planner's) and write table.md, table.tex, table.csv, per-world and paired breakdowns and plots.",
     )
     r.add_argument("dirs", nargs="+", metavar="DIR", help="benchmark folders (from barn-eval benchmark --out)")
-    r.add_argument("--out", default="results", help="output folder (default: results)")
+    r.add_argument("--out", default="results",
+                   help="output folder (default: results); one that already holds a report (table.md, or "
+                   "profiles.md with --compare-profiles) is refused unless --force, so the committed "
+                   "results/ are only rewritten on purpose (make results)")
+    r.add_argument("--force", action="store_true", help="replace the report already in --out")
     r.add_argument("--no-plots", action="store_true", help="tables only")
     r.add_argument("--compare-profiles", action="store_true",
                    help="the DIRs are one benchmark under different simulator profiles (e.g. ideal and "
@@ -36,8 +40,32 @@ def _check_run_json(dirs) -> None:
                 raise BenchmarkError(f"{p}: not a readable run.json ({e})") from None
 
 
+def check_out(out, marker: str, force: bool) -> None:
+    """One output-exists rule: a folder that already holds a report (``marker``) needs --force."""
+    from pathlib import Path
+
+    from barn_eval.bench.config import BenchmarkError
+
+    p = Path(out) / marker
+    if p.exists() and not force:
+        where = " (the repository's committed results)" if _is_repo_results(out) else ""
+        raise BenchmarkError(f"{out} already holds a report ({p}){where}; pass --force to replace it "
+                             f"or choose another --out, e.g. DIR/report")
+
+
+def _is_repo_results(out) -> bool:
+    from pathlib import Path
+
+    repo_results = Path(__file__).resolve().parents[2] / "results"
+    try:
+        return Path(out).resolve().is_relative_to(repo_results)
+    except OSError:
+        return False
+
+
 def cmd_report(args) -> int:
     _check_run_json(args.dirs)
+    check_out(args.out, "profiles.md" if args.compare_profiles else "table.md", args.force)
     if args.compare_profiles:
         from barn_eval.profile_table import write_profiles
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import math
 import sys
+from pathlib import Path
 
 from barn_eval import registry
 from barn_eval.cli._args import add_profile_args, profile_sets
@@ -104,6 +105,8 @@ def cmd_run(args) -> int:
     seed = 0 if args.seed is None else args.seed
     profile = make_profile(args.profile, profile_sets(args.profile_set))
     lidar = lidar_preset(args.lidar) if args.lidar else None
+    if args.png and not args.force and Path(args.png).exists():  # before the episode: nothing is run
+        raise UserError(f"{args.png}: file exists; use --force to overwrite or choose another --png")
     overrides = planner_overrides(args.planner, args.planner_config, args.set)
     registry.get(args.planner)  # KeyError listing the valid names, before anything is constructed
     world = load_one_world(args.world)
@@ -151,7 +154,9 @@ def add_commands(subparsers) -> None:
     r.add_argument("--world", required=True, help="one world as SET:ID, e.g. barn300:17 or barn_real_sample:1")
     r.add_argument("--speed", required=True, help="maximal linear speed of the run, m/s (0.5 or 1.0 in the paper)")
     r.add_argument("--seed", type=int, default=None, help="episode seed (default 0)")
-    r.add_argument("--png", default=None, help="draw the trajectory on the map into this PNG file")
+    r.add_argument("--png", default=None, help="draw the trajectory on the map into this PNG file (an "
+                   "existing file is refused unless --force)")
+    r.add_argument("--force", action="store_true", help="overwrite the --png file if it exists")
     r.add_argument("--planner-config", default=None, help="TOML file of planner config fields")
     r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override one config field")
     add_profile_args(r)

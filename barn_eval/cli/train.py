@@ -27,7 +27,7 @@ def add_commands(subparsers) -> None:
     p = subparsers.add_parser(
         "train", help="train a learned planner (drl_nsuo, ipaprec, e2e, drl_vo) and write its weights",
         description="Train DRL-NSUO or its distance-only ablation IPAPRec with SAC. The defaults "
-                    "reproduce the shipped weights: 200,000 steps, one policy conditioned on the "
+                    "reproduce the shipped weights: 200,000 steps (e2e 70,000, drl_vo 100,352), one policy conditioned on the "
                     "maximal speed (0.5 and 1.0 m/s), half the episodes in the paper's 10 x 10 m "
                     "room and half in worlds/train. 'e2e' (TD3) and 'drl_vo' (PPO) run their own "
                     "trainers (TD3 and PPO on worlds/train); --steps, --seed and --out are passed "
@@ -37,9 +37,16 @@ def add_commands(subparsers) -> None:
     p.add_argument("--speed", action="append", default=None, metavar="M/S",
                    help="maximal speed(s) to train for (repeat or comma-separate; default 0.5,1.0: "
                         "one policy conditioned on the speed)")
-    p.add_argument("--steps", type=positive_int, default=None, help="training transitions (default 200000)")
-    p.add_argument("--out", default=None, help="output folder (default planners/drl_nsuo/weights)")
-    p.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
+    p.add_argument("--steps", type=positive_int, default=None,
+                   help="training transitions (default: each agent's own, those of its shipped weights: "
+                        "drl_nsuo and ipaprec 200,000, e2e 70,000, drl_vo 100,352)")
+    p.add_argument("--out", default=None,
+                   help="output folder (default: the agent's shipped weights folder: planners/drl_nsuo/weights "
+                        "for drl_nsuo and ipaprec, planners/e2e/weights, planners/drl_vo/weights); a folder "
+                        "that already holds AGENT.pt is refused unless --force")
+    p.add_argument("--force", action="store_true",
+                   help="replace the weights in --out (e.g. retrain the shipped ones)")
+    p.add_argument("--seed", type=int, default=0, help="training seed (default: 0)")
     p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                    help="override any config field, e.g. env.barn_fraction=0.3, sac.batch_size=128, "
                         "reward.k1=2.0, curriculum.c_max=3.0, hidden=256")
@@ -117,6 +124,24 @@ def build_config(agent: str, *, speeds=None, steps=None, seed=0, sets=()):
     return cfg
 
 
+def default_out(agent: str):
+    """The folder of the agent's shipped weights (its trainer's default --out)."""
+    import importlib
+
+    module = FORWARDED.get(agent, "planners.drl_nsuo.train")
+    return importlib.import_module(module).DEFAULT_OUT
+
+
+def check_out(agent: str, out, force: bool) -> None:
+    """One output-exists rule: weights already in ``out`` (the shipped ones by default) need --force."""
+    from pathlib import Path
+
+    target = Path(out if out is not None else default_out(agent)) / f"{agent}.pt"
+    if target.exists() and not force:
+        shipped = " (the shipped weights)" if out is None else ""
+        raise UserError(f"{target} exists{shipped}; pass --force to replace it, or --out DIR to train elsewhere")
+
+
 def _forward(args) -> int:
     """Train e2e / drl_vo with their own trainer's main(argv)."""
     import importlib
@@ -125,11 +150,14 @@ def _forward(args) -> int:
         if given:
             raise UserError(f"{flag} is for drl_nsuo and ipaprec; the {args.agent} trainer's options are in "
                             f"'python -m {FORWARDED[args.agent]} --help'")
+    check_out(args.agent, args.out, args.force)
     argv = ["--seed", str(args.seed)]
     if args.steps is not None:
         argv += ["--steps", str(args.steps)]
     if args.out is not None:
         argv += ["--out", args.out]
+    if args.force:
+        argv += ["--force"]
     return int(importlib.import_module(FORWARDED[args.agent]).main(argv) or 0)
 
 
@@ -138,6 +166,7 @@ def _cmd_train(args) -> int:
         return _forward(args)
     cfg = build_config(args.agent, speeds=args.speed, steps=args.steps, seed=args.seed,
                        sets=args.set)
+    check_out(args.agent, args.out, args.force)
     from planners.drl_nsuo.train import DEFAULT_OUT, train
 
     out = args.out or str(DEFAULT_OUT)

@@ -58,7 +58,7 @@ def add_commands(subparsers) -> None:
         description="Export worlds of a set. REF is SET, SET:ID or SET:A-B,C (SET = a folder or a "
         "set name under worlds/). Writes world_N.world (+ path_files/path_N.npy) or world_N.stl/.glb.",
     )
-    e.add_argument("ref", help="world reference, e.g. barn300:17")
+    _add_ref(e, "world reference, e.g. barn300:17")
     e.add_argument("--out", required=True, help="output folder")
     e.add_argument(
         "--format", choices=("world", "stl", "glb"), default="world", help="output format"
@@ -71,8 +71,9 @@ def add_commands(subparsers) -> None:
         help="draw a world with its path, start and goal to PNG",
         description="Draw worlds to PNG files (obstacles, reference path, start, goal).",
     )
-    s.add_argument("ref", help="world reference, e.g. barn300:17 or barn300:0-5")
+    _add_ref(s, "world reference, e.g. barn300:17 or barn300:0-5")
     s.add_argument("--out", required=True, help="PNG file (one world) or folder (several)")
+    s.add_argument("--force", action="store_true", help="overwrite existing PNG files")
     s.set_defaults(func=_cmd_show)
 
     t = sub.add_parser(
@@ -90,6 +91,22 @@ def add_commands(subparsers) -> None:
     from barn_eval import compare
 
     compare.add_command(sub)
+
+
+def _add_ref(parser, help_: str) -> None:
+    """The world reference, positional (REF) or as --world REF, as `barn-eval run --world` takes it."""
+    parser.add_argument("ref", nargs="?", default=None, metavar="REF", help=help_ + " (or --world REF)")
+    parser.add_argument("--world", default=None, metavar="REF", help="the same reference as an option, "
+                        "e.g. --world barn300:17 (as in 'barn-eval run')")
+
+
+def _ref(args) -> str:
+    if args.ref and args.world and args.ref != args.world:
+        raise WorldError(f"two world references ({args.ref!r} and --world {args.world!r}); give one")
+    ref = args.ref or args.world
+    if not ref:
+        raise WorldError(f"worlds {args.worlds_command}: name the world(s), as REF or --world REF (e.g. barn300:17)")
+    return ref
 
 
 # ----------------------------------------------------------------------------
@@ -166,7 +183,7 @@ def _load_ref(ref: str):
 def _cmd_export(args) -> int:
     from barn_eval import barn_io
 
-    ws, ids = _load_ref(args.ref)
+    ws, ids = _load_ref(_ref(args))
     out = Path(args.out)
     if not args.force:  # check every target first: nothing is written if one exists
         for i in ids:
@@ -195,7 +212,7 @@ def _cmd_export(args) -> int:
 def _cmd_show(args) -> int:
     from barn_eval import render
 
-    ws, ids = _load_ref(args.ref)
+    ws, ids = _load_ref(_ref(args))
     out = Path(args.out)
     if len(ids) == 1 and out.suffix.lower() == ".png":
         files = [out]
@@ -203,6 +220,10 @@ def _cmd_show(args) -> int:
         if out.suffix.lower() == ".png":
             raise WorldError(f"{out}: {len(ids)} worlds need an output folder, not a .png file")
         files = [out / f"{ws.name}_{i:03d}.png" for i in ids]
+    if not args.force:  # check every target first: nothing is written if one exists
+        for f in files:
+            if f.exists():
+                raise WorldError(f"{f}: file exists; use --force to overwrite or choose another --out")
     for i, f in zip(ids, files):
         render.save_world_png(ws.load(i), f)
     print(f"wrote {len(files)} PNG file(s): {files[0]}" + (" ..." if len(files) > 1 else ""))

@@ -466,7 +466,10 @@ def main(argv=None) -> int:
     p.add_argument("--steps", type=int, default=None)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default=str(DEFAULT_OUT))
+    p.add_argument("--force", action="store_true", help="replace AGENT.pt if --out holds one (default: refused)")
     a = p.parse_args(argv)
+    if (Path(a.out) / f"{a.agent}.pt").exists() and not a.force:
+        p.error(f"{Path(a.out) / (a.agent + '.pt')} exists; pass --force to replace it or choose another --out")
     cfg = agent_config(a.agent, seed=a.seed)
     if a.steps:
         cfg = replace(cfg, sac=replace(cfg.sac, total_steps=a.steps))

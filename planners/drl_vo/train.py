@@ -282,9 +282,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default=str(DEFAULT_OUT), help="folder for drl_vo.pt, drl_vo_train.csv/png")
     ap.add_argument("--heading-positive", action="store_true",
                     help="DRL-VO's unclipped heading term (default: clipped at 0, see planners.drl_vo.rewards)")
+    ap.add_argument("--force", action="store_true", help="replace drl_vo.pt if --out holds one (default: refused)")
     a = ap.parse_args(argv)
     if a.seed < 0:
         ap.error("--seed must be >= 0")
+    if (Path(a.out) / "drl_vo.pt").exists() and not a.force:
+        ap.error(f"{Path(a.out) / 'drl_vo.pt'} exists; pass --force to replace it or choose another --out")
     cfg = TrainConfig(ppo=PPOConfig(total_steps=a.steps, n_envs=a.n_envs),
                       worlds=WorldsConfig(world_set=a.world_set), seed=a.seed,
                       reward=RewardConfig(heading_penalty_only=not a.heading_positive))

@@ -331,9 +331,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--n-envs", type=int, default=d.n_envs, help="robots stepped together")
     p.add_argument("--world-set", default="train", help="training world set (never a test set: barn_real, barn300)")
     p.add_argument("--out", default=str(DEFAULT_OUT), help="folder for e2e.pt, e2e_train.csv, e2e_train.png")
+    p.add_argument("--force", action="store_true", help="replace e2e.pt if --out holds one (default: refused)")
     a = p.parse_args(argv)
     if a.seed < 0:
         p.error("--seed must be >= 0")
+    if (Path(a.out) / "e2e.pt").exists() and not a.force:
+        p.error(f"{Path(a.out) / 'e2e.pt'} exists; pass --force to replace it or choose another --out")
     cfg = TrainConfig(td3=TD3Config(total_steps=a.steps, n_envs=a.n_envs),
                       worlds=WorldsConfig(world_set=a.world_set), seed=a.seed)
     train(cfg, Path(a.out), log=lambda s: print(s, flush=True))
