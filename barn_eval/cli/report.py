@@ -12,9 +12,9 @@ def add_commands(sub) -> None:
     )
     r.add_argument("dirs", nargs="+", metavar="DIR", help="benchmark folders (from barn-eval benchmark --out)")
     r.add_argument("--out", default="results",
-                   help="output folder (default: results); one that already holds a report (table.md, or "
-                   "profiles.md with --compare-profiles) is refused unless --force, so the committed "
-                   "results/ are only rewritten on purpose (make results)")
+                   help="output folder (default: results); a folder that already holds a report (table.md, "
+                   "or profiles.md with --compare-profiles) and any folder in the repository's results/ "
+                   "(the committed runs' reports) are refused unless --force: make results passes it")
     r.add_argument("--force", action="store_true", help="replace the report already in --out")
     r.add_argument("--no-plots", action="store_true", help="tables only")
     r.add_argument("--compare-profiles", action="store_true",
@@ -41,26 +41,39 @@ def _check_run_json(dirs) -> None:
 
 
 def check_out(out, marker: str, force: bool) -> None:
-    """One output-exists rule: a folder that already holds a report (``marker``) needs --force."""
+    """One output-exists rule: a folder that already holds a report (``marker``) needs --force, and so
+    does any folder in the repository's results/ (the committed runs' reports: ``make results``)."""
     from pathlib import Path
 
     from barn_eval.bench.config import BenchmarkError
 
+    if force:
+        return
     p = Path(out) / marker
-    if p.exists() and not force:
-        where = " (the repository's committed results)" if _is_repo_results(out) else ""
-        raise BenchmarkError(f"{out} already holds a report ({p}){where}; pass --force to replace it "
+    if _in_repo_results(out):
+        raise BenchmarkError(f"{out} is in the repository's results folder ({REPO_RESULTS}), which holds the "
+                             f"committed runs' reports (make results); pass --force to write there, or "
+                             f"report into your own folder, e.g. --out DIR/report")
+    if p.exists():
+        raise BenchmarkError(f"{out} already holds a report ({p}); pass --force to replace it "
                              f"or choose another --out, e.g. DIR/report")
 
 
-def _is_repo_results(out) -> bool:
+def _repo_results():
+    """The repository's results/ folder (resolved), or None when barn_eval is not run from a clone."""
     from pathlib import Path
 
-    repo_results = Path(__file__).resolve().parents[2] / "results"
-    try:
-        return Path(out).resolve().is_relative_to(repo_results)
-    except OSError:
-        return False
+    root = Path(__file__).resolve().parents[2]
+    return root / "results" if (root / "pyproject.toml").is_file() else None
+
+
+REPO_RESULTS = _repo_results()
+
+
+def _in_repo_results(out) -> bool:
+    from pathlib import Path
+
+    return REPO_RESULTS is not None and Path(out).resolve().is_relative_to(REPO_RESULTS)
 
 
 def cmd_report(args) -> int:
