@@ -57,8 +57,8 @@ class _Timed:
 def add_arguments(parser) -> None:
     parser.add_argument("--worlds", default=DEFAULT_WORLDS, help="worlds as SET:ID,ID (default %(default)s)")
     parser.add_argument("--planners", default=None, help="comma-separated planner names (default: all)")
-    parser.add_argument("--speed", type=float, default=0.5, help="maximal speed of the runs, m/s")
-    parser.add_argument("--max-time", type=float, default=30.0, help="s of simulated time per episode at most")
+    parser.add_argument("--speed", type=float, default=0.5, help="maximal speed of the runs, m/s (default: 0.5)")
+    parser.add_argument("--max-time", type=float, default=30.0, help="s of simulated time per episode at most (default: 30)")
 
 
 def bench(names: list[str], world_ref: str, speed: float, max_time: float) -> list[dict]:

@@ -127,14 +127,14 @@ def test_smoke_training_improves_return():
 
 
 def test_missing_and_corrupt_weights_are_clear_errors(tmp_path):
-    with pytest.raises(WeightsError, match=r"nope\.pt.*python -m planners.drl_vo.train"):
+    with pytest.raises(WeightsError, match=r"nope\.pt.*barn-eval train drl_vo"):
         DRLVOPlanner(DRLVOConfig(weights=str(tmp_path / "nope.pt")))
     bad = tmp_path / "bad.pt"
     bad.write_bytes(b"\x00garbage")
     p = DRLVOPlanner(DRLVOConfig(weights=str(bad)))
     ctx = EpisodeContext(seed=0, max_speed=0.5, robot=RobotSpec(), lidar=lidar_preset("paper"),
                          goal=np.array([0.0, 3.0]))
-    with pytest.raises(WeightsError, match=r"bad\.pt: not a readable weights file.*planners.drl_vo.train"):
+    with pytest.raises(WeightsError, match=r"bad\.pt: not a readable weights file.*barn-eval train drl_vo"):
         p.reset(ctx)
 
 

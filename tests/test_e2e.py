@@ -82,14 +82,14 @@ def test_smoke_training_improves_return():
 
 
 def test_missing_and_corrupt_weights_are_clear_errors(tmp_path):
-    with pytest.raises(WeightsError, match=r"nope\.pt.*python -m planners.e2e.train"):
+    with pytest.raises(WeightsError, match=r"nope\.pt.*barn-eval train e2e"):
         E2EPlanner(E2EConfig(weights=str(tmp_path / "nope.pt")))
     bad = tmp_path / "bad.pt"
     bad.write_bytes(b"not a torch file")
     p = E2EPlanner(E2EConfig(weights=str(bad)))
     ctx = EpisodeContext(seed=0, max_speed=0.5, robot=RobotSpec(), lidar=lidar_preset("paper"),
                          goal=np.array([0.0, 3.0]))
-    with pytest.raises(WeightsError, match=r"bad\.pt: not a readable weights file.*python -m planners.e2e.train"):
+    with pytest.raises(WeightsError, match=r"bad\.pt: not a readable weights file.*barn-eval train e2e"):
         p.reset(ctx)
 
 

@@ -34,7 +34,7 @@ def test_run_prints_the_verdict_and_draws_the_png(tmp_path, capsys):
                      "--seed", "0", "--png", str(png)])
     assert code == 0
     out = capsys.readouterr().out
-    assert out.startswith("barn_real_sample/1  dwa @ 0.5 m/s (seed 0, lidar paper): SUCCESS after ")
+    assert out.startswith("barn_real_sample/1  dwa @ 0.5 m/s (seed 0, profile ideal, lidar paper): SUCCESS after ")
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
 
 

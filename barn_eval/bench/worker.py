@@ -23,20 +23,26 @@ from barn_eval.bench.files import COLUMNS, fmt_value, one_line
 from barn_eval.world import WorldSet
 
 
+def score_fields(status: str, time_s: float, ref_path_m: float, speed: float) -> dict[str, float]:
+    """ref_path_m, ot_s, score and score_challenge of one episode, as episodes.csv (and run --json) hold them."""
+    from barn_eval.scoring import episode_scores
+
+    score, score_ch = episode_scores(P.Status(status).value, time_s, ref_path_m, speed)
+    return {"ref_path_m": float(ref_path_m),
+            "ot_s": P.optimal_time(ref_path_m, speed) if ref_path_m > 0 else float("nan"),
+            "score": score, "score_challenge": score_ch}
+
+
 def make_row(key: EpisodeKey, seed: int, ref_path_m: float, *, status: str, time_s: float,
              distance_m: float, min_clearance_m: float, mean_change_rate: float,
              planner_ms_mean: float, error: str = "") -> dict[str, str]:
     """One episodes.csv row (all cells as text) with both scores."""
-    from barn_eval.scoring import episode_scores
-
     status = P.Status(status).value
-    score, score_ch = episode_scores(status, time_s, ref_path_m, key.speed)
     values = {
         "planner": key.planner, "speed": float(key.speed), "world_set": key.world_set,
         "world": int(key.world), "run": int(key.run), "seed": int(seed), "status": status,
-        "time_s": float(time_s), "ref_path_m": float(ref_path_m),
-        "ot_s": P.optimal_time(ref_path_m, key.speed) if ref_path_m > 0 else float("nan"),
-        "score": score, "score_challenge": score_ch, "distance_m": float(distance_m),
+        "time_s": float(time_s), **score_fields(status, time_s, ref_path_m, key.speed),
+        "distance_m": float(distance_m),
         "min_clearance_m": float(min_clearance_m), "mean_change_rate": float(mean_change_rate),
         "planner_ms_mean": float(planner_ms_mean), "error": one_line(error),
     }

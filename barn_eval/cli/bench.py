@@ -300,10 +300,10 @@ def add_commands(subparsers) -> None:
     sub.required = True
     s = sub.add_parser("sim", help="median time of one simulation step and of each part")
     s.add_argument("--json", action="store_true", help="print one JSON object")
-    s.add_argument("--worlds", default="barn300", help="world set (name under worlds/ or a folder)")
-    s.add_argument("--n-worlds", type=positive_int, default=10, help="how many worlds of the set (challenge ids first)")
-    s.add_argument("--poses", type=positive_int, default=50, help="collision-free poses per world")
-    s.add_argument("--repeats", type=positive_int, default=20, help="timed repeats per pose")
+    s.add_argument("--worlds", default="barn300", help="world set (name under worlds/ or a folder) (default: barn300)")
+    s.add_argument("--n-worlds", type=positive_int, default=10, help="how many worlds of the set, challenge ids first (default: 10)")
+    s.add_argument("--poses", type=positive_int, default=50, help="collision-free poses per world (default: 50)")
+    s.add_argument("--repeats", type=positive_int, default=20, help="timed repeats per pose (default: 20)")
     s.set_defaults(func=_cmd_bench_sim)
     q = sub.add_parser("planners", help="time per act() of each planner (barn_eval.planner_bench)")
     q.add_argument("--json", action="store_true", help="print one JSON object")
@@ -316,6 +316,6 @@ def add_commands(subparsers) -> None:
     if pb is not None and hasattr(pb, "add_arguments"):
         pb.add_arguments(q)
     else:
-        q.add_argument("--worlds", default="barn300", help="world set")
+        q.add_argument("--worlds", default="barn300", help="world set (default: barn300)")
         q.add_argument("--planners", default=None, help="comma-separated planner names (default: all)")
     q.set_defaults(func=_cmd_bench_planners)

@@ -57,13 +57,18 @@ def add_commands(sub) -> None:
                    "whose weights were missing then)")
     add_profile_args(b)
     b.add_argument("--clock", choices=[c.value for c in P.ClockStart], default=P.DEFAULT_CLOCK_START.value,
-                   help="when the episode clock starts: zero, or moved (the challenge's 0.1 m rule)")
+                   help="when the episode clock starts: zero, or moved (the challenge's 0.1 m rule) "
+                   f"(default: {P.DEFAULT_CLOCK_START.value})")
     b.add_argument("--seed", type=nonnegative_int, default=0, help="base seed of the episode seeds (default: 0)")
     b.add_argument("--act-budget", type=positive_seconds, default=2.0,
                    help="CPU-time budget of one planner reset() or act() call, s; any planner call still "
                    "running after 5x this wall time is interrupted (default: 2)")
-    b.add_argument("--set", action="append", default=[], metavar="PLANNER.KEY=VALUE",
-                   help="override a planner config field (repeatable), e.g. dwa.control_rate=10")
+    b.add_argument("--planner-config", default=None, metavar="FILE.toml",
+                   help="TOML file of planner config fields: a [PLANNER] table per planner (flat 'key = value' "
+                   "lines when one planner is benchmarked); --set goes on top")
+    b.add_argument("--set", action="append", default=[], metavar="[PLANNER.]KEY=VALUE",
+                   help="override a planner config field (repeatable), e.g. dwa.control_rate=10; KEY=VALUE "
+                   "alone when exactly one planner is benchmarked")
     b.add_argument("--trace-worlds", type=_ints, default=(), metavar="IDS",
                    help="worlds whose trajectories are stored for the plots (default: 207 if run, else the first)")
     b.add_argument("--episode-wall-limit", type=positive_seconds, default=900.0,
@@ -78,22 +83,66 @@ def add_commands(sub) -> None:
     b.set_defaults(func=cmd_benchmark)
 
 
-def _overrides(items: list[str]) -> tuple:
+def _toml_value(v) -> str:
+    """A TOML value as the text a --set gives (the config build types it): one run.json for both."""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (list, tuple)):
+        return ",".join(_toml_value(x) for x in v)
+    return str(v)
+
+
+def _file_overrides(path: str, planners: tuple[str, ...]) -> dict[str, dict[str, str]]:
+    """--planner-config FILE.toml: a [PLANNER] table per planner (flat 'key = value' lines only when
+    exactly one planner is benchmarked, as 'barn-eval run --planner-config' reads them)."""
+    from barn_eval.config import ConfigError, load_toml
+
+    data = load_toml(path)
+    tables = {k: v for k, v in data.items() if isinstance(v, dict)}
+    flat = {k: v for k, v in data.items() if not isinstance(v, dict)}
+    for name in tables:
+        if name not in planners:
+            raise ConfigError(f"{path}: table [{name}] names a planner that is not benchmarked "
+                              f"({', '.join(planners)})")
+    if flat:
+        if len(planners) != 1 or tables:
+            raise ConfigError(f"{path}: flat keys {sorted(flat)} need exactly one benchmarked planner and no "
+                              f"tables; write them inside a [PLANNER] table, e.g. [{planners[0]}]")
+        tables = {planners[0]: flat}
+    out: dict[str, dict[str, str]] = {}
+    for name, kv in tables.items():
+        nested = sorted(k for k, v in kv.items() if isinstance(v, dict))
+        if nested:
+            raise ConfigError(f"{path}: [{name}] holds table(s) {nested}, which are not config fields")
+        out[name] = {k: _toml_value(v) for k, v in kv.items()}
+    return out
+
+
+def _overrides(items: list[str], planners: tuple[str, ...], config_file: str | None = None) -> tuple:
+    """The planner overrides: the --planner-config file, then each --set on top. A --set is
+    PLANNER.KEY=VALUE, or KEY=VALUE when exactly one planner is benchmarked (as for 'barn-eval run')."""
+    from barn_eval.bench.config import BenchmarkError
     from barn_eval.config import ConfigError
 
-    out: dict[str, dict[str, str]] = {}
+    out: dict[str, dict[str, str]] = _file_overrides(config_file, planners) if config_file else {}
     for item in items:
         head, eq, value = item.partition("=")
         planner, dot, key = head.partition(".")
-        if not (eq and dot and planner and key):
-            raise ConfigError(f"bad --set {item!r}; write PLANNER.KEY=VALUE, e.g. dwa.control_rate=10")
-        out.setdefault(planner.strip(), {})[key.strip()] = value.strip()
+        if eq and not dot and head.strip() and len(planners) == 1:
+            planner, key = planners[0], head
+        elif not (eq and dot and planner.strip() and key.strip()):
+            one = "" if len(planners) == 1 else " (KEY=VALUE alone only when one planner is benchmarked)"
+            raise ConfigError(f"bad --set {item!r}; write PLANNER.KEY=VALUE, e.g. dwa.control_rate=10{one}")
+        planner = planner.strip()
+        if planner not in planners:
+            raise BenchmarkError(f"--set names planner {planner!r}, which is not benchmarked ({', '.join(planners)})")
+        out.setdefault(planner, {})[key.strip()] = value.strip()
     return tuple(sorted((p, tuple(sorted(kv.items()))) for p, kv in out.items()))
 
 
 def cmd_benchmark(args) -> int:
     from barn_eval import registry
-    from barn_eval.bench.config import BenchmarkConfig, BenchmarkError
+    from barn_eval.bench.config import BenchmarkConfig
     from barn_eval.bench.run import run_benchmark
     from barn_eval.world import parse_world_ref
 
@@ -102,10 +151,7 @@ def cmd_benchmark(args) -> int:
         planners = tuple(registry.names())
     else:
         planners = tuple(p.strip() for p in args.planners.split(",") if p.strip())
-    overrides = _overrides(args.set)
-    for p, _ in overrides:
-        if p not in planners:
-            raise BenchmarkError(f"--set names planner {p!r}, which is not benchmarked ({', '.join(planners)})")
+    overrides = _overrides(args.set, planners, args.planner_config)
     cfg = BenchmarkConfig(
         world_set=set_name, worlds=tuple(ids or ()), planners=planners, speeds=tuple(args.speeds),
         runs=args.runs or 0, seed=args.seed, protocol=args.protocol, lidar=args.lidar or "", clock_start=args.clock,

@@ -40,6 +40,11 @@ def cmd_planners(args) -> int:
 
 
 def add_commands(subparsers) -> None:
-    p = subparsers.add_parser("planners", help="list every planner: rate, global path, learned, config fields")
-    p.add_argument("--json", action="store_true", help="print a JSON list")
+    p = subparsers.add_parser(
+        "planners", help="list every planner: rate, global path, learned, config fields",
+        description="List every registered planner (the built-in ones and installed plugins): its control "
+        "rate, whether it uses the global path, whether it is learned, where it comes from, and each config "
+        "field with its type, default and meaning (set them with 'barn-eval run --set KEY=VALUE' or "
+        "'--planner-config FILE.toml'). A planner that cannot be loaded is listed as BROKEN with the reason.")
+    p.add_argument("--json", action="store_true", help="print a JSON list instead of text")
     p.set_defaults(func=cmd_planners)

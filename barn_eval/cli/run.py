@@ -44,7 +44,14 @@ def planner_overrides(name: str, config_file: str | None, sets: list[str] | None
             raise ConfigError(f"{config_file}: table(s) {nested} are not config fields of {name!r}; "
                               f"write flat 'key = value' lines or one [{name}] table")
         values.update(data)
-    values.update(parse_overrides(sets))
+    for key, value in parse_overrides(sets).items():
+        prefix, dot, field = key.partition(".")
+        if dot:  # PLANNER.KEY=VALUE, the form 'barn-eval benchmark --set' takes
+            if prefix != name:
+                raise ConfigError(f"--set {key}={value}: names planner {prefix!r}, but this run's planner is "
+                                  f"{name!r}; write {field}={value} or {name}.{field}={value}")
+            key = field
+        values[key] = value
     return values
 
 
@@ -94,8 +101,25 @@ def _finite(x: float, digits: int) -> float | None:
     return round(float(x), digits) if math.isfinite(x) else None
 
 
+def _applied(planner, overrides: dict) -> dict:
+    """The overridden config fields as the planner holds them (typed), JSON-ready."""
+    cfg = getattr(planner, "config", None)
+    out = {}
+    for k in sorted(overrides):
+        v = getattr(cfg, k, overrides[k])
+        if isinstance(v, tuple):
+            v = list(v)
+        elif isinstance(v, float) and not math.isfinite(v):
+            v = None
+        elif not isinstance(v, (bool, int, float, str, list)) and v is not None:
+            v = str(v)
+        out[k] = v
+    return out
+
+
 def cmd_run(args) -> int:
     from barn_eval.bench.provenance import load_planner
+    from barn_eval.bench.worker import score_fields
     from barn_eval.episode import EpisodeOptions, run_episode
     from barn_eval.specs import lidar_preset, make_profile
 
@@ -129,6 +153,9 @@ def cmd_run(args) -> int:
         "distance_m": _finite(result.distance_m, 3),
         "min_clearance_m": _finite(result.min_clearance_m, 4),
         "planner_ms_mean": _finite(result.planner_ms_mean, 4),
+        **{k: _finite(v, 6) for k, v in score_fields(result.status.value, result.time_s,
+                                                       float(world.path_length), speed).items()},
+        "planner_overrides": _applied(planner, overrides),
         "error": result.error,
     }
     if args.json:
@@ -136,7 +163,8 @@ def cmd_run(args) -> int:
     else:
         line = (f"{world.name}  {args.planner} @ {speed:g} m/s (seed {seed}, profile {profile.name}, lidar {lidar_name}): "
                 f"{result.status.value.upper()} after {result.time_s:.2f} s, {result.distance_m:.2f} m driven, "
-                f"min clearance {result.min_clearance_m:.3f} m, act {result.planner_ms_mean:.2f} ms mean")
+                f"min clearance {result.min_clearance_m:.3f} m, act {result.planner_ms_mean:.2f} ms mean, "
+                f"score {out['score']:.3f} (challenge {out['score_challenge']:.3f})")
         print(line)
         if result.error:
             print(f"  error: {result.error}")
@@ -149,16 +177,25 @@ def cmd_run(args) -> int:
 
 
 def add_commands(subparsers) -> None:
-    r = subparsers.add_parser("run", help="run one episode of a planner in one world and print the verdict")
+    r = subparsers.add_parser(
+        "run", help="run one episode of a planner in one world and print the verdict",
+        description="Run one episode of PLANNER in one world at one maximal speed and print the verdict "
+        "(status, time, distance, clearance) and its scores; --png draws the trajectory on the map. The "
+        "planner's config comes from --planner-config (flat 'key = value' lines or a [PLANNER] table), "
+        "then each --set on top; unknown keys are errors naming the valid ones.")
     r.add_argument("--planner", required=True, help="planner name (see 'barn-eval planners')")
     r.add_argument("--world", required=True, help="one world as SET:ID, e.g. barn300:17 or barn_real_sample:1")
     r.add_argument("--speed", required=True, help="maximal linear speed of the run, m/s (0.5 or 1.0 in the paper)")
-    r.add_argument("--seed", type=int, default=None, help="episode seed (default 0)")
+    r.add_argument("--seed", type=int, default=None, help="episode seed (default: 0)")
     r.add_argument("--png", default=None, help="draw the trajectory on the map into this PNG file (an "
                    "existing file is refused unless --force)")
     r.add_argument("--force", action="store_true", help="overwrite the --png file if it exists")
-    r.add_argument("--planner-config", default=None, help="TOML file of planner config fields")
-    r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override one config field")
+    r.add_argument("--planner-config", default=None, metavar="FILE.toml",
+                   help="TOML file of planner config fields: flat 'key = value' lines or a [PLANNER] table "
+                   "(default: none, the planner's defaults)")
+    r.add_argument("--set", action="append", default=[], metavar="[PLANNER.]KEY=VALUE",
+                   help="override one config field (repeatable), on top of --planner-config; PLANNER. is "
+                   "optional (as in 'barn-eval benchmark --set')")
     add_profile_args(r)
     r.add_argument("--json", action="store_true", help="print the verdict as one JSON object")
     r.set_defaults(func=cmd_run)

@@ -61,7 +61,8 @@ def add_commands(subparsers) -> None:
     _add_ref(e, "world reference, e.g. barn300:17")
     e.add_argument("--out", required=True, help="output folder")
     e.add_argument(
-        "--format", choices=("world", "stl", "glb"), default="world", help="output format"
+        "--format", choices=("world", "stl", "glb"), default="world",
+        help="output format: a Gazebo .world (BARN layout), or a mesh (default: world)"
     )
     e.add_argument("--force", action="store_true", help="overwrite existing files")
     e.set_defaults(func=_cmd_export)
@@ -79,8 +80,8 @@ def add_commands(subparsers) -> None:
     t = sub.add_parser(
         "stats",
         help="print the difficulty metrics of a set as a table",
-        description="Print per-world difficulty metrics (raw; --normalised for z-scores over the set) "
-        "and a summary.",
+        description="Print per-world difficulty metrics (raw; --normalised for z-scores over the set), "
+        "a summary and a legend of the columns with their units (definitions: barn_eval/metrics.py).",
     )
     t.add_argument("ref", help="set or world reference, e.g. barn300 or barn300:0-24")
     t.add_argument("--normalised", action="store_true", help="print the normalised metrics")
@@ -266,6 +267,7 @@ def _cmd_stats(args) -> int:
     import numpy as np
 
     print(f"\n{ws.name}: {len(rows)} worlds, set hash {ws.set_hash[:16]}")
+    print(stats_legend(args.normalised))
     for j, h in enumerate(header[4:], start=4):
         vals = np.array([float(r[j]) for r in rows if r[j] != ""], dtype=float)
         if len(vals):
@@ -273,6 +275,29 @@ def _cmd_stats(args) -> int:
                 f"  {h:>9}: min {vals.min():8.3f}  mean {vals.mean():8.3f}  max {vals.max():8.3f}"
             )
     return 0
+
+
+def stats_legend(normalised: bool = False) -> str:
+    """What each column of `worlds stats` is, with its unit (barn_eval/metrics.py has the definitions)."""
+    from barn_eval.protocol import CELL_SIZE
+
+    cells = f"grid cells of {CELL_SIZE:g} m, on the C-space"
+    lines = [
+        "columns:",
+        "  fill     generated world: the generator's initial fill parameter; imported: the measured share "
+        "of filled cells (0-1)",
+        "  smooth   generated world: the generator's smoothing iterations (imported: none)",
+        "  cyl      obstacle cylinders (count)",
+        "  path_m   reference path length, m",
+        f"  dist     mean distance to the closest obstacle along the path, {cells}",
+        f"  vis      mean visibility: free run over 8 directions, {cells}",
+        "  disp     mean dispersion: obstacle/free changes around 16 rays of 3 cells (count, 0-16)",
+        f"  chardim  mean characteristic dimension: narrowest free length through a cell, {cells}",
+        "  tort     tortuosity: path length / straight-line distance (ratio, >= 1)",
+    ]
+    if normalised:
+        lines.append("  n_*      the metric as a z-score over the set (unitless; (x - mean) / std)")
+    return "\n".join(lines)
 
 
 def _fmt(v):

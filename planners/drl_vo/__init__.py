@@ -2,7 +2,7 @@
 pure-pursuit sub-goal of a navfn global path, as a barn-eval planner.
 
 Importing this package does not import torch; the planner loads it (and its
-weights) at the first ``reset``. Train with ``python -m planners.drl_vo.train``.
+weights) at the first ``reset``. Train with ``barn-eval train drl_vo``.
 """
 
 from planners.drl_vo.planner import DRLVOConfig, DRLVOPlanner, WeightsError

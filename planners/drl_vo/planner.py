@@ -27,7 +27,7 @@ from .obs import DRLVOObsSpec, action_to_command
 
 WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
 WEIGHTS_FORMAT = "barn-eval-drl-vo-weights-v1"  # also written by train.py
-REGEN = "python -m planners.drl_vo.train"
+REGEN = "barn-eval train drl_vo"
 
 
 @dataclass(frozen=True)

@@ -1,7 +1,7 @@
 """E2E: the BARN challenge's end-to-end TD3 baseline, as a barn-eval planner.
 
 Importing this package does not import torch; the planner loads it (and its
-weights) at the first ``reset``. Train with ``python -m planners.e2e.train``.
+weights) at the first ``reset``. Train with ``barn-eval train e2e``.
 """
 
 from planners.e2e.planner import E2EConfig, E2EPlanner, WeightsError

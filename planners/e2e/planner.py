@@ -26,7 +26,7 @@ from .obs import E2EObsSpec, FrameStack, action_to_command, frame
 
 WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
 WEIGHTS_FORMAT = "barn-eval-e2e-weights-v1"  # also written by train.py
-REGEN = "python -m planners.e2e.train"
+REGEN = "barn-eval train e2e"
 
 
 @dataclass(frozen=True)
