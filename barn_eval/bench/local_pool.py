@@ -13,7 +13,8 @@ from barn_eval.bench.worker import died_row, worker_main
 
 
 def run_local(payload: dict, tasks: list[tuple], workers: int, episode_wall_s: float):
-    """A pool of ``workers`` spawned processes, one episode at a time each."""
+    """A pool of ``workers`` spawned processes, one episode at a time each: yields (key, row, trace,
+    wall s the episode took in its worker)."""
     import multiprocessing as mp
     from multiprocessing.connection import wait
 
@@ -68,7 +69,7 @@ def run_local(payload: dict, tasks: list[tuple], workers: int, episode_wall_s: f
                         result = None
                 if result is not None:
                     s["task"] = None
-                    yield result
+                    yield (*result, now - s["since"])
                     feed(s)
                     continue
                 dead = s["proc"].sentinel in ready or not s["proc"].is_alive()
@@ -80,9 +81,10 @@ def run_local(payload: dict, tasks: list[tuple], workers: int, episode_wall_s: f
                         why = f"worker process died (exit code {s['proc'].exitcode}) while running this episode"
                     else:
                         why = f"episode exceeded the runner's wall-clock limit of {episode_wall_s:g} s; worker killed"
+                    elapsed = now - s["since"]
                     stop(s, kill=True)
                     slots[i] = start()
-                    yield task, died_row(payload, task, why), None
+                    yield task, died_row(payload, task, why), None, elapsed
                     feed(slots[i])
     finally:
         for s in slots:

@@ -143,18 +143,19 @@ def _run_tasks(ray, payload: dict, tasks: list[tuple], workers: int, episode_wal
                 inflight[remote.remote(pref, t)] = (t, time.monotonic())
             done, _ = ray.wait(list(inflight), num_returns=1, timeout=1.0)
             for ref in done:
-                task, _since = inflight.pop(ref)
+                task, since = inflight.pop(ref)
                 try:
-                    yield ray.get(ref)
+                    result = ray.get(ref)
                 except Exception as e:  # a worker that crashed or was killed
-                    yield task, died_row(payload, task, f"ray task failed: {type(e).__name__}: {e}"), None
+                    result = task, died_row(payload, task, f"ray task failed: {type(e).__name__}: {e}"), None
+                yield (*result, time.monotonic() - since)  # + wall s from submission (<= cpus in flight)
             now = time.monotonic()
             for ref, (task, since) in list(inflight.items()):
                 if now - since > episode_wall_s:
                     ray.cancel(ref, force=True)
                     inflight.pop(ref)
                     why = f"episode exceeded the runner's wall-clock limit of {episode_wall_s:g} s; ray task cancelled"
-                    yield task, died_row(payload, task, why), None
+                    yield task, died_row(payload, task, why), None, now - since
     finally:
         for ref in inflight:
             ray.cancel(ref, force=True)

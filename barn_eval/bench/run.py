@@ -260,7 +260,10 @@ def _run_locked(cfg: BenchmarkConfig, ws: WorldSet, out: Path, meta: dict, *, t0
     counts: dict[str, int] = {}
     for r in existing:
         counts[r["status"]] = counts.get(r["status"], 0) + 1
-    bar = Progress(len(keys), len(existing), stream=stream, enabled=progress)
+    remaining: dict[str, int] = {}
+    for k in todo:
+        remaining[k.planner] = remaining.get(k.planner, 0) + 1
+    bar = Progress(len(keys), len(existing), stream=stream, enabled=progress, remaining=remaining)
     if todo:
         new_file = not ep_path.exists() or ep_path.stat().st_size == 0
         if new_file:
@@ -276,18 +279,25 @@ def _run_locked(cfg: BenchmarkConfig, ws: WorldSet, out: Path, meta: dict, *, t0
             from barn_eval.bench.local_pool import run_local
 
             results = run_local(payload, tasks, workers, episode_wall_s)
-        with open(ep_path, "a", newline="") as f:
-            for key_tuple, row, trace in results:
-                key = EpisodeKey(*key_tuple)
-                if trace is not None:
-                    p = out / TRACES_DIR / trace_filename(key)
-                    tmp = p.with_suffix(".tmp")
-                    tmp.write_bytes(npz_bytes(trace))
-                    os.replace(tmp, p)
-                f.write(csv_line(row))
-                f.flush()
-                counts[row["status"]] = counts.get(row["status"], 0) + 1
-                bar.update(row["status"])
+        saved = len(existing)
+        try:
+            with open(ep_path, "a", newline="") as f:
+                for key_tuple, row, trace, cost_s in results:
+                    key = EpisodeKey(*key_tuple)
+                    if trace is not None:
+                        p = out / TRACES_DIR / trace_filename(key)
+                        tmp = p.with_suffix(".tmp")
+                        tmp.write_bytes(npz_bytes(trace))
+                        os.replace(tmp, p)
+                    f.write(csv_line(row))
+                    f.flush()
+                    saved += 1
+                    counts[row["status"]] = counts.get(row["status"], 0) + 1
+                    bar.update(row["status"], planner=key.planner, cost_s=cost_s)
+        except KeyboardInterrupt:
+            bar.close()
+            raise KeyboardInterrupt(f"{saved} of {len(keys)} episodes are saved in {out}; the same command "
+                                    f"with --resume continues from there") from None
     bar.close()
     # complete: rewrite sorted, so the file does not depend on completion order
     rows = read_episode_file(ep_path)

@@ -80,8 +80,9 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except KeyboardInterrupt:
-        print("barn-eval: interrupted", file=sys.stderr)
+    except KeyboardInterrupt as e:  # a benchmark's says how many episodes are saved and how to continue
+        detail = str(e.args[0]) if e.args and "episodes are saved" in str(e.args[0]) else ""
+        print(f"barn-eval: interrupted{': ' + detail if detail else ''}", file=sys.stderr)
         return 130
     except Exception as e:
         user = type(e).__name__ in _USER_ERRORS or isinstance(e, _INPUT_ERRORS)
