@@ -161,6 +161,18 @@ def _forward(args) -> int:
     return int(importlib.import_module(FORWARDED[args.agent]).main(argv) or 0)
 
 
+def train_report(summary: dict, cfg) -> dict:
+    """The closing JSON of a SAC training: no 'updates: 0' when it ended before learning started."""
+    out = {"weights": summary["weights"], "steps": summary["steps"]}
+    if summary["updates"]:
+        out["updates"] = summary["updates"]
+    else:
+        out["note"] = (f"warming up: stopped after {summary['steps']} steps, before learning starts "
+                       f"(sac.learning_starts = {cfg.sac.learning_starts}); the weights are the untrained network")
+    out.update({"wall_s": round(summary["wall_s"], 1), "curriculum": summary["curriculum"]["events"]})
+    return out
+
+
 def _cmd_train(args) -> int:
     if args.agent in FORWARDED:
         return _forward(args)
@@ -171,8 +183,6 @@ def _cmd_train(args) -> int:
 
     out = args.out or str(DEFAULT_OUT)
     summary = train(cfg, out, quiet=args.quiet)
-    print(json.dumps({"weights": summary["weights"], "steps": summary["steps"],
-                      "updates": summary["updates"], "wall_s": round(summary["wall_s"], 1),
-                      "curriculum": summary["curriculum"]["events"]}, indent=1))
+    print(json.dumps(train_report(summary, cfg), indent=1))
     return 0
 

@@ -362,7 +362,8 @@ def train(cfg: TrainConfig, out_dir: str | os.PathLike = DEFAULT_OUT, *, barn_wo
             say(f"[{agent}] step {step:>7d} ep {cur.episodes:>5d} SR {row['success_rate']:.2f} "
                 f"CR {row['collision_rate']:.2f} room {row['success_room']:.2f} barn {row['success_barn']:.2f} "
                 f"barn0 {row['success_barn_start']:.2f} ret {row['mean_return']:7.2f} c {cur.c:.1f} "
-                f"curSR {cur.rate:.2f} alpha {row['alpha']:.3f} q {q_loss:.3f} "
+                f"curSR {cur.rate:.2f} alpha {row['alpha']:.3f} "
+                f"{f'q {q_loss:.3f}' if updates else 'warming up'} "
                 f"{row['steps_per_s']:.0f} st/s")
         if step % 20_000 < env.n and step >= sac.learning_starts:
             save_weights(out / f"{agent}_latest.pt", actor, cfg, net_spec,

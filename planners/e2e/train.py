@@ -34,6 +34,7 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import math
 import platform
 import sys
 import time
@@ -259,7 +260,7 @@ def train(cfg: TrainConfig, out_dir: Path | None, *, worlds=None, log=print, nam
                    "timeout": rate(last, "timeout"), "success_from_start": rate(fs, "success"),
                    "critic_loss": c_loss, "actor_loss": a_loss, "q_mean": q_mean}
             rows.append(row)
-            log(" ".join(f"{k}={v:.3g}" if isinstance(v, float) else f"{k}={v}" for k, v in row.items()))
+            log(log_line(row))
             if out_dir is not None and cfg.save_every and step < t_cfg.total_steps and \
                     step // cfg.save_every != (step - len(robots)) // cfg.save_every:
                 save_outputs(cfg, _summary(actor, rows, episodes, net, t0, n_updates), Path(out_dir), name)
@@ -267,6 +268,16 @@ def train(cfg: TrainConfig, out_dir: Path | None, *, worlds=None, log=print, nam
     if out_dir is not None:
         save_outputs(cfg, summary, Path(out_dir), name)
     return summary
+
+
+def log_line(row: dict) -> str:
+    """A progress line of ``row``: before the first update 'warming up' instead of updates=0 and nan
+    losses (the CSV row keeps every column)."""
+    learning = ("updates", "critic_loss", "actor_loss", "q_mean")
+    shown = {k: v for k, v in row.items()
+             if not (k in learning and (not row["updates"] or (isinstance(v, float) and math.isnan(v))))}
+    text = " ".join(f"{k}={v:.3g}" if isinstance(v, float) else f"{k}={v}" for k, v in shown.items())
+    return text if row["updates"] else text + " warming up"
 
 
 def _summary(actor, rows, episodes, net, t0, n_updates) -> dict:
