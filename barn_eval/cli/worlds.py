@@ -267,13 +267,13 @@ def _cmd_stats(args) -> int:
     import numpy as np
 
     print(f"\n{ws.name}: {len(rows)} worlds, set hash {ws.set_hash[:16]}")
-    print(stats_legend(args.normalised))
     for j, h in enumerate(header[4:], start=4):
         vals = np.array([float(r[j]) for r in rows if r[j] != ""], dtype=float)
         if len(vals):
             print(
                 f"  {h:>9}: min {vals.min():8.3f}  mean {vals.mean():8.3f}  max {vals.max():8.3f}"
             )
+    print("\n" + stats_legend(args.normalised))
     return 0
 
 
