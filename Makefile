@@ -70,9 +70,9 @@ benchmark: $(STAMP)
 	$(MAKE) results
 
 results: $(STAMP)
-	$(BIN)/barn-eval report results/paper --out results
-	$(BIN)/barn-eval report results/gazebo/paper --out results/gazebo
-	$(BIN)/barn-eval report --compare-profiles results/paper results/gazebo/paper --out results
+	$(BIN)/barn-eval report results/paper --out results --force
+	$(BIN)/barn-eval report results/gazebo/paper --out results/gazebo --force
+	$(BIN)/barn-eval report --compare-profiles results/paper results/gazebo/paper --out results --force
 
 # The gazebo profile's fitted values (lag, slip, latency) against the challenge's Gazebo DWA log
 # (../shared/gazebo_dwa_calibration); about 45 min on 2 cores. Writes results/calibration/. The lag
@@ -83,10 +83,10 @@ calibrate: $(STAMP)
 	  --fixed lag_s=0.15 --param wheel_slip=0,0.04 --param turn_slip=0,0.2 --param plan_latency_s=0,0.08
 
 train: $(STAMP)
-	$(BIN)/barn-eval train drl_nsuo
-	$(BIN)/barn-eval train ipaprec
-	$(BIN)/barn-eval train e2e
-	$(BIN)/barn-eval train drl_vo
+	$(BIN)/barn-eval train drl_nsuo --force
+	$(BIN)/barn-eval train ipaprec --force
+	$(BIN)/barn-eval train e2e --force
+	$(BIN)/barn-eval train drl_vo --force
 
 clean-venv:
 	rm -rf $(VENV)

@@ -11,7 +11,11 @@ def add_commands(sub) -> None:
         "planner's) and write table.md, table.tex, table.csv, per-world and paired breakdowns and plots.",
     )
     r.add_argument("dirs", nargs="+", metavar="DIR", help="benchmark folders (from barn-eval benchmark --out)")
-    r.add_argument("--out", default="results", help="output folder (default: results)")
+    r.add_argument("--out", default="results",
+                   help="output folder (default: results); a folder that already holds a report (table.md, "
+                   "or profiles.md with --compare-profiles) and any folder in the repository's results/ "
+                   "(the committed runs' reports) are refused unless --force: make results passes it")
+    r.add_argument("--force", action="store_true", help="replace the report already in --out")
     r.add_argument("--no-plots", action="store_true", help="tables only")
     r.add_argument("--compare-profiles", action="store_true",
                    help="the DIRs are one benchmark under different simulator profiles (e.g. ideal and "
@@ -36,8 +40,45 @@ def _check_run_json(dirs) -> None:
                 raise BenchmarkError(f"{p}: not a readable run.json ({e})") from None
 
 
+def check_out(out, marker: str, force: bool) -> None:
+    """One output-exists rule: a folder that already holds a report (``marker``) needs --force, and so
+    does any folder in the repository's results/ (the committed runs' reports: ``make results``)."""
+    from pathlib import Path
+
+    from barn_eval.bench.config import BenchmarkError
+
+    if force:
+        return
+    p = Path(out) / marker
+    if _in_repo_results(out):
+        raise BenchmarkError(f"{out} is in the repository's results folder ({REPO_RESULTS}), which holds the "
+                             f"committed runs' reports (make results); pass --force to write there, or "
+                             f"report into your own folder, e.g. --out DIR/report")
+    if p.exists():
+        raise BenchmarkError(f"{out} already holds a report ({p}); pass --force to replace it "
+                             f"or choose another --out, e.g. DIR/report")
+
+
+def _repo_results():
+    """The repository's results/ folder (resolved), or None when barn_eval is not run from a clone."""
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    return root / "results" if (root / "pyproject.toml").is_file() else None
+
+
+REPO_RESULTS = _repo_results()
+
+
+def _in_repo_results(out) -> bool:
+    from pathlib import Path
+
+    return REPO_RESULTS is not None and Path(out).resolve().is_relative_to(REPO_RESULTS)
+
+
 def cmd_report(args) -> int:
     _check_run_json(args.dirs)
+    check_out(args.out, "profiles.md" if args.compare_profiles else "table.md", args.force)
     if args.compare_profiles:
         from barn_eval.profile_table import write_profiles
 

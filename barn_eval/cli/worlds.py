@@ -58,10 +58,11 @@ def add_commands(subparsers) -> None:
         description="Export worlds of a set. REF is SET, SET:ID or SET:A-B,C (SET = a folder or a "
         "set name under worlds/). Writes world_N.world (+ path_files/path_N.npy) or world_N.stl/.glb.",
     )
-    e.add_argument("ref", help="world reference, e.g. barn300:17")
+    _add_ref(e, "world reference, e.g. barn300:17")
     e.add_argument("--out", required=True, help="output folder")
     e.add_argument(
-        "--format", choices=("world", "stl", "glb"), default="world", help="output format"
+        "--format", choices=("world", "stl", "glb"), default="world",
+        help="output format: a Gazebo .world (BARN layout), or a mesh (default: world)"
     )
     e.add_argument("--force", action="store_true", help="overwrite existing files")
     e.set_defaults(func=_cmd_export)
@@ -71,15 +72,16 @@ def add_commands(subparsers) -> None:
         help="draw a world with its path, start and goal to PNG",
         description="Draw worlds to PNG files (obstacles, reference path, start, goal).",
     )
-    s.add_argument("ref", help="world reference, e.g. barn300:17 or barn300:0-5")
+    _add_ref(s, "world reference, e.g. barn300:17 or barn300:0-5")
     s.add_argument("--out", required=True, help="PNG file (one world) or folder (several)")
+    s.add_argument("--force", action="store_true", help="overwrite existing PNG files")
     s.set_defaults(func=_cmd_show)
 
     t = sub.add_parser(
         "stats",
         help="print the difficulty metrics of a set as a table",
-        description="Print per-world difficulty metrics (raw; --normalised for z-scores over the set) "
-        "and a summary.",
+        description="Print per-world difficulty metrics (raw; --normalised for z-scores over the set), "
+        "a summary and a legend of the columns with their units (definitions: barn_eval/metrics.py).",
     )
     t.add_argument("ref", help="set or world reference, e.g. barn300 or barn300:0-24")
     t.add_argument("--normalised", action="store_true", help="print the normalised metrics")
@@ -90,6 +92,22 @@ def add_commands(subparsers) -> None:
     from barn_eval import compare
 
     compare.add_command(sub)
+
+
+def _add_ref(parser, help_: str) -> None:
+    """The world reference, positional (REF) or as --world REF, as `barn-eval run --world` takes it."""
+    parser.add_argument("ref", nargs="?", default=None, metavar="REF", help=help_ + " (or --world REF)")
+    parser.add_argument("--world", default=None, metavar="REF", help="the same reference as an option, "
+                        "e.g. --world barn300:17 (as in 'barn-eval run')")
+
+
+def _ref(args) -> str:
+    if args.ref and args.world and args.ref != args.world:
+        raise WorldError(f"two world references ({args.ref!r} and --world {args.world!r}); give one")
+    ref = args.ref or args.world
+    if not ref:
+        raise WorldError(f"worlds {args.worlds_command}: name the world(s), as REF or --world REF (e.g. barn300:17)")
+    return ref
 
 
 # ----------------------------------------------------------------------------
@@ -166,7 +184,7 @@ def _load_ref(ref: str):
 def _cmd_export(args) -> int:
     from barn_eval import barn_io
 
-    ws, ids = _load_ref(args.ref)
+    ws, ids = _load_ref(_ref(args))
     out = Path(args.out)
     if not args.force:  # check every target first: nothing is written if one exists
         for i in ids:
@@ -195,7 +213,7 @@ def _cmd_export(args) -> int:
 def _cmd_show(args) -> int:
     from barn_eval import render
 
-    ws, ids = _load_ref(args.ref)
+    ws, ids = _load_ref(_ref(args))
     out = Path(args.out)
     if len(ids) == 1 and out.suffix.lower() == ".png":
         files = [out]
@@ -203,6 +221,10 @@ def _cmd_show(args) -> int:
         if out.suffix.lower() == ".png":
             raise WorldError(f"{out}: {len(ids)} worlds need an output folder, not a .png file")
         files = [out / f"{ws.name}_{i:03d}.png" for i in ids]
+    if not args.force:  # check every target first: nothing is written if one exists
+        for f in files:
+            if f.exists():
+                raise WorldError(f"{f}: file exists; use --force to overwrite or choose another --out")
     for i, f in zip(ids, files):
         render.save_world_png(ws.load(i), f)
     print(f"wrote {len(files)} PNG file(s): {files[0]}" + (" ..." if len(files) > 1 else ""))
@@ -251,7 +273,31 @@ def _cmd_stats(args) -> int:
             print(
                 f"  {h:>9}: min {vals.min():8.3f}  mean {vals.mean():8.3f}  max {vals.max():8.3f}"
             )
+    print("\n" + stats_legend(args.normalised))
     return 0
+
+
+def stats_legend(normalised: bool = False) -> str:
+    """What each column of `worlds stats` is, with its unit (barn_eval/metrics.py has the definitions)."""
+    from barn_eval.protocol import CELL_SIZE
+
+    cells = f"grid cells of {CELL_SIZE:g} m, on the C-space"
+    lines = [
+        "columns:",
+        "  fill     generated world: the generator's initial fill parameter; imported: the measured share "
+        "of filled cells (0-1)",
+        "  smooth   generated world: the generator's smoothing iterations (imported: none)",
+        "  cyl      obstacle cylinders (count)",
+        "  path_m   reference path length, m",
+        f"  dist     mean distance to the closest obstacle along the path, {cells}",
+        f"  vis      mean visibility: free run over 8 directions, {cells}",
+        "  disp     mean dispersion: obstacle/free changes around 16 rays of 3 cells (count, 0-16)",
+        f"  chardim  mean characteristic dimension: narrowest free length through a cell, {cells}",
+        "  tort     tortuosity: path length / straight-line distance (ratio, >= 1)",
+    ]
+    if normalised:
+        lines.append("  n_*      the metric as a z-score over the set (unitless; (x - mean) / std)")
+    return "\n".join(lines)
 
 
 def _fmt(v):

@@ -34,6 +34,7 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import math
 import platform
 import sys
 import time
@@ -259,7 +260,7 @@ def train(cfg: TrainConfig, out_dir: Path | None, *, worlds=None, log=print, nam
                    "timeout": rate(last, "timeout"), "success_from_start": rate(fs, "success"),
                    "critic_loss": c_loss, "actor_loss": a_loss, "q_mean": q_mean}
             rows.append(row)
-            log(" ".join(f"{k}={v:.3g}" if isinstance(v, float) else f"{k}={v}" for k, v in row.items()))
+            log(log_line(row))
             if out_dir is not None and cfg.save_every and step < t_cfg.total_steps and \
                     step // cfg.save_every != (step - len(robots)) // cfg.save_every:
                 save_outputs(cfg, _summary(actor, rows, episodes, net, t0, n_updates), Path(out_dir), name)
@@ -267,6 +268,16 @@ def train(cfg: TrainConfig, out_dir: Path | None, *, worlds=None, log=print, nam
     if out_dir is not None:
         save_outputs(cfg, summary, Path(out_dir), name)
     return summary
+
+
+def log_line(row: dict) -> str:
+    """A progress line of ``row``: before the first update 'warming up' instead of updates=0 and nan
+    losses (the CSV row keeps every column)."""
+    learning = ("updates", "critic_loss", "actor_loss", "q_mean")
+    shown = {k: v for k, v in row.items()
+             if not (k in learning and (not row["updates"] or (isinstance(v, float) and math.isnan(v))))}
+    text = " ".join(f"{k}={v:.3g}" if isinstance(v, float) else f"{k}={v}" for k, v in shown.items())
+    return text if row["updates"] else text + " warming up"
 
 
 def _summary(actor, rows, episodes, net, t0, n_updates) -> dict:
@@ -331,9 +342,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--n-envs", type=int, default=d.n_envs, help="robots stepped together")
     p.add_argument("--world-set", default="train", help="training world set (never a test set: barn_real, barn300)")
     p.add_argument("--out", default=str(DEFAULT_OUT), help="folder for e2e.pt, e2e_train.csv, e2e_train.png")
+    p.add_argument("--force", action="store_true", help="replace e2e.pt if --out holds one (default: refused)")
     a = p.parse_args(argv)
     if a.seed < 0:
         p.error("--seed must be >= 0")
+    if (Path(a.out) / "e2e.pt").exists() and not a.force:
+        p.error(f"{Path(a.out) / 'e2e.pt'} exists; pass --force to replace it or choose another --out")
     cfg = TrainConfig(td3=TD3Config(total_steps=a.steps, n_envs=a.n_envs),
                       worlds=WorldsConfig(world_set=a.world_set), seed=a.seed)
     train(cfg, Path(a.out), log=lambda s: print(s, flush=True))
