@@ -85,7 +85,8 @@ class UnicycleBase:
         self.cmd_w = min(max(w, -s.max_w), s.max_w)
         self.cmd_age = 0
 
-    def step(self) -> None:
+    def _limit(self) -> None:
+        """The controller's limiter: (v, w) one step towards the live command (zero once it expired)."""
         if self.cmd_age < self._timeout_steps:
             tv, tw = self.cmd_v, self.cmd_w
         else:
@@ -94,6 +95,9 @@ class UnicycleBase:
         dv, dw = self._dv, self._dw
         self.v += min(max(tv - self.v, -dv), dv)
         self.w += min(max(tw - self.w, -dw), dw)
+
+    def step(self) -> None:
+        self._limit()
         self._integrate(self.v, self.w)
 
     def _integrate(self, v: float, w: float) -> None:
@@ -125,14 +129,7 @@ class SkidSteerBase(UnicycleBase):
         self.wheel_v = self.wheel_w = self.body_v = self.body_w = 0.0
 
     def step(self) -> None:
-        if self.cmd_age < self._timeout_steps:
-            tv, tw = self.cmd_v, self.cmd_w
-        else:
-            tv = tw = 0.0
-        self.cmd_age += 1
-        dv, dw = self._dv, self._dw
-        self.v += min(max(tv - self.v, -dv), dv)
-        self.w += min(max(tw - self.w, -dw), dw)
+        self._limit()
         self.wheel_v = self.v if self._kv == 1.0 else self.wheel_v + self._kv * (self.v - self.wheel_v)
         self.wheel_w = self.w if self._kw == 1.0 else self.wheel_w + self._kw * (self.w - self.wheel_w)
         self.body_v = self._sv * self.wheel_v
