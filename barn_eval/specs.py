@@ -231,19 +231,19 @@ class SimProfile:
         return dataclasses.replace(self, **fields)
 
 
-# The fitted values of ``gazebo`` (lag, slip, latency, jitter) come from `scripts/calibrate.py` on
-# the challenge's Gazebo DWA log (results/calibration/); every other value from the sources above.
+# The fitted values of ``gazebo`` (lag, slips, latency) come from `make calibrate` (scripts/calibrate.py)
+# on the challenge's Gazebo DWA log (results/calibration/); every other value from the sources above.
 PROFILES = {
     "ideal": SimProfile("ideal"),
     "gazebo": SimProfile(
         "gazebo",
         body=_gazebo_body(),  # chassis box + 4 wheels (jackal.urdf.xacro)
         lidar="ust10",  # Hokuyo UST-10 on the front mount (hokuyo_ust10.urdf.xacro)
-        lag_v_s=0.10,  # fitted
-        lag_w_s=0.10,  # fitted
-        turn_slip=0.0,  # fitted
+        lag_v_s=0.15,  # fitted (results/calibration)
+        lag_w_s=0.15,  # fitted, tied to lag_v_s
+        turn_slip=0.2,  # fitted
         odometry=True,  # robot_localization EKF in the odom frame, no absolute correction
-        wheel_slip=0.0,  # fitted
+        wheel_slip=0.0,  # fitted (0.04 and 0.1 made the drift time DWA out: worse fit)
         gyro_noise=0.005,  # hector IMU rateGaussianNoise (jackal.gazebo)
         gyro_drift=0.005,  # hector IMU rateDrift (jackal.gazebo)
         gyro_drift_tau_s=3600.0,  # hector's default drift frequency, 1/3600 Hz
@@ -252,8 +252,8 @@ PROFILES = {
         # 0.005^2: the filter's gain on the gyro is 0.03 / (0.03 + 0.005^2)
         gyro_weight=0.03 / (0.03 + 0.005**2),
         scan_rate_hz=50.0,  # UST-10 update_rate (hokuyo_ust10.urdf.xacro)
-        plan_latency_s=0.03,  # fitted
-        period_jitter_s=0.0,  # fitted
+        plan_latency_s=0.08,  # fitted
+        period_jitter_s=0.0,  # not fitted (no source; left off within the calibration budget)
     ),
 }
 
