@@ -123,8 +123,8 @@ def _plot_order(name: str) -> tuple:
 def per_world_html(results: Results, trajectory_pngs: dict[int, str]) -> str:
     """One row per world, one column per planner and speed (outcome and mean score); a world with a
     trajectory plot links to it."""
+    from barn_eval.paper_table import speed_text
     from barn_eval.plots import display_name, table_order
-    from barn_eval.report import speed_text
 
     rows = per_world(results)
     planners = table_order(results.planner_names)

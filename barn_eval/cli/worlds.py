@@ -153,6 +153,7 @@ def _cmd_import(args) -> int:
         raise WorldError(
             f"{out}: output directory exists; use --force to replace it or choose another --out"
         )
+    src, out_abs = Path(os.path.abspath(args.dir)), Path(os.path.abspath(out))
     if args.full:
         barn_io.check_full_dataset(args.dir)
     notes: list[str] = []
@@ -163,7 +164,8 @@ def _cmd_import(args) -> int:
         print(f"note: {note}", file=sys.stderr)
     command = " ".join(["barn-eval worlds import", args.dir, "--out", args.out]
                        + ["--full"] * args.full)  # --force changes nothing in the set
-    barn_io.write_source_notes(args.dir, out, command, ws.set_hash)  # LICENSE, PROVENANCE.md
+    # LICENSE, PROVENANCE.md; absolute paths: after the swap a relative --out (".") names a removed folder
+    barn_io.write_source_notes(src, out_abs, command, ws.set_hash)
     print(f"imported {len(ws)} worlds from {args.dir} to {out} (set hash {ws.set_hash[:16]})")
     return 0
 
