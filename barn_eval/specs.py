@@ -276,12 +276,16 @@ def make_profile(name: str, overrides=()) -> SimProfile:
     changes = {}
     for key, text in dict(overrides).items():
         f = fields.get(key)
-        if f is None or key in ("name", "body"):
-            settable = ", ".join(k for k in fields if k not in ("name", "body"))
+        if f is None or key == "name":
+            settable = ", ".join(k for k in fields if k != "name")
             raise ValueError(f"profile field {key!r} cannot be set; fields: {settable}")
         t = str(text).strip().lower()
         current = getattr(base, key)
-        if isinstance(current, bool) or key == "odometry":
+        if key == "body":  # a shape is not typed on a command line: only back to the RobotSpec footprint
+            if t != "none":
+                raise ValueError(f"profile field body takes only 'none' (the robot's footprint box), got {text!r}")
+            changes[key] = None
+        elif isinstance(current, bool) or key == "odometry":
             if t not in ("true", "false"):
                 raise ValueError(f"profile field {key} takes true or false, got {text!r}")
             changes[key] = t == "true"

@@ -69,8 +69,11 @@ def test_bad_profile_input_is_refused():
 
         resolve_config(_cfg(lidar="paper"))
     assert make_profile("gazebo", {"lag_v_s": "none", "odometry": "false"}).lag_v_s is None
-    with pytest.raises(ValueError, match="cannot be set"):
+    with pytest.raises(ValueError, match="body takes only 'none'"):
         make_profile("gazebo", {"body": "0"})
+    with pytest.raises(ValueError, match="cannot be set"):
+        make_profile("gazebo", {"name": "x"})
+    assert make_profile("gazebo", {"body": "none"}).body is None
 
 
 @pytest.mark.parametrize("args,needle", [
