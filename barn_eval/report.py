@@ -111,30 +111,21 @@ def _profile_text(config: dict) -> str:
 
 
 def _provenance(results: Results) -> list[str]:
-    """One line per benchmark folder: its protocol, worlds and runs, and how it was run (from run.json)."""
+    """One line per benchmark folder: its protocol, worlds and runs, and how it was set up (from run.json).
+
+    Only what decides the numbers: when, where, at which commit and how fast it ran is in the folder's
+    sessions.json, not here, so a rerun of the same configuration writes the same table byte for byte."""
     lines = []
     counts = results.counts or [(0, 0)] * len(results.runs)
     for d, meta, (have, want) in zip(results.dirs, results.runs, counts):
         c = meta["config"]
         ws = meta["world_set"]
-        hist = meta.get("history") or [{}]
         line = (
             f"- `{Path(d).name}`: protocol `{c['protocol']}`, {len(c['worlds'])} worlds of `{ws['name']}` "
             f"(set hash `{ws['hash'][:12]}`), {c['runs']} run(s), speeds {', '.join(map(str, c['speeds']))} m/s, "
-            f"simulator profile `{_profile_text(c)}`, LiDAR `{c['lidar']}`, clock `{c['clock_start']}`, seed {c['seed']}, "
-            f"git `{hist[-1].get('git_commit', meta.get('git_commit', '?'))}`."
+            f"simulator profile `{_profile_text(c)}`, LiDAR `{c['lidar']}`, clock `{c['clock_start']}`, seed {c['seed']}; "
+            f"how and when it ran: `{Path(d).name}/sessions.json`."
         )
-        sessions = [h for h in hist if "wall_s" in h]
-        if sessions:
-            wall = sum(h["wall_s"] for h in sessions)
-            ran = sum(h.get("ran", 0) for h in sessions)
-            first, last = sessions[0], sessions[-1]
-            line += (
-                f" Run {first.get('started_utc', '?')} to {last.get('finished_utc', '?')} in {len(sessions)} "
-                f"session(s): {ran} episodes in {wall:.0f} s of wall time ({ran / wall:.2f} episodes/s, "
-                f"{last.get('workers', '?')} {last.get('executor', '?')} workers); command `{last.get('command', '?')}`."
-                if wall > 0 else ""
-            )
         if want and have < want:
             line += f" **Incomplete: {have} of {want} episodes** (episodes run world by world, so the planners cover about the same worlds so far)."
         lines.append(line)

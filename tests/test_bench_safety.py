@@ -106,7 +106,8 @@ def test_resume_with_changed_weights_is_refused_unless_allowed(tmp_path, tiny):
     meta = json.loads((out / "run.json").read_text())
     entry = meta["planners"]["fake_file"]
     assert entry["earlier_files"] == [{recorded: h1}] and entry["files"][recorded] != h1
-    assert meta["history"][-1]["changed_files"][f"fake_file:{recorded}"]["there"] == h1
+    sessions = json.loads((out / "sessions.json").read_text())
+    assert sessions["history"][-1]["changed_files"][f"fake_file:{recorded}"]["there"] == h1
 
 
 # --------------------------------------------------------------------------- bounded planner calls

@@ -67,4 +67,4 @@ def test_ctrl_c_says_how_many_episodes_are_saved_and_that_resume_continues(tmp_p
                    "continues from there")
     monkeypatch.setattr(pool, "run_local", real)
     assert main(argv + ["--resume"]) == 0
-    assert "2 episodes" in capsys.readouterr().out and json.loads((out / "run.json").read_text())["history"][-1]["resumed_from"] == 1
+    assert "2 episodes" in capsys.readouterr().out and json.loads((out / "sessions.json").read_text())["history"][-1]["resumed_from"] == 1

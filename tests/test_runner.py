@@ -110,8 +110,29 @@ def test_run_json_records_provenance(tmp_path, tiny):
     assert meta["world_set"]["hash"] == tiny.set_hash
     assert meta["config"]["planners"] == ["fake_good", "fake_bad"] and meta["config"]["runs"] == 2
     assert meta["planners"]["fake_bad"]["config"] == {"skill": 0.2}
-    assert meta["packages"]["numpy"] and meta["git_commit"]
-    assert meta["history"][-1]["ran"] == 32
+    # how and when it ran is in sessions.json: run.json is the same bytes on every rerun
+    assert not {"packages", "git_commit", "history"} & set(meta) and "root" not in meta["world_set"]
+    sessions = json.loads((tmp_path / "a" / "sessions.json").read_text())
+    assert sessions["packages"]["numpy"] and sessions["git_commit"] and sessions["world_root"] == str(tiny.root)
+    assert sessions["history"][-1]["ran"] == 32
+
+
+def test_reruns_write_the_same_run_json_and_tables(tmp_path, tiny):
+    """Committed results come out byte-identical: a fresh run of the same configuration, and a resume of a
+    complete one, leave run.json and the report's tables as they were."""
+    from barn_eval.report import write_report
+
+    for d in ("a", "b"):
+        run_benchmark(_cfg(tiny), tmp_path / d, workers=1, episode_fn=FAKE, progress=False, timing=False)
+        write_report([tmp_path / d], tmp_path / d / "report", plots=False)
+    first = (tmp_path / "a" / "run.json").read_bytes()
+    assert first == (tmp_path / "b" / "run.json").read_bytes()
+    table = (tmp_path / "a" / "report" / "table.md").read_text()
+    assert table.replace("`a`", "`b`").replace("a/sessions", "b/sessions") == \
+        (tmp_path / "b" / "report" / "table.md").read_text()
+    run_benchmark(_cfg(tiny), tmp_path / "a", resume=True, workers=1, episode_fn=FAKE, progress=False, timing=False)
+    assert (tmp_path / "a" / "run.json").read_bytes() == first
+    assert len(json.loads((tmp_path / "a" / "sessions.json").read_text())["history"]) == 2
 
 
 # --------------------------------------------------------------------------- resume and refusal

@@ -25,7 +25,8 @@ from barn_eval.bench.config import BenchmarkError, EpisodeKey
 from barn_eval.world import atomic_write_text
 
 EPISODES_NAME = "episodes.csv"
-RUN_JSON_NAME = "run.json"
+RUN_JSON_NAME = "run.json"  # what decides the numbers: the same bytes on every rerun of a configuration
+SESSIONS_NAME = "sessions.json"  # how and when it ran: git commit, packages, paths, one entry per session
 WORLDS_NAME = "worlds.csv"
 TRACES_DIR = "traces"
 LOCK_NAME = ".lock"

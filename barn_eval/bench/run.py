@@ -37,6 +37,7 @@ from barn_eval.bench.config import (
 from barn_eval.bench.files import (
     EPISODES_NAME,
     RUN_JSON_NAME,
+    SESSIONS_NAME,
     TRACES_DIR,
     WORLDS_NAME,
     FolderLock,
@@ -142,25 +143,37 @@ def run_benchmark(cfg: BenchmarkConfig, out: str | os.PathLike, *, resume: bool 
         meta = {
             "config": cfg.to_dict(),
             "planners": planner_metadata(cfg.planners, cfg, world=ws.load(cfg.worlds[0]), options=options),
-            "world_set": {"name": ws.name, "root": str(ws.root), "hash": ws.set_hash, "n_worlds": len(ws)},
+            "world_set": {"name": ws.name, "hash": ws.set_hash, "n_worlds": len(ws)},
             "profile": dataclasses.asdict(cfg.sim_profile()),  # the simulator profile, every field
             "metric_version": P.METRIC_VERSION,
             "score": {"default": "paper (OT = path / the run's maximal speed)",
                       "challenge": f"OT = path / {P.CHALLENGE_OPTIMAL_SPEED} m/s",
                       "clip": [P.SCORE_CLIP_LOW, P.SCORE_CLIP_HIGH]},
-            "git_commit": git_commit(),
-            "packages": package_versions(),
             "episode_fn": episode_fn,
         }
-        return _run_locked(cfg, ws, out, meta, t0=t0, resume=resume, workers=workers, executor=executor,
+        # what changes from machine to machine and run to run lives in sessions.json, not in run.json
+        session = {"git_commit": git_commit(), "packages": package_versions(), "world_root": str(ws.root)}
+        return _run_locked(cfg, ws, out, meta, session, t0=t0, resume=resume, workers=workers, executor=executor,
                            ray_address=ray_address, episode_wall_s=episode_wall_s, episode_fn=episode_fn,
                            progress=progress, stream=stream, retry_errors=retry_errors, timing=timing,
                            allow_changed_weights=allow_changed_weights, path_lengths=path_lengths,
                            worlds_csv=worlds_csv)
 
 
-def _resume_rows(out: Path, meta: dict, *, resume: bool, retry_errors: bool, allow_changed_weights: bool,
-                 progress: bool, stream) -> tuple[list[dict[str, str]], list[dict], dict]:
+def _old_sessions(out: Path, old_meta: dict) -> dict:
+    """The sessions of the benchmark in ``out`` (sessions.json; a folder from before it kept them in run.json)."""
+    path = out / SESSIONS_NAME
+    if path.is_file():
+        try:
+            return json.loads(path.read_text())
+        except ValueError:
+            return {"history": []}  # lost provenance, not lost episodes: the run goes on
+    return {"git_commit": old_meta.get("git_commit"), "history": old_meta.get("history", [])}
+
+
+def _resume_rows(out: Path, meta: dict, session: dict, *, resume: bool, retry_errors: bool,
+                 allow_changed_weights: bool, progress: bool,
+                 stream) -> tuple[list[dict[str, str]], list[dict], dict]:
     """(rows already there, run history, changed files) of the benchmark in ``out``, checked against ``meta``."""
     from barn_eval.config import ConfigError
 
@@ -193,10 +206,12 @@ def _resume_rows(out: Path, meta: dict, *, resume: bool, retry_errors: bool, all
             f"use another --out, or the same options to resume it"
         )
     changed_files = check_files(out, old, meta, allow_changed=allow_changed_weights)
-    history = old.get("history", [])
-    if old.get("git_commit") != meta["git_commit"] and progress:
-        print(f"barn-eval benchmark: warning: {out} was started at commit {old.get('git_commit')}, this is "
-              f"{meta['git_commit']}; the episodes already there are kept (start a fresh --out if planner "
+    sessions = _old_sessions(out, old)
+    history = sessions.get("history", [])
+    started = history[0].get("git_commit") if history else sessions.get("git_commit")
+    if started != session["git_commit"] and progress:
+        print(f"barn-eval benchmark: warning: {out} was started at commit {started}, this is "
+              f"{session['git_commit']}; the episodes already there are kept (start a fresh --out if planner "
               f"code changed)", file=stream or sys.stderr)
     existing = read_episode_file(ep_path, repair=True) if ep_path.exists() else []
     if retry_errors:
@@ -207,14 +222,14 @@ def _resume_rows(out: Path, meta: dict, *, resume: bool, retry_errors: bool, all
     return existing, history, changed_files
 
 
-def _run_locked(cfg: BenchmarkConfig, ws: WorldSet, out: Path, meta: dict, *, t0: float, resume: bool,
+def _run_locked(cfg: BenchmarkConfig, ws: WorldSet, out: Path, meta: dict, session: dict, *, t0: float, resume: bool,
                 workers: int, executor: str, ray_address, episode_wall_s: float, episode_fn: str, progress: bool,
                 stream, retry_errors: bool, timing: bool, allow_changed_weights: bool, path_lengths: dict,
                 worlds_csv: str) -> RunSummary:
     from barn_eval import registry
 
     ep_path, run_path = out / EPISODES_NAME, out / RUN_JSON_NAME
-    existing, history, changed_files = _resume_rows(out, meta, resume=resume, retry_errors=retry_errors,
+    existing, history, changed_files = _resume_rows(out, meta, session, resume=resume, retry_errors=retry_errors,
                                                     allow_changed_weights=allow_changed_weights,
                                                     progress=progress, stream=stream)
     keys = episode_keys(cfg, ws.name)
@@ -236,12 +251,14 @@ def _run_locked(cfg: BenchmarkConfig, ws: WorldSet, out: Path, meta: dict, *, t0
     entry = {"started_utc": datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ"), "workers": workers,
              "timing": bool(timing),
              "executor": executor, "resumed_from": len(existing), "to_run": len(todo),
-             "git_commit": meta["git_commit"], "command": " ".join([Path(sys.argv[0]).name, *sys.argv[1:]])}
+             "git_commit": session["git_commit"], "command": " ".join([Path(sys.argv[0]).name, *sys.argv[1:]])}
     if changed_files:
         entry["changed_files"] = changed_files
     history.append(entry)
-    meta["history"] = history
+    session["history"] = history
+    sessions_path = out / SESSIONS_NAME
     atomic_write_text(run_path, json.dumps(meta, indent=1, sort_keys=True) + "\n")
+    atomic_write_text(sessions_path, json.dumps(session, indent=1, sort_keys=True) + "\n")
 
     payload = {
         "id": hashlib.sha256(json.dumps(meta["config"], sort_keys=True).encode()).hexdigest()[:16]
@@ -305,7 +322,7 @@ def _run_locked(cfg: BenchmarkConfig, ws: WorldSet, out: Path, meta: dict, *, t0
         raise BenchmarkError(f"{ep_path}: {len(rows)} episodes after the run, expected {len(keys)}")
     write_episode_file(ep_path, rows)
     wall = time.monotonic() - t0
-    meta["history"][-1].update({"finished_utc": datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
-                                "wall_s": round(wall, 3), "ran": len(todo)})
-    atomic_write_text(run_path, json.dumps(meta, indent=1, sort_keys=True) + "\n")
+    session["history"][-1].update({"finished_utc": datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
+                                   "wall_s": round(wall, 3), "ran": len(todo)})
+    atomic_write_text(sessions_path, json.dumps(session, indent=1, sort_keys=True) + "\n")
     return RunSummary(out, len(keys), len(todo), len(existing), wall, dict(sorted(counts.items())))
