@@ -65,6 +65,14 @@ def names() -> list[str]:
     return list(entries())
 
 
+BUILTIN_DIST = "barn-eval"  # the distribution whose entry points are the built-in planners
+
+
+def builtin_names() -> list[str]:
+    """The planners barn-eval itself ships (its own entry points), without plugins or runtime ones."""
+    return [n for n, e in entries().items() if e.source == f"entry-point ({BUILTIN_DIST})"]
+
+
 def _unknown(name: str) -> KeyError:
     valid = names()
     close = difflib.get_close_matches(name, valid, n=1)

@@ -103,3 +103,16 @@ def test_runtime_registered_planner_that_misbehaves_ends_in_error():
     finally:
         registry.unregister("tpl_bad")
     assert "tpl_bad" not in registry.names()
+
+
+def test_benchmark_default_is_the_builtin_planners():
+    """A plugin (here a runtime registration) joins `--planners all`, never the default `builtin` set."""
+    from barn_eval import registry
+
+    builtin = registry.builtin_names()
+    assert {"dwa", "fast_dwa", "eband", "e2e", "drl_vo", "drl_nsuo", "ipaprec"} <= set(builtin)
+    registry.register("zz_plugin_probe", "planners.dwa:DWAPlanner")
+    try:
+        assert "zz_plugin_probe" in registry.names() and "zz_plugin_probe" not in registry.builtin_names()
+    finally:
+        registry.unregister("zz_plugin_probe")

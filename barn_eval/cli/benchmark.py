@@ -41,7 +41,9 @@ def add_commands(sub) -> None:
     b.add_argument("--worlds", default="barn_real", metavar="SET[:IDS]",
                    help="world set name or folder, optionally with ids (SET:0-9,20); without ids the "
                    "protocol chooses (default: barn_real, the 300 real BARN worlds)")
-    b.add_argument("--planners", default="all", help="'all' (every registered planner) or a,b (default: all)")
+    b.add_argument("--planners", default="builtin",
+                   help="'builtin' (the planners barn-eval ships), 'all' (every registered planner, plugins "
+                   "too) or a,b (default: builtin)")
     b.add_argument("--speeds", type=_floats, default=P.BENCHMARK_SPEEDS, help="maximal speeds, m/s (default: 0.5,1.0)")
     b.add_argument("--runs", type=positive_int, default=None,
                    help="runs per (planner, speed, world), >= 1 (default: the protocol's)")
@@ -149,6 +151,8 @@ def cmd_benchmark(args) -> int:
     set_name, ids = parse_world_ref(args.worlds)
     if args.planners.strip() == "all":
         planners = tuple(registry.names())
+    elif args.planners.strip() == "builtin":
+        planners = tuple(registry.builtin_names())
     else:
         planners = tuple(p.strip() for p in args.planners.split(",") if p.strip())
     overrides = _overrides(args.set, planners, args.planner_config)
