@@ -22,6 +22,19 @@ _MOVES = ((0, 1), (1, 1), (1, 0), (1, -1), (0, -1), (-1, -1), (-1, 0), (-1, 1)) 
 _START_DIR = 8  # "no heading yet": any first move
 
 
+
+def _ends_and_distances(cs, start, goal, dist):
+    """(C-space as bool, its distance map) for a search from ``start`` to ``goal``; (None, None) when
+    either end is an obstacle cell; ValueError when either is off the grid."""
+    cs = np.asarray(cs, dtype=bool)
+    rows, cols = cs.shape
+    for name, (r, c) in (("start", start), ("goal", goal)):
+        if not (0 <= r < rows and 0 <= c < cols):
+            raise ValueError(f"A* {name} {(r, c)} outside the {rows} x {cols} grid")
+        if cs[r, c]:
+            return None, None
+    return cs, (M.distance_map(cs) if dist is None else dist)
+
 def near_obstacle_penalty(dist_cells: float) -> float:
     """BARN's cost for entering a cell at ``dist_cells`` from the nearest C-space obstacle."""
     limit = round(P.ASTAR_NEAR_OBSTACLE_M / P.CELL_SIZE)  # 2 cells
@@ -43,15 +56,10 @@ def astar(
     left/right; the first move is free. Cost = step length (+ near-obstacle penalty).
     Ties are broken by insertion order, so the result is deterministic.
     """
-    cs = np.asarray(cs, dtype=bool)
+    cs, dist = _ends_and_distances(cs, start, goal, dist)
+    if cs is None:
+        return None
     rows, cols = cs.shape
-    for name, (r, c) in (("start", start), ("goal", goal)):
-        if not (0 <= r < rows and 0 <= c < cols):
-            raise ValueError(f"A* {name} {(r, c)} outside the {rows} x {cols} grid")
-        if cs[r, c]:
-            return None
-    if dist is None:
-        dist = M.distance_map(cs)
     limit = round(P.ASTAR_NEAR_OBSTACLE_M / P.CELL_SIZE)
     dist = np.asarray(dist, dtype=float)
     near = penalty & (dist > 0) & (dist <= limit)
@@ -112,15 +120,10 @@ def barn_astar(
     ``start`` to ``goal`` inclusive, or None when the search runs dry (BARN then
     discards the world).
     """
-    cs = np.asarray(cs, dtype=bool)
+    cs, dist = _ends_and_distances(cs, start, goal, dist)
+    if cs is None:
+        return None
     rows, cols = cs.shape
-    for name, (r, c) in (("start", start), ("goal", goal)):
-        if not (0 <= r < rows and 0 <= c < cols):
-            raise ValueError(f"A* {name} {(r, c)} outside the {rows} x {cols} grid")
-        if cs[r, c]:
-            return None
-    if dist is None:
-        dist = M.distance_map(cs)
     limit = float(round(P.ASTAR_NEAR_OBSTACLE_M / P.CELL_SIZE))
     csl = cs.tolist()
     dl = np.asarray(dist, dtype=float).tolist()

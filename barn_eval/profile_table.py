@@ -14,18 +14,12 @@ import math
 from collections.abc import Sequence
 from pathlib import Path
 
-from barn_eval.bench.config import BenchmarkError
+from barn_eval.bench.config import BenchmarkError, profile_text
 from barn_eval.paper_table import PAPER_ROWS, method_name, paper_row, speed_text
 from barn_eval.scoring import load_results, summarize
 from barn_eval.world import atomic_write_text
 
 SR_DROP_FLAG = 5.0  # percentage points: a learned planner losing more than this under a profile is flagged
-
-
-def _profile_of(meta: dict) -> str:
-    c = meta["config"]
-    over = c.get("profile_overrides") or {}
-    return c.get("profile", "ideal") + "".join(f",{k}={v}" for k, v in sorted(over.items()))
 
 
 def _order(planners) -> list[str]:
@@ -39,7 +33,7 @@ def compare_profiles(dirs: Sequence[str | Path]) -> tuple[list[str], dict, list[
     profiles, cells, planners = [], {}, set()
     for d in dirs:
         res = load_results([d])
-        names = {_profile_of(m) for m in res.runs}
+        names = {profile_text(m["config"]) for m in res.runs}
         prof = names.pop()
         if prof in profiles:
             raise BenchmarkError(f"{d}: profile {prof!r} is given twice; pass one folder per profile")

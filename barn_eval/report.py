@@ -15,6 +15,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from barn_eval import protocol as P
+from barn_eval.bench.config import profile_text
 from barn_eval.paper_table import (  # speed_text: also used by plots.py
     PAPER_ROWS,
     PAPER_SPEEDS,
@@ -104,12 +105,6 @@ class _Table:
         return f"{method} (barn-eval)" if method != planner else f"{planner} (barn-eval)"
 
 
-def _profile_text(config: dict) -> str:
-    """The simulator profile of a run.json config, with its overrides (``ideal`` for old runs)."""
-    over = config.get("profile_overrides") or {}
-    return config.get("profile", "ideal") + "".join(f", {k}={v}" for k, v in sorted(over.items()))
-
-
 def _provenance(results: Results) -> list[str]:
     """One line per benchmark folder: its protocol, worlds and runs, and how it was set up (from run.json).
 
@@ -123,7 +118,7 @@ def _provenance(results: Results) -> list[str]:
         line = (
             f"- `{Path(d).name}`: protocol `{c['protocol']}`, {len(c['worlds'])} worlds of `{ws['name']}` "
             f"(set hash `{ws['hash'][:12]}`), {c['runs']} run(s), speeds {', '.join(map(str, c['speeds']))} m/s, "
-            f"simulator profile `{_profile_text(c)}`, LiDAR `{c['lidar']}`, clock `{c['clock_start']}`, seed {c['seed']}; "
+            f"simulator profile `{profile_text(c)}`, LiDAR `{c['lidar']}`, clock `{c['clock_start']}`, seed {c['seed']}; "
             f"how and when it ran: `{Path(d).name}/sessions.json`."
         )
         if want and have < want:
@@ -134,7 +129,7 @@ def _provenance(results: Results) -> list[str]:
 
 def table_md(results: Results) -> str:
     t = _Table(results)
-    profiles = sorted({_profile_text(m["config"]) for m in results.runs})
+    profiles = sorted({profile_text(m["config"]) for m in results.runs})
     out = [f"# BARN benchmark results (simulator profile {', '.join(f'`{p}`' for p in profiles)})", ""]
     out += [
         f"Score: the paper's, mean over episodes of 1[success] OT / clip(AT, {P.SCORE_CLIP_LOW:g} OT, "

@@ -76,8 +76,8 @@ def _init(world_dir: str, set_name: str):
 
 
 def _episode(task):
+    from barn_eval.bench.config import episode_seed
     from barn_eval.registry import make
-    from barn_eval.runner import episode_seed
 
     planner_name, speed, world_id, run, profile_fields = task
     ws = _W["set"]

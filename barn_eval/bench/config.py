@@ -95,6 +95,13 @@ class BenchmarkConfig:
         return jsonable(d)
 
 
+def profile_text(config: dict) -> str:
+    """The simulator profile of a run.json config with its overrides, e.g. ``gazebo, turn_slip=0``
+    (``ideal`` for a run from before profiles)."""
+    over = config.get("profile_overrides") or {}
+    return config.get("profile", "ideal") + "".join(f", {k}={v}" for k, v in sorted(over.items()))
+
+
 def episode_options(config: dict, record_trajectory: bool):
     """The EpisodeOptions of a benchmark from its config dict (run.json's ``config``; an old run.json
     without a profile is the ``ideal`` one)."""
