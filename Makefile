@@ -12,7 +12,7 @@ TORCH_VERSION   ?= 2.13.0
 TORCH_CPU_INDEX ?= https://download.pytorch.org/whl/cpu
 TORCH_INDEX     ?= $(shell $(BIN)/python -c "import urllib.request as u; u.urlopen('$(TORCH_CPU_INDEX)/torch/', timeout=5).close(); print('$(TORCH_CPU_INDEX)')" 2>/dev/null)
 
-.PHONY: install test test-fast lint bench worlds benchmark results calibrate train clean-venv
+.PHONY: install test test-fast lint bench worlds benchmark results calibrate train train-gazebo clean-venv
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -57,7 +57,7 @@ endif
 # come out byte-identical on a rerun; then each episode file is installed under results/ and the
 # tables and plots are regenerated: results/ (ideal), results/gazebo/ and results/profiles.md.
 BENCH_OUT ?= runs
-PLANNERS  ?= dwa,fast_dwa,eband,e2e,drl_vo,drl_nsuo,ipaprec
+PLANNERS  ?= dwa,fast_dwa,eband,e2e,drl_vo,drl_nsuo,ipaprec,e2e_gz,drl_vo_gz,drl_nsuo_gz,ipaprec_gz
 benchmark: $(STAMP)
 	$(BIN)/barn-eval benchmark --protocol paper --planners $(PLANNERS) --profile ideal \
 	  --out $(BENCH_OUT)/ideal --resume --retry-errors --no-timing
@@ -87,6 +87,14 @@ train: $(STAMP)
 	$(BIN)/barn-eval train ipaprec --force
 	$(BIN)/barn-eval train e2e --force
 	$(BIN)/barn-eval train drl_vo --force
+
+# The learned planners retrained under the gazebo profile (issue 9): the *_gz planners' weights, in
+# planners/*/weights/gazebo/ (the ideal-trained weights stay where they are).
+train-gazebo: $(STAMP)
+	$(BIN)/barn-eval train drl_nsuo --profile gazebo --out planners/drl_nsuo/weights/gazebo --force
+	$(BIN)/barn-eval train ipaprec --profile gazebo --out planners/drl_nsuo/weights/gazebo --force
+	$(BIN)/barn-eval train e2e --profile gazebo --out planners/e2e/weights/gazebo --force
+	$(BIN)/barn-eval train drl_vo --profile gazebo --out planners/drl_vo/weights/gazebo --force
 
 clean-venv:
 	rm -rf $(VENV)

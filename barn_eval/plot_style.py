@@ -26,6 +26,8 @@ PAPER_DPI = 200  # rates, trajectories, success vs difficulty
 # Labels where a barn-eval planner is not the paper's method of the same name.
 DISPLAY_NAMES = {"drl_vo": "DRL-VO-style"}
 NOT_THE_PAPERS = {"drl_vo"}  # its Table I row is another planner's (the real DRL-VO)
+# The same learned planner with weights trained under the gazebo simulator profile (planners/*/weights/gazebo)
+GAZEBO_TRAINED_SUFFIX = "_gz"
 
 # One style per planner in every figure (Okabe-Ito colours, none shared with the reference path); widths
 # fall in drawing order and dashes leave gaps, so no planner hides another one drawn before it.
@@ -48,18 +50,32 @@ OBSTACLE_MUTED = "#505050"
 BOX_MUTED = "#cdb891"  # the containment box: apart from the grey reference path
 
 
+def gazebo_trained_base(planner: str) -> str | None:
+    """``drl_nsuo`` for ``drl_nsuo_gz`` (the gazebo-trained weights of a built-in planner), else None."""
+    if planner.endswith(GAZEBO_TRAINED_SUFFIX):
+        base = planner[: -len(GAZEBO_TRAINED_SUFFIX)]
+        return base if base in PLANNER_STYLES else None
+    return None
+
+
 def display_name(planner: str) -> str:
-    """The name a figure prints: the paper's method name, but DRL-VO-style for the DRL-VO-style planner."""
+    """The name a figure prints: the paper's method name, but DRL-VO-style for the DRL-VO-style planner,
+    and "(gz-trained)" after a planner whose weights were trained under the gazebo profile."""
+    base = gazebo_trained_base(planner)
+    if base is not None:
+        return display_name(base) + " (gz-trained)"
     return DISPLAY_NAMES.get(planner, method_name(planner))
 
 
 def table_order(planners) -> list[str]:
-    """Planners in the paper's Table I order, then the others alphabetically."""
+    """Planners in the paper's Table I order (a gazebo-trained variant right after its planner), then the
+    others alphabetically."""
     methods = [r.method for r in PAPER_ROWS]
 
     def key(p):
-        m = method_name(p)
-        return (methods.index(m), p) if m in methods else (len(methods), p)
+        base = gazebo_trained_base(p)
+        m = method_name(base or p)
+        return (methods.index(m), base is not None, p) if m in methods else (len(methods), base is not None, p)
 
     return sorted(planners, key=key)
 
@@ -69,8 +85,11 @@ def planner_styles(planners) -> dict[str, dict]:
     out, extra = {}, 0
     ordered = table_order(planners)
     for p in ordered:
+        base = gazebo_trained_base(p)
         if p in PLANNER_STYLES:
             out[p] = dict(PLANNER_STYLES[p])
+        elif base is not None:  # its planner's colour and marker, a thin dotted line
+            out[p] = {**PLANNER_STYLES[base], "ls": (0, (1, 1)), "lw": 1.0}
         else:
             st = _EXTRA_STYLES[extra % len(_EXTRA_STYLES)]
             out[p] = {"lw": 1.2, **st, "color": f"C{extra % 10}" if extra >= len(_EXTRA_STYLES) else st["color"]}

@@ -177,6 +177,12 @@ class SimProfile:
     lag_v_s: float | None = None  # s, first-order time constant of the forward speed (None: obeyed at once)
     lag_w_s: float | None = None  # s, first-order time constant of the yaw rate
     turn_slip: float = 0.0  # fraction of the wheels' yaw rate the body loses by skidding, in [0, 1)
+    # m, how far ahead of the base centre the skid-steer's instantaneous centre of rotation lies: the body
+    # then slides sideways at -icr_offset_m x yaw rate (ICR kinematics of skid-steer robots, Martinez et
+    # al. 2005), which wheel odometry never sees; in [-0.2, 0.2]
+    icr_offset_m: float = 0.0
+    drive_noise: float = 0.0  # relative std of a slowly varying disturbance of body speed and yaw rate, in [0, 0.5]
+    drive_noise_tau_s: float = 0.5  # s, its correlation time (Gauss-Markov)
     # odometry: what the planner is told of its own pose and velocity
     odometry: bool = False  # planners see the odom-frame estimate (else the true pose)
     wheel_slip: float = 0.0  # fraction of the wheels' forward speed the body loses, in [0, 1)
@@ -206,6 +212,9 @@ class SimProfile:
                 _check_range(o, f, v, 0.0, 5.0, True, False)
         for f in ("turn_slip", "wheel_slip"):
             _check_range(o, f, getattr(self, f), 0.0, 1.0, False, True)
+        _check_range(o, "icr_offset_m", self.icr_offset_m, -0.2, 0.2, False, False)
+        _check_range(o, "drive_noise", self.drive_noise, 0.0, 0.5, False, False)
+        _check_range(o, "drive_noise_tau_s", self.drive_noise_tau_s, 0.0, 100.0, True, False)
         for f in ("gyro_noise", "gyro_drift"):
             _check_range(o, f, getattr(self, f), 0.0, 1.0, False, False)
         _check_range(o, "gyro_drift_tau_s", self.gyro_drift_tau_s, 0.0, 1e7, True, False)
@@ -218,7 +227,8 @@ class SimProfile:
 
     @property
     def exact_drive(self) -> bool:
-        return self.lag_v_s is None and self.lag_w_s is None and self.turn_slip == 0.0 and self.wheel_slip == 0.0
+        return (self.lag_v_s is None and self.lag_w_s is None and self.turn_slip == 0.0 and self.wheel_slip == 0.0
+                and self.icr_offset_m == 0.0 and self.drive_noise == 0.0)
 
     def replace(self, **fields) -> SimProfile:
         """This profile with some fields changed (validated); unknown field names are an error."""

@@ -77,3 +77,17 @@ def tracking_loads():
         yield files
     finally:
         _TRACKERS.remove(files)
+
+
+def shipped_weights(folder: Path, agent: str, profile: str = "ideal") -> Path:
+    """Where a learned planner's shipped weights live: ``folder/AGENT.pt`` for the ``ideal`` training
+    profile (the original weights), ``folder/PROFILE/AGENT.pt`` for weights trained under another."""
+    folder = Path(folder)
+    return folder / f"{agent}.pt" if profile == "ideal" else folder / profile / f"{agent}.pt"
+
+
+def train_command(agent: str, profile: str = "ideal") -> str:
+    """The command that regenerates the shipped weights of ``agent`` trained under ``profile``."""
+    if profile == "ideal":
+        return f"'barn-eval train {agent}' (or 'make train')"
+    return f"'barn-eval train {agent} --profile {profile} --out <weights folder>/{profile}' (or 'make train-{profile}')"

@@ -18,7 +18,8 @@ IDEAL = profile_preset("ideal")
 GAZEBO = profile_preset("gazebo")
 # every effect of `gazebo` turned off
 ALL_OFF = dict(body=None, lidar=None, lag_v_s=None, lag_w_s=None, turn_slip=0.0, odometry=False, wheel_slip=0.0,
-               gyro_noise=0.0, gyro_drift=0.0, scan_rate_hz=None, plan_latency_s=0.0, period_jitter_s=0.0)
+               gyro_noise=0.0, gyro_drift=0.0, scan_rate_hz=None, plan_latency_s=0.0, period_jitter_s=0.0,
+               icr_offset_m=0.0, drive_noise=0.0)
 FAST = RobotSpec(max_acc=1e6, max_alpha=1e6)  # the limiter passes any command at once
 
 
@@ -49,6 +50,9 @@ def test_profiles_listed_and_unknown_name_lists_them():
     ("gyro_noise", -1e-3, r"gyro_noise must be in \[0, 1\]"),
     ("plan_latency_s", float("nan"), r"plan_latency_s must be in \[0, 1\]"),
     ("period_jitter_s", -0.01, r"period_jitter_s must be in \[0, 1\]"),
+    ("icr_offset_m", 0.3, r"icr_offset_m must be in \[-0.2, 0.2\]"),
+    ("drive_noise", -0.1, r"drive_noise must be in \[0, 0.5\]"),
+    ("drive_noise_tau_s", 0.0, r"drive_noise_tau_s must be in \(0, 100\]"),
 ])
 def test_out_of_range_fields_are_refused_naming_field_and_range(field, value, match):
     with pytest.raises(ValueError, match=match):
@@ -155,6 +159,49 @@ def test_scan_age_uses_the_pose_of_the_last_lidar_update():
         age = (k + 1 - phase) % 2
         src = poses[k - age]
         assert np.array_equal(scans[k], sim.lidar.scan(*src, cyl, box))
+
+
+def test_icr_offset_swings_the_centre_round_the_centre_of_rotation():
+    """In-place rotation (v = 0, w = 1) with the centre of rotation d = 0.1 m ahead: after a quarter turn
+    the base centre, which starts at the origin heading +x, has swung round P = (d, 0) to (d, -d); wheel
+    odometry (no gyro) believes it never moved."""
+    d = 0.1
+    prof = SimProfile("t", icr_offset_m=d, odometry=True, gyro_weight=0.0)
+    sim = Simulator(_empty_world(), FAST, lidar_preset("paper"), profile=prof)
+    sim.reset()
+    n = int(round((math.pi / 2) / P.PHYSICS_DT))  # w = 1 rad/s for pi/2 s
+    for _ in range(n):
+        sim.command(0.0, 1.0)
+        sim.step()
+    yaw = n * P.PHYSICS_DT
+    x, y, th = sim.pose
+    assert th == pytest.approx(yaw, abs=1e-9)
+    assert x == pytest.approx(d - d * math.cos(yaw), abs=2e-3)  # first-order slide per 0.01 s step
+    assert y == pytest.approx(-d * math.sin(yaw), abs=2e-3)
+    assert math.hypot(x - d, y) == pytest.approx(d, abs=1e-3)  # on the circle round P
+    assert (sim._odom.x, sim._odom.y) == (0.0, 0.0)
+
+
+def test_drive_noise_is_seeded_zero_mean_and_off_by_default():
+    prof = SimProfile("t", drive_noise=0.2, drive_noise_tau_s=0.2)
+
+    def speeds(seed):
+        sim = Simulator(_empty_world(), FAST, lidar_preset("paper"), profile=prof, seed=seed)
+        sim.reset()
+        out = []
+        for _ in range(3000):
+            sim.command(0.5, 0.0)
+            sim.step()
+            out.append(sim.velocity[0])
+        return np.array(out)
+
+    a, b, c = speeds(1), speeds(1), speeds(2)
+    assert np.array_equal(a, b) and not np.array_equal(a, c)  # reproducible from the seed, new per seed
+    rel = a / 0.5 - 1.0
+    assert abs(rel.mean()) < 0.06 and 0.1 < rel.std() < 0.3  # a zero-mean disturbance of about 0.2
+    lag1 = np.corrcoef(rel[:-1], rel[1:])[0, 1]
+    assert lag1 == pytest.approx(math.exp(-P.PHYSICS_DT / 0.2), abs=0.03)  # Gauss-Markov, tau = 0.2 s
+    assert GAZEBO.replace(drive_noise=0.0).exact_drive is False and SimProfile("t").exact_drive
 
 
 class _Recorder(GoalSeeker):

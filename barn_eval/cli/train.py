@@ -50,6 +50,10 @@ def add_commands(subparsers) -> None:
     p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                    help="override any config field, e.g. env.barn_fraction=0.3, sac.batch_size=128, "
                         "reward.k1=2.0, curriculum.c_max=3.0, hidden=256")
+    p.add_argument("--profile", default="ideal",
+                   help="simulator profile of the training robots: ideal (the shipped weights) or gazebo "
+                        "(the calibrated Jackal: body, drive, odometry, UST-10 LiDAR; the policy sees the odom "
+                        "estimate). Sets env.profile, and the profile's LiDAR (env.lidar, obs.n_beams) (default: ideal)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(func=_cmd_train)
 
@@ -72,7 +76,7 @@ def _parse_speeds(items) -> tuple[float, ...]:
     return tuple(sorted(set(out)))
 
 
-def build_config(agent: str, *, speeds=None, steps=None, seed=0, sets=()):
+def build_config(agent: str, *, speeds=None, steps=None, seed=0, sets=(), profile: str = "ideal"):
     """The TrainConfig of the command line (dotted --set overrides built strictly)."""
     from dataclasses import fields, replace
 
@@ -82,6 +86,15 @@ def build_config(agent: str, *, speeds=None, steps=None, seed=0, sets=()):
     if seed is None or seed < 0:
         raise UserError(f"--seed must be a non-negative integer, got {seed}")
     cfg = agent_config(agent, seed=seed)
+    if profile != "ideal":  # the profile's robot and LiDAR first, so that --set can still change them
+        from barn_eval.specs import PROFILES, lidar_preset
+        from planners._train_sim import profile_lidar
+
+        if profile not in PROFILES:
+            raise UserError(f"unknown --profile {profile!r}; valid profiles: {', '.join(PROFILES)}")
+        lidar = profile_lidar(profile)
+        cfg = replace(cfg, env=replace(cfg.env, profile=profile, lidar=lidar),
+                      obs=replace(cfg.obs, n_beams=lidar_preset(lidar).n_beams))
     sections = {f.name for f in fields(cfg) if f.name in ("sac", "env", "obs", "reward", "curriculum")}
     grouped: dict[str, dict] = {}
     top: dict = {}
@@ -158,6 +171,8 @@ def _forward(args) -> int:
         argv += ["--out", args.out]
     if args.force:
         argv += ["--force"]
+    if args.profile != "ideal":
+        argv += ["--profile", args.profile]
     return int(importlib.import_module(FORWARDED[args.agent]).main(argv) or 0)
 
 
@@ -177,7 +192,7 @@ def _cmd_train(args) -> int:
     if args.agent in FORWARDED:
         return _forward(args)
     cfg = build_config(args.agent, speeds=args.speed, steps=args.steps, seed=args.seed,
-                       sets=args.set)
+                       sets=args.set, profile=args.profile)
     check_out(args.agent, args.out, args.force)
     from planners.drl_nsuo.train import DEFAULT_OUT, train
 

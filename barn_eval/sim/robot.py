@@ -111,10 +111,14 @@ class SkidSteerBase(UnicycleBase):
     The controller's limiter is :class:`UnicycleBase`'s (``v``, ``w``: what the wheels are told); the
     wheels reach it through a first-order lag per axis (``wheel_v``, ``wheel_w``, time constants
     ``lag_v_s`` / ``lag_w_s``, None = at once); the body then moves at ``body_v = (1 - wheel_slip) *
-    wheel_v`` and ``body_w = (1 - turn_slip) * wheel_w`` (skidding loses part of the commanded turn).
+    wheel_v * (1 + e_v)`` and ``body_w = (1 - turn_slip) * wheel_w * (1 + e_w)`` (skidding loses part
+    of the commanded turn; ``e_v``, ``e_w``: Gauss-Markov disturbances of std ``drive_noise``, from the
+    generator given to :meth:`seed_noise`), and slides sideways at ``-icr_offset_m * body_w`` (its
+    centre of rotation lies ``icr_offset_m`` ahead of the base centre).
     """
 
-    __slots__ = ("wheel_v", "wheel_w", "body_v", "body_w", "_kv", "_kw", "_sv", "_sw")
+    __slots__ = ("wheel_v", "wheel_w", "body_v", "body_w", "_kv", "_kw", "_sv", "_sw", "_icr",
+                 "_noise", "_na", "_nb", "_ev", "_ew", "_rng", "_buf", "_bi")
 
     def __init__(self, spec: RobotSpec, dt: float, profile):
         super().__init__(spec, dt)
@@ -122,11 +126,33 @@ class SkidSteerBase(UnicycleBase):
         self._kw = 1.0 if profile.lag_w_s is None else 1.0 - math.exp(-dt / profile.lag_w_s)
         self._sv = 1.0 - profile.wheel_slip
         self._sw = 1.0 - profile.turn_slip
+        self._icr = float(profile.icr_offset_m)
+        self._noise = float(profile.drive_noise) > 0.0
+        self._na = math.exp(-dt / profile.drive_noise_tau_s)  # Gauss-Markov: e <- a e + b N(0, 1)
+        self._nb = float(profile.drive_noise) * math.sqrt(1.0 - self._na ** 2)
+        self._rng = None
         self.wheel_v = self.wheel_w = self.body_v = self.body_w = 0.0
+        self._ev = self._ew = 0.0
 
     def reset(self, x: float, y: float, yaw: float) -> None:
         super().reset(x, y, yaw)
         self.wheel_v = self.wheel_w = self.body_v = self.body_w = 0.0
+        self._ev = self._ew = 0.0
+
+    def seed_noise(self, rng) -> None:
+        """The generator of the drive disturbance (a new episode: the disturbance starts at 0)."""
+        self._rng = rng
+        self._ev = self._ew = 0.0
+        self._buf = None
+        self._bi = 0
+
+    def _normals(self) -> tuple[float, float]:
+        if self._buf is None or self._bi >= len(self._buf):
+            self._buf = self._rng.standard_normal((512, 2))
+            self._bi = 0
+        e = self._buf[self._bi]
+        self._bi += 1
+        return float(e[0]), float(e[1])
 
     def step(self) -> None:
         self._limit()
@@ -134,4 +160,16 @@ class SkidSteerBase(UnicycleBase):
         self.wheel_w = self.w if self._kw == 1.0 else self.wheel_w + self._kw * (self.w - self.wheel_w)
         self.body_v = self._sv * self.wheel_v
         self.body_w = self._sw * self.wheel_w
+        if self._noise:
+            if self._rng is None:
+                raise RuntimeError("SkidSteerBase: drive_noise needs seed_noise(rng) before stepping")
+            nv, nw = self._normals()
+            self._ev = self._na * self._ev + self._nb * nv
+            self._ew = self._na * self._ew + self._nb * nw
+            self.body_v *= 1.0 + self._ev
+            self.body_w *= 1.0 + self._ew
         self._integrate(self.body_v, self.body_w)
+        if self._icr != 0.0:  # the sideways slide of a centre of rotation off the base centre
+            lat = -self._icr * self.body_w * self.dt
+            self.x -= math.sin(self.yaw) * lat
+            self.y += math.cos(self.yaw) * lat

@@ -151,6 +151,8 @@ class Simulator:
         self._rng = np.random.default_rng(np.random.SeedSequence([self.seed, 0x11DA4]))
         self._ready = False
         self._base.reset(p[0], p[1], p[2])
+        if self._skid and self.profile.drive_noise > 0.0:  # its own stream, as the odometry's
+            self._base.seed_noise(np.random.default_rng(np.random.SeedSequence([self.seed, 0xD21E])))
         self._k = 0
         if self.profile.odometry:  # its own stream: switching odometry on leaves the LiDAR noise as it was
             odom_rng = np.random.default_rng(np.random.SeedSequence([self.seed, 0x0D0A]))

@@ -7,9 +7,12 @@ weights) at ``reset``.
 
 from planners.drl_nsuo.planner import (
     DRLNSUOConfig,
+    DRLNSUOGazeboPlanner,
     DRLNSUOPlanner,
+    IPAPRecGazeboPlanner,
     IPAPRecPlanner,
     WeightsError,
 )
 
-__all__ = ["DRLNSUOConfig", "DRLNSUOPlanner", "IPAPRecPlanner", "WeightsError"]
+__all__ = ["DRLNSUOConfig", "DRLNSUOGazeboPlanner", "DRLNSUOPlanner", "IPAPRecGazeboPlanner", "IPAPRecPlanner",
+           "WeightsError"]

@@ -20,7 +20,7 @@ from typing import ClassVar
 import numpy as np
 
 from barn_eval.api import EpisodeContext, Observation, Planner, PlannerConfig, PlannerError
-from barn_eval.weights import WeightsError, load_weights_blob
+from barn_eval.weights import WeightsError, load_weights_blob, shipped_weights, train_command
 from planners._sectors import check_lidar, trained_lidar
 
 from .obs import ObsSpec, action_to_command, build_observation
@@ -35,7 +35,7 @@ class DRLNSUOConfig(PlannerConfig):
     control_rate: float = field(default=5.0, metadata={
         "help": "Hz, the rate the policy was trained at (the weights file must agree)"})
     weights: str = field(default="", metadata={
-        "help": "path of the .pt weights file; '' = the shipped planners/drl_nsuo/weights/<name>.pt"})
+        "help": "path of the .pt weights file; '' = the shipped planners/drl_nsuo/weights/AGENT.pt (gazebo-trained: weights/gazebo/AGENT.pt)"})
     wmax: float = field(default=0.0, metadata={
         "help": "rad/s, angular speed limit of the action; 0 = the trained value (pi/2)"})
 
@@ -50,8 +50,8 @@ def _regen_cmd(agent: str) -> str:
     return f"'barn-eval train {agent}' (or 'make train')"
 
 
-def _regen_hint(agent: str) -> str:
-    return f"regenerate it with {_regen_cmd(agent)}"
+def _regen_hint(command: str) -> str:
+    return f"regenerate it with {command}"
 
 
 def load_weights(path: Path, agent: str) -> dict:
@@ -78,16 +78,21 @@ class DRLNSUOPlanner(Planner):
     uses_global_path: ClassVar[bool] = False
     learned: ClassVar[bool] = True
     default_control_rate: ClassVar[float] = 5.0
+    agent: ClassVar[str] = "drl_nsuo"  # the trained agent (barn-eval train AGENT)
+    trained_profile: ClassVar[str] = "ideal"  # the simulator profile its shipped weights were trained in
 
     def __init__(self, config: DRLNSUOConfig | None = None):
         super().__init__(config)
         self.weights_path = Path(self.config.weights) if self.config.weights else (
-            WEIGHTS_DIR / f"{self.name}.pt")
+            shipped_weights(WEIGHTS_DIR, self.agent, self.trained_profile))
         if not self.weights_path.is_file():
             raise WeightsError(
-                f"{self.weights_path}: no such weights file for {self.name}; {_regen_hint(self.name)}")
+                f"{self.weights_path}: no such weights file for {self.name}; {self._regen_hint()}")
         self._actor = None
         self._blob = None
+
+    def _regen_hint(self) -> str:
+        return _regen_hint(train_command(self.agent, self.trained_profile))
 
     # -----------------------------------------------------------------------
     def _load(self):
@@ -95,7 +100,7 @@ class DRLNSUOPlanner(Planner):
 
         from .network import Actor, NetSpec
 
-        blob = load_weights(self.weights_path, self.name)
+        blob = load_weights(self.weights_path, self.agent)
         try:
             spec = NetSpec(**blob["net"])
             obs_spec = ObsSpec(**blob["obs"])
@@ -103,10 +108,10 @@ class DRLNSUOPlanner(Planner):
             actor.load_state_dict(blob["actor"])
         except (TypeError, ValueError, RuntimeError, KeyError) as e:
             raise WeightsError(f"{self.weights_path}: weights do not fit the DRL-NSUO actor "
-                               f"({str(e).splitlines()[0][:160]}); {_regen_hint(self.name)}") from None
+                               f"({str(e).splitlines()[0][:160]}); {self._regen_hint()}") from None
         if spec.obs_dim != obs_spec.dim:
             raise WeightsError(f"{self.weights_path}: network input {spec.obs_dim} but observation "
-                               f"size {obs_spec.dim}; {_regen_hint(self.name)}")
+                               f"size {obs_spec.dim}; {self._regen_hint()}")
         actor.eval()
         torch.set_num_threads(1)  # a batch-1 forward pass of a small MLP: threads only cost
         self._torch = torch
@@ -125,7 +130,7 @@ class DRLNSUOPlanner(Planner):
         if not (lo - SPEED_TOL <= ctx.max_speed <= hi + SPEED_TOL):
             raise WeightsError(
                 f"{path}: trained for maximal speeds {list(self.trained_speeds)} m/s, asked for "
-                f"{ctx.max_speed:g} m/s; retrain with 'barn-eval train {self.name} --speed "
+                f"{ctx.max_speed:g} m/s; retrain with 'barn-eval train {self.agent} --speed "
                 f"{ctx.max_speed:g}'")
         trained_rate = float(self._blob["control_rate"])
         if abs(trained_rate - self.control_rate) > 1e-9:
@@ -160,3 +165,18 @@ class IPAPRecPlanner(DRLNSUOPlanner):
     """The same SAC agent trained on the distance reward alone (the paper's IPAPRec baseline)."""
 
     name: ClassVar[str] = "ipaprec"
+    agent: ClassVar[str] = "ipaprec"
+
+
+class DRLNSUOGazeboPlanner(DRLNSUOPlanner):
+    """DRL-NSUO trained under the ``gazebo`` simulator profile (weights/gazebo/drl_nsuo.pt)."""
+
+    name: ClassVar[str] = "drl_nsuo_gz"
+    trained_profile: ClassVar[str] = "gazebo"
+
+
+class IPAPRecGazeboPlanner(IPAPRecPlanner):
+    """IPAPRec trained under the ``gazebo`` simulator profile (weights/gazebo/ipaprec.pt)."""
+
+    name: ClassVar[str] = "ipaprec_gz"
+    trained_profile: ClassVar[str] = "gazebo"

@@ -23,6 +23,10 @@ physics step, as in barn_eval.episode.
 :class:`VecTrainEnv` owns ``n_envs`` such robots with independent seeded
 generators and auto-resets them, so the trainer calls the policy once per step
 on a batch of observations.
+
+``profile`` (default ``ideal``) trains under a simulator profile, e.g. the
+calibrated ``gazebo`` Jackal: see planners/_train_sim.py for what the policy
+is then shown (the odom estimate, the measured velocity, the latest scan).
 """
 
 from __future__ import annotations
@@ -36,7 +40,8 @@ import numpy as np
 from barn_eval import protocol as P
 from barn_eval.heldout import refuse_test_worlds
 from barn_eval.sim import SimError, Simulator
-from barn_eval.specs import LidarSpec, RobotSpec, lidar_preset
+from barn_eval.specs import LidarSpec, RobotSpec, SimProfile, lidar_preset
+from planners._train_sim import TrainSim, check_training_lidar, goal_in_frame, training_profile
 from barn_eval.world import World, WorldError, resolve_world_set
 
 from .obs import ObsSpec, action_to_command, build_observation
@@ -70,7 +75,8 @@ class EnvConfig:
     goal_radius: float = 0.5  # m, success radius in the room
     min_goal_dist: float = 2.0  # m, start-goal distance at least this in the room
     spawn_clearance: float = 0.25  # m, free space around a room start or goal
-    lidar: str = "paper"  # LiDAR preset (1080 beams, 270 deg, 30 m)
+    lidar: str = "paper"  # LiDAR preset (1080 beams, 270 deg, 30 m); a profile's own under a profile
+    profile: str = "ideal"  # simulator profile of the training robots (barn_eval.specs.PROFILES)
 
     def __post_init__(self):
         if not self.speeds or any(not (s > 0) for s in self.speeds):
@@ -85,6 +91,7 @@ class EnvConfig:
             v = getattr(self, name)
             if len(v) != 2 or v[0] > v[1] or v[0] < 0:
                 raise ValueError(f"EnvConfig.{name} must be a (low, high) range, got {v!r}")
+        check_training_lidar(self.profile, self.lidar)
         step = 1.0 / (self.control_rate * P.PHYSICS_DT)
         if abs(step - round(step)) > 1e-6:
             raise ValueError(
@@ -160,20 +167,20 @@ class TrainRobot:
 
     def __init__(self, cfg: EnvConfig, obs_spec: ObsSpec, reward: RewardConfig,
                  rooms: list[World], barn: list[World], rng: np.random.Generator,
-                 robot: RobotSpec, lidar: LidarSpec):
+                 robot: RobotSpec, lidar: LidarSpec, profile: SimProfile):
         self.cfg, self.spec, self.reward = cfg, obs_spec, reward
         self.rooms, self.barn, self.rng = rooms, barn, rng
-        self.robot, self.lidar = robot, lidar
-        self._sims: dict[str, Simulator] = {}
+        self.robot, self.lidar, self.profile = robot, lidar, profile
+        self._sims: dict[str, TrainSim] = {}
         self.c = 1.5
         self.first_c = 1.5
 
     def _sim(self, world: World) -> Simulator:
-        sim = self._sims.get(world.name)
-        if sim is None:
-            sim = Simulator(world, robot=self.robot, lidar=self.lidar, seed=0)
-            self._sims[world.name] = sim
-        return sim
+        ts = self._sims.get(world.name)
+        if ts is None:
+            ts = TrainSim(world, self.robot, self.lidar, self.profile)
+            self._sims[world.name] = ts
+        return ts.sim
 
     def _free(self, sim: Simulator, x: float, y: float, yaw: float, clearance: float) -> bool:
         try:
@@ -224,7 +231,9 @@ class TrainRobot:
         self.radius, self.max_steps = radius, max_steps
         self.vmax = float(self.cfg.speeds[int(self.rng.integers(len(self.cfg.speeds)))])
         self.steps = 0
-        self.scan = sim.scan()
+        self._ts = self._sims[world.name]
+        self._ts.begin(self.rng)
+        self.scan, self.seen_pose, self.seen_vel = self._ts.observe()
         self.dist = self._goal_dist()
         self.stats = EpisodeStats("barn" if barn else "room", world.name, self.vmax,
                                   from_start=from_start)
@@ -235,12 +244,9 @@ class TrainRobot:
         return math.hypot(self.goal[0] - p[0], self.goal[1] - p[1])
 
     def observation(self) -> np.ndarray:
-        x, y, yaw = self.sim.pose
-        dx, dy = self.goal[0] - x, self.goal[1] - y
-        c, s = math.cos(yaw), math.sin(yaw)
-        goal_robot = np.array([c * dx + s * dy, -s * dx + c * dy])
-        return build_observation(self.spec, self.scan, goal_robot, self.sim.velocity,
-                                 self.vmax, self.cfg.wmax)
+        """What the policy sees: the scan, the goal in the believed frame and the measured velocity."""
+        return build_observation(self.spec, self.scan, goal_in_frame(self.goal, self.seen_pose),
+                                 self.seen_vel, self.vmax, self.cfg.wmax)
 
     def step(self, action: np.ndarray):
         """Apply one action for one control period -> (obs, reward, terminated, truncated)."""
@@ -258,7 +264,7 @@ class TrainRobot:
                 reached = True
                 break
         prev_scan = self.scan
-        self.scan = sim.scan()
+        self.scan, self.seen_pose, self.seen_vel = self._ts.observe()
         d_prev, self.dist = self.dist, self._goal_dist()
         self.steps += 1
         v_meas = float(sim.velocity[0])
@@ -291,12 +297,14 @@ class VecTrainEnv:
             raise ValueError(f"LiDAR preset {cfg.lidar!r} has {lidar.n_beams} beams, ObsSpec wants "
                              f"{obs_spec.n_beams}")
         robot = robot or RobotSpec()
+        profile = training_profile(cfg.profile)
         rooms = [room_world(cfg, seed, i) for i in range(cfg.n_maps)] if cfg.barn_fraction < 1 else []
         if barn_worlds is None:
             barn_worlds = load_barn_worlds(cfg.barn_set) if cfg.barn_fraction > 0 else []
         self.robots = [
             TrainRobot(cfg, obs_spec, reward, rooms, barn_worlds,
-                       np.random.default_rng(np.random.SeedSequence([seed, i, 0xE5])), robot, lidar)
+                       np.random.default_rng(np.random.SeedSequence([seed, i, 0xE5])), robot, lidar,
+                       profile)
             for i in range(n_envs)
         ]
         self.n = n_envs

@@ -5,6 +5,6 @@ Importing this package does not import torch; the planner loads it (and its
 weights) at the first ``reset``. Train with ``barn-eval train drl_vo``.
 """
 
-from planners.drl_vo.planner import DRLVOConfig, DRLVOPlanner, WeightsError
+from planners.drl_vo.planner import DRLVOConfig, DRLVOGazeboPlanner, DRLVOPlanner, WeightsError
 
-__all__ = ["DRLVOConfig", "DRLVOPlanner", "WeightsError"]
+__all__ = ["DRLVOConfig", "DRLVOGazeboPlanner", "DRLVOPlanner", "WeightsError"]

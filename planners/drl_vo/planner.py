@@ -20,6 +20,7 @@ import numpy as np
 
 from barn_eval.api import EpisodeContext, Observation, Planner, PlannerConfig, PlannerError
 from planners._sectors import check_lidar, trained_lidar
+from barn_eval.weights import shipped_weights, train_command
 from planners.e2e.planner import WeightsError, load_blob, trained_preset
 
 from .features import Perception
@@ -35,7 +36,7 @@ class DRLVOConfig(PlannerConfig):
     control_rate: float = field(default=5.0, metadata={"help": "Hz, the rate the policy was trained at "
                                                                 "(DRL-VO: 20 Hz)"})
     weights: str = field(default="", metadata={"help": "path of the .pt weights file; '' = the shipped "
-                                                       "planners/drl_vo/weights/drl_vo.pt"})
+                                                       "planners/drl_vo/weights/drl_vo.pt (gazebo-trained: weights/gazebo/drl_vo.pt)"})
 
     def validate(self) -> None:
         if not (math.isfinite(self.control_rate) and self.control_rate > 0):
@@ -51,12 +52,15 @@ class DRLVOPlanner(Planner):
     learned: ClassVar[bool] = True
     wants_tracks: ClassVar[bool] = True
     default_control_rate: ClassVar[float] = 5.0
+    trained_profile: ClassVar[str] = "ideal"  # the simulator profile its shipped weights were trained in
 
     def __init__(self, config: DRLVOConfig | None = None):
         super().__init__(config)
-        self.weights_path = Path(self.config.weights) if self.config.weights else WEIGHTS_DIR / "drl_vo.pt"
+        self.weights_path = Path(self.config.weights) if self.config.weights else (
+            shipped_weights(WEIGHTS_DIR, "drl_vo", self.trained_profile))
         if not self.weights_path.is_file():
-            raise WeightsError(f"{self.weights_path}: no such weights file; regenerate it with '{REGEN}'")
+            raise WeightsError(f"{self.weights_path}: no such weights file; regenerate it with "
+                               f"{train_command('drl_vo', self.trained_profile)}")
         self._model = None
         self._blob = None
 
@@ -108,3 +112,10 @@ class DRLVOPlanner(Planner):
         if self._blob is None:
             return {"weights": str(self.weights_path)}
         return {"weights": str(self.weights_path), "meta": json.loads(self._blob.get("meta", "{}"))}
+
+
+class DRLVOGazeboPlanner(DRLVOPlanner):
+    """DRL-VO-style trained under the ``gazebo`` simulator profile (weights/gazebo/drl_vo.pt)."""
+
+    name: ClassVar[str] = "drl_vo_gz"
+    trained_profile: ClassVar[str] = "gazebo"

@@ -38,7 +38,8 @@ from pathlib import Path
 import numpy as np
 
 from barn_eval.api import EpisodeContext, Observation
-from barn_eval.specs import RobotSpec, lidar_preset
+from barn_eval.specs import PROFILES, RobotSpec, lidar_preset
+from planners._train_sim import profile_lidar
 from barn_eval.weights import save_weights_blob
 from planners.e2e.train import plot_curve
 from planners.e2e.train_env import NavRobot, WorldsConfig, load_train_worlds
@@ -100,8 +101,8 @@ class VORobot:
     def _observe(self):
         nav = self.nav
         sim = nav.sim
-        pose = sim.pose.copy()
-        o = Observation(ranges=nav.scan, angles=sim.lidar.angles, pose=pose, velocity=sim.velocity.copy(),
+        o = Observation(ranges=nav.scan, angles=sim.lidar.angles, pose=nav.seen_pose.copy(),
+                        velocity=nav.seen_vel.copy(),
                         goal=nav.goal, goal_robot=nav.goal_robot(), time=sim.time,
                         tracks=sim.tracks(nav.lidar.range_max))
         return self.perc.step(o)
@@ -282,14 +283,19 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default=str(DEFAULT_OUT), help="folder for drl_vo.pt, drl_vo_train.csv/png")
     ap.add_argument("--heading-positive", action="store_true",
                     help="DRL-VO's unclipped heading term (default: clipped at 0, see planners.drl_vo.rewards)")
+    ap.add_argument("--profile", default="ideal",
+                    help="simulator profile of the training robots (ideal, gazebo; its LiDAR is used)")
     ap.add_argument("--force", action="store_true", help="replace drl_vo.pt if --out holds one (default: refused)")
     a = ap.parse_args(argv)
+    if a.profile not in PROFILES:
+        ap.error(f"unknown --profile {a.profile!r}; valid profiles: {', '.join(PROFILES)}")
     if a.seed < 0:
         ap.error("--seed must be >= 0")
     if (Path(a.out) / "drl_vo.pt").exists() and not a.force:
         ap.error(f"{Path(a.out) / 'drl_vo.pt'} exists; pass --force to replace it or choose another --out")
     cfg = TrainConfig(ppo=PPOConfig(total_steps=a.steps, n_envs=a.n_envs),
-                      worlds=WorldsConfig(world_set=a.world_set), seed=a.seed,
+                      worlds=WorldsConfig(world_set=a.world_set, profile=a.profile), seed=a.seed,
+                      lidar=profile_lidar(a.profile),
                       reward=RewardConfig(heading_penalty_only=not a.heading_positive))
     train(cfg, Path(a.out), log=lambda s: print(s, flush=True))
     print(f"wrote {Path(a.out) / 'drl_vo.pt'}", flush=True)

@@ -4,6 +4,6 @@ Importing this package does not import torch; the planner loads it (and its
 weights) at the first ``reset``. Train with ``barn-eval train e2e``.
 """
 
-from planners.e2e.planner import E2EConfig, E2EPlanner, WeightsError
+from planners.e2e.planner import E2EConfig, E2EGazeboPlanner, E2EPlanner, WeightsError
 
-__all__ = ["E2EConfig", "E2EPlanner", "WeightsError"]
+__all__ = ["E2EConfig", "E2EGazeboPlanner", "E2EPlanner", "WeightsError"]

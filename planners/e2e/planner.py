@@ -19,7 +19,7 @@ from typing import ClassVar
 import numpy as np
 
 from barn_eval.api import EpisodeContext, Observation, Planner, PlannerConfig, PlannerError
-from barn_eval.weights import WeightsError, load_weights_blob
+from barn_eval.weights import WeightsError, load_weights_blob, shipped_weights, train_command
 from planners._sectors import check_lidar, trained_lidar
 
 from .obs import E2EObsSpec, FrameStack, action_to_command, frame
@@ -34,7 +34,7 @@ class E2EConfig(PlannerConfig):
     control_rate: float = field(default=5.0, metadata={"help": "Hz, the rate the policy was trained at "
                                                                 "(the challenge's 0.2 s per action)"})
     weights: str = field(default="", metadata={"help": "path of the .pt weights file; '' = the shipped "
-                                                       "planners/e2e/weights/e2e.pt"})
+                                                       "planners/e2e/weights/e2e.pt (gazebo-trained: weights/gazebo/e2e.pt)"})
 
     def validate(self) -> None:
         if not (math.isfinite(self.control_rate) and self.control_rate > 0):
@@ -62,12 +62,15 @@ class E2EPlanner(Planner):
     uses_global_path: ClassVar[bool] = False
     learned: ClassVar[bool] = True
     default_control_rate: ClassVar[float] = 5.0
+    trained_profile: ClassVar[str] = "ideal"  # the simulator profile its shipped weights were trained in
 
     def __init__(self, config: E2EConfig | None = None):
         super().__init__(config)
-        self.weights_path = Path(self.config.weights) if self.config.weights else WEIGHTS_DIR / "e2e.pt"
+        self.weights_path = Path(self.config.weights) if self.config.weights else (
+            shipped_weights(WEIGHTS_DIR, "e2e", self.trained_profile))
         if not self.weights_path.is_file():
-            raise WeightsError(f"{self.weights_path}: no such weights file; regenerate it with '{REGEN}'")
+            raise WeightsError(f"{self.weights_path}: no such weights file; regenerate it with "
+                               f"{train_command('e2e', self.trained_profile)}")
         self._actor = None
         self._blob = None
 
@@ -134,3 +137,10 @@ class E2EPlanner(Planner):
         if self._blob is None:
             return {"weights": str(self.weights_path)}
         return {"weights": str(self.weights_path), "meta": json.loads(self._blob.get("meta", "{}"))}
+
+
+class E2EGazeboPlanner(E2EPlanner):
+    """E2E trained under the ``gazebo`` simulator profile (weights/gazebo/e2e.pt)."""
+
+    name: ClassVar[str] = "e2e_gz"
+    trained_profile: ClassVar[str] = "gazebo"

@@ -44,7 +44,8 @@ from pathlib import Path
 
 import numpy as np
 
-from barn_eval.specs import RobotSpec, lidar_preset
+from barn_eval.specs import PROFILES, RobotSpec, lidar_preset
+from planners._train_sim import profile_lidar
 from barn_eval.weights import save_weights_blob
 
 from .obs import E2EObsSpec, FrameStack, action_to_command, frame
@@ -342,14 +343,19 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--n-envs", type=int, default=d.n_envs, help="robots stepped together")
     p.add_argument("--world-set", default="train", help="training world set (never a test set: barn_real, barn300)")
     p.add_argument("--out", default=str(DEFAULT_OUT), help="folder for e2e.pt, e2e_train.csv, e2e_train.png")
+    p.add_argument("--profile", default="ideal",
+                    help="simulator profile of the training robots (ideal, gazebo; its LiDAR is used)")
     p.add_argument("--force", action="store_true", help="replace e2e.pt if --out holds one (default: refused)")
     a = p.parse_args(argv)
+    if a.profile not in PROFILES:
+        p.error(f"unknown --profile {a.profile!r}; valid profiles: {', '.join(PROFILES)}")
     if a.seed < 0:
         p.error("--seed must be >= 0")
     if (Path(a.out) / "e2e.pt").exists() and not a.force:
         p.error(f"{Path(a.out) / 'e2e.pt'} exists; pass --force to replace it or choose another --out")
     cfg = TrainConfig(td3=TD3Config(total_steps=a.steps, n_envs=a.n_envs),
-                      worlds=WorldsConfig(world_set=a.world_set), seed=a.seed)
+                      worlds=WorldsConfig(world_set=a.world_set, profile=a.profile), seed=a.seed,
+                      lidar=profile_lidar(a.profile))
     train(cfg, Path(a.out), log=lambda s: print(s, flush=True))
     print(f"wrote {Path(a.out) / 'e2e.pt'}", flush=True)
     return 0

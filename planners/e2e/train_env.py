@@ -10,7 +10,10 @@ heading along the path plus uniform noise, so that the agent also sees the
 later, harder parts of a world early in training. The goal is the world's goal;
 success is the protocol's SUCCESS_RADIUS, checked after every physics step as in
 barn_eval.episode, and so is contact. Each trainer builds its own observation
-and reward on top of the (crashed, reached, progress) the robot reports.
+and reward on top of the (crashed, reached, progress) the robot reports, from
+what the robot believes (``scan``, ``seen_pose``, ``seen_vel``, ``goal_robot()``:
+exact under the default ``ideal`` profile, the odom estimate under ``gazebo``;
+planners/_train_sim.py).
 """
 
 from __future__ import annotations
@@ -24,7 +27,8 @@ import numpy as np
 from barn_eval import protocol as P
 from barn_eval.heldout import refuse_test_worlds
 from barn_eval.sim import SimError, Simulator
-from barn_eval.specs import LidarSpec, RobotSpec
+from barn_eval.specs import LidarSpec, RobotSpec, resolve_lidar
+from planners._train_sim import TrainSim, goal_in_frame, training_profile
 from barn_eval.world import World, WorldError, resolve_world_set
 
 FORBIDDEN_SETS = ("barn300", "barn_real", "barn_real_sample")  # test sets: never trained on
@@ -40,6 +44,7 @@ class WorldsConfig:
     path_frac: float = 0.7  # random starts lie on this leading fraction of the reference path
     yaw_noise: float = 0.5  # rad, uniform +- noise on the heading of a random start
     speeds: tuple[float, ...] = (0.5, 1.0)  # m/s, the run's maximal speed is drawn from these per episode
+    profile: str = "ideal"  # simulator profile of the training robots (barn_eval.specs.PROFILES)
 
     def __post_init__(self):
         if Path(self.world_set).name in FORBIDDEN_SETS:
@@ -50,6 +55,7 @@ class WorldsConfig:
             raise ValueError(f"WorldsConfig.path_frac must be in (0, 1], got {self.path_frac}")
         if not self.speeds or any(not (s > 0) for s in self.speeds):
             raise ValueError(f"WorldsConfig.speeds must be positive m/s values, got {self.speeds!r}")
+        training_profile(self.profile)  # KeyError listing the profiles
 
 
 def load_train_worlds(cfg: WorldsConfig) -> list[World]:
@@ -72,20 +78,22 @@ class NavRobot:
             raise ValueError("NavRobot needs at least one world")
         self.cfg, self.worlds, self.rng = cfg, worlds, rng
         self.robot, self.lidar = robot, lidar
+        self.profile = training_profile(cfg.profile)
+        resolve_lidar(self.profile, lidar)  # ValueError if the profile simulates another LiDAR
         period = 1.0 / (control_rate * P.PHYSICS_DT)
         if abs(period - round(period)) > 1e-6:
             raise ValueError(f"control_rate {control_rate} Hz is not a whole number of {P.PHYSICS_DT} s steps")
         self.period = int(round(period))
         self.max_steps = int(max_steps)
-        self._sims: dict[str, Simulator] = {}
+        self._sims: dict[str, TrainSim] = {}
         self.world: World | None = None
 
     def _sim(self, world: World) -> Simulator:
-        sim = self._sims.get(world.name)
-        if sim is None:
-            sim = Simulator(world, robot=self.robot, lidar=self.lidar, seed=0)
-            self._sims[world.name] = sim
-        return sim
+        ts = self._sims.get(world.name)
+        if ts is None:
+            ts = TrainSim(world, self.robot, self.lidar, self.profile)
+            self._sims[world.name] = ts
+        return ts.sim
 
     def reset(self) -> None:
         cfg, rng = self.cfg, self.rng
@@ -114,17 +122,17 @@ class NavRobot:
         self.vmax = float(cfg.speeds[int(rng.integers(len(cfg.speeds)))])
         self.steps = 0
         self.dist = self.goal_dist()
-        self.scan = sim.scan()
+        self._ts = self._sims[world.name]
+        self._ts.begin(rng)
+        self.scan, self.seen_pose, self.seen_vel = self._ts.observe()
 
     def goal_dist(self) -> float:
         p = self.sim.pose
         return math.hypot(self.goal[0] - p[0], self.goal[1] - p[1])
 
     def goal_robot(self) -> np.ndarray:
-        x, y, yaw = self.sim.pose
-        dx, dy = self.goal[0] - x, self.goal[1] - y
-        c, s = math.cos(yaw), math.sin(yaw)
-        return np.array([c * dx + s * dy, -s * dx + c * dy])
+        """The goal in the frame of the believed pose."""
+        return goal_in_frame(self.goal, self.seen_pose)
 
     def step(self, v: float, w: float) -> tuple[bool, bool, float]:
         """Hold (v, w) for one control period -> (crashed, reached, progress m)."""
@@ -140,7 +148,7 @@ class NavRobot:
             if (p[0] - gx) ** 2 + (p[1] - gy) ** 2 <= r2:
                 reached = True
                 break
-        self.scan = sim.scan()
+        self.scan, self.seen_pose, self.seen_vel = self._ts.observe()
         d_prev, self.dist = self.dist, self.goal_dist()
         self.steps += 1
         return crashed, reached, d_prev - self.dist
