@@ -57,22 +57,36 @@ endif
 # come out byte-identical on a rerun; then each episode file is installed under results/ and the
 # tables and plots are regenerated: results/ (ideal), results/gazebo/ and results/profiles.md.
 BENCH_OUT ?= runs
-PLANNERS  ?= dwa,fast_dwa,eband,e2e,drl_vo,drl_nsuo,ipaprec,e2e_gz,drl_vo_gz,drl_nsuo_gz,ipaprec_gz
+# install_run(FROM,TO): copy a finished benchmark folder into results/ (through TO.new: never half a folder)
+define install_run
+mkdir -p $(dir $(2)) && rm -rf $(2).new && cp -r $(1) $(2).new && rm -rf $(2) && mv $(2).new $(2)
+endef
+PLANNERS  ?= dwa,fast_dwa,eband,e2e,drl_vo,drl_nsuo,ipaprec
+# the learned planners with their weights trained under the gazebo profile (make train-gazebo)
+RETRAINED ?= e2e_gz,drl_vo_gz,drl_nsuo_gz,ipaprec_gz
 benchmark: $(STAMP)
 	$(BIN)/barn-eval benchmark --protocol paper --planners $(PLANNERS) --profile ideal \
 	  --out $(BENCH_OUT)/ideal --resume --retry-errors --no-timing
 	$(BIN)/barn-eval benchmark --protocol paper --planners $(PLANNERS) --profile gazebo \
 	  --out $(BENCH_OUT)/gazebo --resume --retry-errors --no-timing
-	rm -rf results/paper.new && cp -r $(BENCH_OUT)/ideal results/paper.new
-	rm -rf results/paper && mv results/paper.new results/paper
-	mkdir -p results/gazebo && rm -rf results/gazebo/paper.new && cp -r $(BENCH_OUT)/gazebo results/gazebo/paper.new
-	rm -rf results/gazebo/paper && mv results/gazebo/paper.new results/gazebo/paper
+	$(BIN)/barn-eval benchmark --protocol paper --planners $(RETRAINED) --profile ideal \
+	  --out $(BENCH_OUT)/ideal_retrained --resume --retry-errors --no-timing
+	$(BIN)/barn-eval benchmark --protocol paper --planners $(RETRAINED) --profile gazebo \
+	  --out $(BENCH_OUT)/gazebo_retrained --resume --retry-errors --no-timing
+	$(call install_run,$(BENCH_OUT)/ideal,results/paper)
+	$(call install_run,$(BENCH_OUT)/gazebo,results/gazebo/paper)
+	$(call install_run,$(BENCH_OUT)/ideal_retrained,results/retrained/ideal)
+	$(call install_run,$(BENCH_OUT)/gazebo_retrained,results/retrained/gazebo)
 	$(MAKE) results
 
 results: $(STAMP)
 	$(BIN)/barn-eval report results/paper --out results --force
 	$(BIN)/barn-eval report results/gazebo/paper --out results/gazebo --force
 	$(BIN)/barn-eval report --compare-profiles results/paper results/gazebo/paper --out results --force
+	if [ -d results/retrained/gazebo ]; then \
+	  $(BIN)/barn-eval report results/gazebo/paper results/retrained/gazebo --out results/retrained --force && \
+	  $(BIN)/barn-eval report --compare-profiles results/retrained/ideal results/retrained/gazebo \
+	    --out results/retrained --force; fi
 
 # The gazebo profile's fitted values (lag, slip, latency) against the challenge's Gazebo DWA log
 # (../shared/gazebo_dwa_calibration); about 45 min on 2 cores. Writes results/calibration/. The lag
