@@ -134,6 +134,10 @@ def run_episode(world: World, planner: Planner, *, max_speed: float, seed: int,
     error = ""
     dist = 0.0
     min_clear = sim.clearance()
+    # nearest approach to a moving obstacle (body distance, checked every physics step) and the
+    # robot's true speed |v| at that moment
+    min_mov = sim.moving_clearance() if has_moving else math.inf
+    v_near = 0.0
     info: dict = {"world": world.name, "seed": seed, "max_speed": max_speed,
                   "clock_start": opt.clock_start.value, "planner": getattr(planner, "name", ""),
                   "profile": opt.profile.name}
@@ -153,6 +157,11 @@ def run_episode(world: World, planner: Planner, *, max_speed: float, seed: int,
             traj = _empty_traj()
         if rec_moving:
             info["moving_trajectory"] = np.stack(rec_moving)  # (rows, n_moving, 5), rows as trajectory.t
+        if status == Status.COLLISION:
+            info["contact"] = sim.contact or "static"
+        if has_moving:
+            info["min_moving_distance_m"] = float(min_mov)
+            info["speed_at_nearest_mps"] = float(v_near)
         info["sim_time_s"] = k * dt
         info["physics_steps"] = k
         info["control_steps"] = n_calls  # act() calls made (a failing one included)
@@ -240,6 +249,11 @@ def run_episode(world: World, planner: Planner, *, max_speed: float, seed: int,
                 hit = sim.step()
                 x, y = base.x, base.y
                 dist += math.hypot(x - px, y - py)
+                if has_moving:
+                    mc = 0.0 if (hit and sim.contact == "moving") else sim.moving_clearance()
+                    if mc < min_mov:
+                        min_mov = mc
+                        v_near = abs(float(sim.velocity[0]))
                 if hit:
                     min_clear = 0.0
                     status = Status.COLLISION

@@ -124,16 +124,26 @@ class Episode:
     mean_change_rate: float
     planner_ms_mean: float
     error: str
+    # the scenario columns (barn_eval.bench.files.SCENARIO_COLUMNS): "" / nan in static protocols' rows
+    scenario: str = ""
+    contact: str = ""
+    min_moving_dist_m: float = float("nan")
+    speed_at_nearest_mps: float = float("nan")
+    region_change_rate: float = float("nan")
 
 
 _INT = {"world", "run", "seed"}
-_STR = {"planner", "world_set", "status", "error"}
+_STR = {"planner", "world_set", "status", "error", "scenario", "contact"}
+_OPTIONAL = {"min_moving_dist_m", "speed_at_nearest_mps", "region_change_rate"}  # empty = nan
 
 
 def _parse_row(row: dict[str, str], where: str) -> Episode:
     vals = {}
     for k, v in row.items():
         try:
+            if k in _OPTIONAL and v == "":
+                vals[k] = float("nan")
+                continue
             vals[k] = v if k in _STR else int(v) if k in _INT else float(v)
         except ValueError:
             raise BenchmarkError(f"{where}: column {k} holds {v!r}, not a number") from None

@@ -18,8 +18,12 @@ import numpy as np
 
 from barn_eval import protocol as P
 
-PROTOCOLS = ("paper", "challenge", "all300")
+PROTOCOLS = ("paper", "challenge", "all300", "corner", "crowd", "dynamic")
+SCENARIO_PROTOCOLS = ("corner", "crowd", "dynamic")  # moving obstacles (barn_eval.scenarios)
 DEFAULT_WORLD_SET = "barn_real"  # the real BARN dataset; barn300 is the generated stand-in
+PROTOCOL_WORLD_SETS = {"corner": "corner", "crowd": "crowd"}  # the default set of a protocol (else barn_real)
+DYNAMIC_SET_SIZE = 10  # worlds of the dynamic protocol by default (drawn like the paper's set)
+DYNAMIC_SET_SEED = 11  # their draw's seed
 DEFAULT_EPISODE_FN = "barn_eval.episode:run_episode"
 TRACE_WORLD_DEFAULT = 207  # the paper's trajectory figure shows BARN world 207
 
@@ -42,7 +46,7 @@ class BenchmarkConfig:
     speeds: tuple[float, ...] = P.BENCHMARK_SPEEDS  # m/s, the runs' maximal speeds
     runs: int = 0  # runs per (planner, speed, world); 0 = the protocol's (1, or 10 for the challenge)
     seed: int = 0  # base seed; every episode seed derives from it and the episode identity
-    protocol: str = "paper"  # paper | challenge | all300 (how the default worlds/runs were chosen)
+    protocol: str = "paper"  # paper | challenge | all300 | corner | crowd | dynamic (worlds, runs, moving obstacles)
     lidar: str = ""  # LiDAR preset name (barn_eval.specs.LIDAR_PRESETS); "" = the profile's, else "paper"
     profile: str = "ideal"  # simulator profile (barn_eval.specs.PROFILES): ideal | gazebo
     profile_overrides: tuple[tuple[str, str], ...] = ()  # (field, value) changes to the profile
@@ -137,6 +141,14 @@ def paper_world_ids(available: Sequence[int]) -> tuple[int, ...]:
 
 def protocol_defaults(protocol: str, available: Sequence[int]) -> tuple[tuple[int, ...], int]:
     """(world ids, runs) of a named protocol on a set with ids ``available``."""
+    if protocol in ("corner", "crowd"):  # every instance of the scenario set
+        return tuple(sorted(int(i) for i in available)), 1
+    if protocol == "dynamic":
+        ids = sorted(int(i) for i in available)
+        if len(ids) <= DYNAMIC_SET_SIZE:
+            return tuple(ids), 1
+        rng = np.random.default_rng(np.random.SeedSequence(DYNAMIC_SET_SEED))
+        return tuple(sorted(int(i) for i in rng.choice(ids, size=DYNAMIC_SET_SIZE, replace=False))), 1
     if protocol == "paper":
         return paper_world_ids(available), 1
     if protocol == "challenge":
@@ -152,10 +164,18 @@ def protocol_defaults(protocol: str, available: Sequence[int]) -> tuple[tuple[in
 def resolve_config(cfg: BenchmarkConfig):
     """(cfg with the protocol's worlds, runs and trace worlds filled in, its WorldSet); ids checked
     against the set and trace worlds against the matrix, before anything is written."""
+    from barn_eval.scenarios import ScenarioError, ScenarioSet, open_set, supported_protocols
     from barn_eval.specs import lidar_preset, resolve_lidar
-    from barn_eval.world import resolve_world_set
 
-    ws = resolve_world_set(cfg.world_set)
+    try:
+        ws = open_set(cfg.world_set)
+    except ScenarioError as e:
+        raise BenchmarkError(str(e)) from None
+    supported = supported_protocols(ws)
+    if cfg.protocol not in supported:
+        what = "scenario definition" if cfg.protocol in SCENARIO_PROTOCOLS else "definition"
+        raise BenchmarkError(f"world set {ws.name!r} has no {cfg.protocol} {what}; it supports the "
+                             f"protocol(s) {', '.join(supported)}")
     profile = cfg.sim_profile()
     try:  # the LiDAR: as asked, else the profile's; a profile's own LiDAR refuses another
         resolve_lidar(profile, lidar_preset(cfg.lidar) if cfg.lidar else None)
@@ -173,8 +193,11 @@ def resolve_config(cfg: BenchmarkConfig):
             f"world ids {unknown[:10]} are not in set {ws.name!r} (ids {min(ws.ids)}..{max(ws.ids)})"
         )
     if not cfg.trace_worlds:
-        tw = TRACE_WORLD_DEFAULT if TRACE_WORLD_DEFAULT in cfg.worlds else min(cfg.worlds)
-        cfg = dataclasses.replace(cfg, trace_worlds=(tw,))
+        if isinstance(ws, ScenarioSet):
+            tw = tuple(sorted({i for i in ws.trace_ids if i in cfg.worlds} or {min(cfg.worlds)}))
+        else:
+            tw = (TRACE_WORLD_DEFAULT if TRACE_WORLD_DEFAULT in cfg.worlds else min(cfg.worlds),)
+        cfg = dataclasses.replace(cfg, trace_worlds=tw)
     untraceable = sorted(set(cfg.trace_worlds) - set(cfg.worlds))
     if untraceable:
         raise BenchmarkError(f"--trace-worlds {untraceable[:10]}: not among this benchmark's worlds "

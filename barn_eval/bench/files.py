@@ -34,8 +34,18 @@ LOCK_NAME = ".lock"
 COLUMNS = (
     "planner", "speed", "world_set", "world", "run", "seed", "status", "time_s", "ref_path_m",
     "ot_s", "score", "score_challenge", "distance_m", "min_clearance_m", "mean_change_rate",
+    "scenario", "contact", "min_moving_dist_m", "speed_at_nearest_mps", "region_change_rate",
     "planner_ms_mean", "error",
 )
+# The scenario columns (empty in rows of the static protocols):
+#   scenario              the instance's name, e.g. corner/env2/lane7.0/f+0.15
+#   contact               what a collision touched: moving | static; none when it did not collide
+#   min_moving_dist_m     smallest distance from the robot's body to any moving obstacle (m)
+#   speed_at_nearest_mps  the robot's true speed |v| at that moment (m/s)
+#   region_change_rate    mean environment change rate v_c over the scenario's marked region (nan: never in it)
+SCENARIO_COLUMNS = ("scenario", "contact", "min_moving_dist_m", "speed_at_nearest_mps", "region_change_rate")
+# The columns of an episode file from before the scenario protocols: still read (the scenario cells empty)
+LEGACY_COLUMNS = tuple(c for c in COLUMNS if c not in SCENARIO_COLUMNS)
 MAX_ERROR_CHARS = 400
 
 
@@ -97,17 +107,25 @@ def read_episode_file(path: Path, *, repair: bool = False) -> list[dict[str, str
     lines = text.splitlines()
     if not lines:
         return []
-    header = next(csv.reader([lines[0]]))
-    if tuple(header) != COLUMNS:
+    header = tuple(next(csv.reader([lines[0]])))
+    if header not in (COLUMNS, LEGACY_COLUMNS):
         raise BenchmarkError(
-            f"{path}: not a barn-eval episode file (columns {header[:4]}...); expected {', '.join(COLUMNS)}"
+            f"{path}: not a barn-eval episode file (columns {list(header[:4])}...); expected {', '.join(COLUMNS)}"
         )
     rows = []
     for n, fields in enumerate(csv.reader(lines[1:]), start=2):
-        if len(fields) != len(COLUMNS):
-            raise BenchmarkError(f"{path}:{n}: {len(fields)} cells where {len(COLUMNS)} were expected")
-        rows.append(dict(zip(COLUMNS, fields)))
+        if len(fields) != len(header):
+            raise BenchmarkError(f"{path}:{n}: {len(fields)} cells where {len(header)} were expected")
+        row = dict(zip(header, fields))
+        rows.append({c: row.get(c, "") for c in COLUMNS})
     return rows
+
+
+def episode_file_is_legacy(path: Path) -> bool:
+    """True when ``path`` has the columns of before the scenario protocols."""
+    with open(path, newline="") as f:
+        first = f.readline()
+    return bool(first) and tuple(next(csv.reader([first]))) == LEGACY_COLUMNS
 
 
 def write_episode_file(path: Path, rows: Iterable[dict[str, str]]) -> None:

@@ -42,6 +42,7 @@ from barn_eval.bench.files import (
     WORLDS_NAME,
     FolderLock,
     csv_line,
+    episode_file_is_legacy,
     fmt_value,
     read_episode_file,
     row_key,
@@ -102,6 +103,19 @@ def _worlds_table(ws: WorldSet, ids: Sequence[int]) -> tuple[dict[str, float], s
     return lengths, buf.getvalue()
 
 
+def _check_scenarios(cfg: BenchmarkConfig, ws) -> None:
+    from barn_eval.bench.config import SCENARIO_PROTOCOLS, episode_seed
+    from barn_eval.scenarios import ScenarioError, instances_for
+
+    if cfg.protocol not in SCENARIO_PROTOCOLS:
+        return
+    try:
+        instances_for(cfg.protocol, ws, cfg.worlds, cfg.speeds,
+                      lambda w, s: episode_seed(cfg.seed, ws.name, w, 0, s))
+    except ScenarioError as e:
+        raise BenchmarkError(str(e)) from None
+
+
 def run_benchmark(cfg: BenchmarkConfig, out: str | os.PathLike, *, resume: bool = False, workers: int | None = None,
                   executor: str = "local", ray_address: str | None = None, episode_wall_s: float = 900.0,
                   episode_fn: str = DEFAULT_EPISODE_FN, progress: bool = True, stream=None,
@@ -134,6 +148,7 @@ def run_benchmark(cfg: BenchmarkConfig, out: str | os.PathLike, *, resume: bool 
             raise registry._unknown(name)
     workers = int(workers or os.cpu_count() or 1)
     path_lengths, worlds_csv = _worlds_table(ws, cfg.worlds)  # every world has a reference path
+    _check_scenarios(cfg, ws)  # every instance of a scenario protocol is valid, before anything is written
     options = episode_options(cfg.to_dict(), record_trajectory=False)
     with FolderLock(out):  # one run per folder, from here to the end
         if not resume and ((out / EPISODES_NAME).exists() or (out / RUN_JSON_NAME).exists()):
@@ -152,7 +167,8 @@ def run_benchmark(cfg: BenchmarkConfig, out: str | os.PathLike, *, resume: bool 
             "episode_fn": episode_fn,
         }
         # what changes from machine to machine and run to run lives in sessions.json, not in run.json
-        session = {"git_commit": git_commit(), "packages": package_versions(), "world_root": str(ws.root)}
+        session = {"git_commit": git_commit(), "packages": package_versions(),
+                   "world_root": str(ws.root) if ws.root is not None else getattr(ws, "ref", ws.name)}
         return _run_locked(cfg, ws, out, meta, session, t0=t0, resume=resume, workers=workers, executor=executor,
                            ray_address=ray_address, episode_wall_s=episode_wall_s, episode_fn=episode_fn,
                            progress=progress, stream=stream, retry_errors=retry_errors, timing=timing,
@@ -214,6 +230,8 @@ def _resume_rows(out: Path, meta: dict, session: dict, *, resume: bool, retry_er
               f"{session['git_commit']}; the episodes already there are kept (start a fresh --out if planner "
               f"code changed)", file=stream or sys.stderr)
     existing = read_episode_file(ep_path, repair=True) if ep_path.exists() else []
+    if ep_path.exists() and episode_file_is_legacy(ep_path):
+        write_episode_file(ep_path, existing)  # to today's columns before any row is appended
     if retry_errors:
         kept = [r for r in existing if r["status"] != "error"]
         if len(kept) != len(existing):
@@ -264,7 +282,8 @@ def _run_locked(cfg: BenchmarkConfig, ws: WorldSet, out: Path, meta: dict, sessi
         "id": hashlib.sha256(json.dumps(meta["config"], sort_keys=True).encode()).hexdigest()[:16]
         + f"-{os.getpid()}-{time.time_ns()}",
         "config": meta["config"],
-        "world_root": str(ws.root),
+        "world_root": str(ws.root) if ws.root is not None else None,
+        "scenario_set": getattr(ws, "ref", None),  # a scenario set (made in code or from a file): opened by ref
         "episode_fn": episode_fn,
         "timing": bool(timing),
         "trace_worlds": list(cfg.trace_worlds),

@@ -7,6 +7,7 @@ budget is handled by the episode loop (status ``error`` with the reason).
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import io
 import os
@@ -18,8 +19,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from barn_eval import protocol as P
-from barn_eval.bench.config import EpisodeKey, episode_seed
-from barn_eval.bench.files import COLUMNS, fmt_value, one_line
+from barn_eval.bench.config import SCENARIO_PROTOCOLS, EpisodeKey, episode_seed
+from barn_eval.bench.files import COLUMNS, SCENARIO_COLUMNS, fmt_value, one_line
 from barn_eval.world import WorldSet
 
 
@@ -35,24 +36,28 @@ def score_fields(status: str, time_s: float, ref_path_m: float, speed: float) ->
 
 def make_row(key: EpisodeKey, seed: int, ref_path_m: float, *, status: str, time_s: float,
              distance_m: float, min_clearance_m: float, mean_change_rate: float,
-             planner_ms_mean: float, error: str = "") -> dict[str, str]:
-    """One episodes.csv row (all cells as text) with both scores."""
+             planner_ms_mean: float, error: str = "", scenario: dict | None = None) -> dict[str, str]:
+    """One episodes.csv row (all cells as text) with both scores. ``scenario``: the scenario columns
+    (barn_eval.bench.files.SCENARIO_COLUMNS) of a scenario protocol's episode; empty otherwise."""
     status = P.Status(status).value
+    sc = {c: "" for c in SCENARIO_COLUMNS}
+    if scenario is not None:
+        sc.update({k: fmt_value(v) for k, v in scenario.items() if k in sc})
     values = {
         "planner": key.planner, "speed": float(key.speed), "world_set": key.world_set,
         "world": int(key.world), "run": int(key.run), "seed": int(seed), "status": status,
         "time_s": float(time_s), **score_fields(status, time_s, ref_path_m, key.speed),
         "distance_m": float(distance_m),
         "min_clearance_m": float(min_clearance_m), "mean_change_rate": float(mean_change_rate),
-        "planner_ms_mean": float(planner_ms_mean), "error": one_line(error),
+        "planner_ms_mean": float(planner_ms_mean), "error": one_line(error), **sc,
     }
     return {k: fmt_value(values[k]) for k in COLUMNS}
 
 
-def error_row(key: EpisodeKey, seed: int, ref_path_m: float, why: str) -> dict[str, str]:
+def error_row(key: EpisodeKey, seed: int, ref_path_m: float, why: str, scenario: dict | None = None) -> dict[str, str]:
     nan = float("nan")
     return make_row(key, seed, ref_path_m, status="error", time_s=nan, distance_m=nan, min_clearance_m=nan,
-                    mean_change_rate=nan, planner_ms_mean=nan, error=why)
+                    mean_change_rate=nan, planner_ms_mean=nan, error=why, scenario=scenario)
 
 
 def died_row(payload: dict, key_tuple: tuple, why: str) -> dict[str, str]:
@@ -69,6 +74,7 @@ class _WorkerState:
     worlds: dict = field(default_factory=dict)
     planners: dict = field(default_factory=dict)
     episode_fn: Callable | None = None
+    scenario_set: object = None  # the opened scenario set of a scenario protocol (built-in or file)
 
 
 _STATE: dict[str, _WorkerState] = {}  # per worker process, keyed by payload id
@@ -113,10 +119,33 @@ def _load_world(st: _WorkerState, world_id: int):
 
             with np.load(io.BytesIO(shipped), allow_pickle=False) as z:
                 world = World.from_arrays({k: z[k] for k in z.files}, source=f"world {world_id} (shipped)")
+        elif st.payload.get("scenario_set"):
+            world = _scenario_set(st).load(world_id)
         else:
             world = WorldSet.open(st.payload["world_root"]).load(world_id)
         st.worlds[world_id] = world
     return world
+
+
+def _scenario_set(st: _WorkerState):
+    if st.scenario_set is None and st.payload.get("scenario_set"):
+        from barn_eval.scenarios import open_set
+
+        st.scenario_set = open_set(st.payload["scenario_set"])
+    return st.scenario_set
+
+
+def scenario_columns(inst, res) -> dict:
+    """The scenario columns of one finished episode of ``inst`` (barn_eval.scenarios.ScenarioInstance)."""
+    from barn_eval.scenarios import region_change_rate
+
+    info = res.info or {}
+    status = P.Status(res.status)
+    contact = info.get("contact", "static") if status == P.Status.COLLISION else "none"
+    return {"scenario": inst.name, "contact": contact,
+            "min_moving_dist_m": float(info.get("min_moving_distance_m", float("nan"))),
+            "speed_at_nearest_mps": float(info.get("speed_at_nearest_mps", float("nan"))),
+            "region_change_rate": region_change_rate(res, inst.region)}
 
 
 def _load_planner(st: _WorkerState, key: EpisodeKey, world):
@@ -157,15 +186,26 @@ def run_one(payload: dict, key_tuple: tuple) -> tuple[tuple, dict[str, str], dic
     if isinstance(planner, str):
         return key_tuple, error_row(key, seed, ref, planner), None
 
+    inst = None
+    record = key.world in payload["trace_worlds"]
+    options = _episode_options(payload, record)
+    if c.get("protocol") in SCENARIO_PROTOCOLS:
+        from barn_eval.scenarios import scenario_instance
+
+        try:
+            inst = scenario_instance(c["protocol"], _scenario_set(st), key.world, world, key.speed, seed)
+        except Exception as e:
+            return key_tuple, error_row(key, seed, ref, f"scenario failed: {type(e).__name__}: {e}"), None
+        # the trajectory is needed for the marked region's change rate
+        options = dataclasses.replace(options, moving=inst.moving, record_trajectory=True)
     try:
         if st.episode_fn is None:
             st.episode_fn = _resolve(payload["episode_fn"])
-        record = key.world in payload["trace_worlds"]
-        options = _episode_options(payload, record)
         res = st.episode_fn(world, planner, max_speed=key.speed, seed=seed, options=options)
         status = P.Status(res.status).value
     except Exception as e:
-        return key_tuple, error_row(key, seed, ref, f"episode failed: {type(e).__name__}: {e}"), None
+        return key_tuple, error_row(key, seed, ref, f"episode failed: {type(e).__name__}: {e}",
+                                    None if inst is None else {"scenario": inst.name}), None
     cr = np.asarray(res.change_rate, dtype=float)
     finite_cr = cr[np.isfinite(cr)]
     mean_cr = float(np.mean(finite_cr)) if len(finite_cr) else float("nan")
@@ -173,7 +213,7 @@ def run_one(payload: dict, key_tuple: tuple) -> tuple[tuple, dict[str, str], dic
         row = make_row(key, seed, ref, status=status, time_s=res.time_s, distance_m=res.distance_m,
                        min_clearance_m=res.min_clearance_m, mean_change_rate=mean_cr,
                        planner_ms_mean=res.planner_ms_mean if payload.get("timing", True) else float("nan"),
-                       error=res.error)
+                       error=res.error, scenario=None if inst is None else scenario_columns(inst, res))
     except Exception as e:  # e.g. a "success" without a finite time: the record itself is broken
         return key_tuple, error_row(key, seed, ref, f"bad episode record: {type(e).__name__}: {e}"), None
     trace = None
@@ -184,6 +224,13 @@ def run_one(payload: dict, key_tuple: tuple) -> tuple[tuple, dict[str, str], dic
             "cmd": np.asarray(tr.cmd, dtype=float), "vel": np.asarray(tr.vel, dtype=float),
             "change_rate": cr, "status": np.array(status),
         }
+        mt = (res.info or {}).get("moving_trajectory")
+        if mt is not None:
+            trace["moving"] = np.asarray(mt, dtype=float)  # (rows, n_moving, 5) x, y, yaw, vx, vy
+        if inst is not None:
+            trace["scenario"] = np.array(inst.name)
+            trace["moving_size"] = np.array([[0.0 if m.shape == "circle" else 1.0, *m.size] for m in inst.moving],
+                                            dtype=float).reshape(-1, 3)  # kind (0 circle, 1 rectangle), size
     return key_tuple, row, trace
 
 

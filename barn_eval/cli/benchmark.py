@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from barn_eval import protocol as P
+from barn_eval.bench.config import DYNAMIC_SET_SIZE, PROTOCOLS
 from barn_eval.cli._args import (
     add_profile_args,
     nonnegative_int,
@@ -34,13 +35,17 @@ def add_commands(sub) -> None:
         description="Run the benchmark matrix. Every episode's seed derives from its identity, so the "
         "numbers do not depend on --workers or --executor; a killed run continues with --resume.",
     )
-    b.add_argument("--protocol", choices=("paper", "challenge", "all300"), default="paper",
+    b.add_argument("--protocol", choices=PROTOCOLS, default="paper",
                    help=f"default worlds and runs: paper = {P.PAPER_SET_SIZE} worlds drawn with seed "
                    f"{P.PAPER_SET_SEED}, 1 run; challenge = worlds 0,6,..,294 x {P.CHALLENGE_RUNS} runs; "
-                   "all300 = every world, 1 run (default: paper)")
-    b.add_argument("--worlds", default="barn_real", metavar="SET[:IDS]",
-                   help="world set name or folder, optionally with ids (SET:0-9,20); without ids the "
-                   "protocol chooses (default: barn_real, the 300 real BARN worlds)")
+                   "all300 = every world, 1 run. Scenario protocols (moving obstacles, barn_eval.scenarios): "
+                   "corner = the closed-corner suite (set 'corner'), crowd = pedestrians in open rooms (set "
+                   f"'crowd'), dynamic = moving cylinders in BARN worlds ({DYNAMIC_SET_SIZE} worlds of the set "
+                   "by default) (default: paper)")
+    b.add_argument("--worlds", default=None, metavar="SET[:IDS]",
+                   help="world set name or folder, a scenario file (FILE.toml), optionally with ids "
+                   "(SET:0-9,20); without ids the protocol chooses (default: the protocol's set: corner, "
+                   "crowd, else barn_real, the 300 real BARN worlds)")
     b.add_argument("--planners", default="builtin",
                    help="'builtin' (the planners barn-eval ships), 'all' (every registered planner, plugins "
                    "too) or a,b (default: builtin)")
@@ -148,7 +153,10 @@ def cmd_benchmark(args) -> int:
     from barn_eval.bench.run import run_benchmark
     from barn_eval.world import parse_world_ref
 
-    set_name, ids = parse_world_ref(args.worlds)
+    from barn_eval.bench.config import DEFAULT_WORLD_SET, PROTOCOL_WORLD_SETS
+
+    worlds = args.worlds or PROTOCOL_WORLD_SETS.get(args.protocol, DEFAULT_WORLD_SET)
+    set_name, ids = parse_world_ref(worlds)
     if args.planners.strip() == "all":
         planners = tuple(registry.names())
     elif args.planners.strip() == "builtin":

@@ -164,6 +164,7 @@ class Simulator:
         for m in self._moving:
             m.reset()
         self.collided = False
+        self.contact = None  # "moving" | "static" once in contact (see _in_contact)
         self._col.set_pose(p[0], p[1], p[2])
         if self._in_contact():
             raise SimError(
@@ -239,15 +240,20 @@ class Simulator:
             self._base.command(v, w)
 
     def _in_contact(self) -> bool:
-        if self._col.hits_static():
-            return True
+        """True on contact; ``contact`` then says with what: "moving" when any moving obstacle
+        touches the body (also when a static one does at the same step: the moving obstacle is
+        what the scenario is about), else "static"."""
         if self._moving:
             b = self._base
             col = self._col
             for m in self._moving:
                 if math.hypot(m.x - b.x, m.y - b.y) <= col.bound + m.ob.bounding_radius + 1e-9:
                     if col.hits_object(m.obj):
+                        self.contact = "moving"
                         return True
+        if self._col.hits_static():
+            self.contact = "static"
+            return True
         return False
 
     def step(self) -> bool:
@@ -316,6 +322,19 @@ class Simulator:
         """Min distance from the footprint to any obstacle (static and moving); 0 when touching."""
         b = self._base
         cyl, box = self._obstacle_arrays()
+        if self._parts is not None:
+            return float(body_clearance_kernel(b.x, b.y, b.yaw, self._parts, self._bound, cyl, box))
+        return float(clearance_kernel(b.x, b.y, b.yaw, self._hl, self._hw, cyl, box))
+
+    def moving_clearance(self) -> float:
+        """Min distance from the robot's body to any moving obstacle (0 when touching; inf without any)."""
+        if not self._moving:
+            return math.inf
+        b = self._base
+        mc = [(m.x, m.y, m.ob.radius) for m in self._moving if m.ob.shape == "circle"]
+        mb = [(m.x, m.y, m.ob.length, m.ob.width, m.yaw) for m in self._moving if m.ob.shape == "rectangle"]
+        cyl = np.array(mc, dtype=np.float64).reshape(-1, 3)
+        box = np.array(mb, dtype=np.float64).reshape(-1, 5)
         if self._parts is not None:
             return float(body_clearance_kernel(b.x, b.y, b.yaw, self._parts, self._bound, cyl, box))
         return float(clearance_kernel(b.x, b.y, b.yaw, self._hl, self._hw, cyl, box))
