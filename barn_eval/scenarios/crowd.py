@@ -3,7 +3,7 @@ on seeded smooth paths crossing the robot's line.
 
 Room: x in [-1, 11], y in [-4, 4] (walls 0.1 m thick). Pedestrians are circles of radius
 ``PED_RADIUS`` (0.25 m) walking at a constant speed drawn from [0.5, 1.5] m/s along a smooth curve
-(a quadratic Bezier, sampled at 17 points) that crosses the robot's line (start to goal) at a
+(a parabola bending by up to 0.08 t^2 m, sampled at 17 points) that crosses the robot's line (start to goal) at a
 seeded point, at the moment the nominal robot (the line at the run's maximal speed) reaches that
 point times a seeded factor in [0.8, 1.5]; each walks its curve once, from wall side to wall side.
 Every draw comes from the episode seed (``np.random.SeedSequence([seed, CROWD_STREAM])``): the same
@@ -107,13 +107,15 @@ def pedestrian_path(rng: np.random.Generator, a, b) -> tuple[np.ndarray, float, 
                 break
             h += 0.1
         halves.append(max(h, 0.5))
-    # a quadratic Bezier through c (tau = 1/2, sample 8 of 17) whose ends are bent sideways by up to 0.8 m
-    bend = rng.uniform(-0.8, 0.8) * np.array([-d[1], d[0]])
-    p0, p2 = c - halves[0] * d + bend, c + halves[1] * d + bend
-    p1 = 2 * c - 0.5 * (p0 + p2)
-    tau = np.linspace(0.0, 1.0, 17)[:, None]
-    pts = (1 - tau) ** 2 * p0 + 2 * (1 - tau) * tau * p1 + tau**2 * p2
-    pts = np.clip(pts, [ROOM[0] + 0.4, ROOM[1] + 0.4], [ROOM[2] - 0.4, ROOM[3] - 0.4])
+    # a parabola through c, tangent to d there, bending sideways by kappa t^2 (|kappa| <= 0.08 / m);
+    # straight when the bend would leave the room; sample 8 of 17 is c
+    nd = np.array([-d[1], d[0]])
+    t = np.concatenate([np.linspace(-halves[0], 0.0, 9), np.linspace(0.0, halves[1], 9)[1:]])[:, None]
+    kappa = float(rng.uniform(-0.08, 0.08))
+    pts = c + t * d + kappa * t**2 * nd
+    lo, hi = np.array([ROOM[0] + 0.4, ROOM[1] + 0.4]), np.array([ROOM[2] - 0.4, ROOM[3] - 0.4])
+    if not (np.all(pts >= lo) and np.all(pts <= hi)):
+        pts = c + t * d
     s_meet = float(arc_lengths(pts)[8])
     return pts, s_meet, float(s_cross)
 
