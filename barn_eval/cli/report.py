@@ -40,6 +40,26 @@ def _check_run_json(dirs) -> None:
                 raise BenchmarkError(f"{p}: not a readable run.json ({e})") from None
 
 
+def _scenario_dirs(dirs) -> bool:
+    """True when every folder is a scenario protocol's benchmark (corner, crowd, dynamic); a mix of
+    scenario and static protocols is refused (two reports: the Table I one and the safety one)."""
+    import json
+    from pathlib import Path
+
+    from barn_eval.bench.config import SCENARIO_PROTOCOLS, BenchmarkError
+    from barn_eval.bench.files import RUN_JSON_NAME
+
+    kinds = {}
+    for d in dirs:
+        p = Path(d) / RUN_JSON_NAME
+        if p.is_file():
+            kinds[str(d)] = json.loads(p.read_text()).get("config", {}).get("protocol") in SCENARIO_PROTOCOLS
+    if any(kinds.values()) and not all(kinds.values()):
+        raise BenchmarkError(f"scenario-protocol folders ({', '.join(d for d, k in kinds.items() if k)}) mixed with "
+                             f"static ones ({', '.join(d for d, k in kinds.items() if not k)}); report them separately")
+    return bool(kinds) and all(kinds.values())
+
+
 def check_out(out, marker: str, force: bool) -> None:
     """One output-exists rule: a folder that already holds a report (``marker``) needs --force, and so
     does any folder in the repository's results/ (the committed runs' reports: ``make results``)."""
@@ -83,6 +103,10 @@ def cmd_report(args) -> int:
         from barn_eval.profile_table import write_profiles
 
         written = write_profiles(args.dirs, args.out)
+    elif _scenario_dirs(args.dirs):  # scenario protocols: the "Unexpected obstacles" report
+        from barn_eval.safety import write_safety_report
+
+        written = write_safety_report(args.dirs, args.out, plots=not args.no_plots)
     else:
         from barn_eval.report import write_report
 
