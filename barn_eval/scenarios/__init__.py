@@ -179,8 +179,8 @@ def timed_obstacle(scenario: str, index: int, pts: np.ndarray, s_meet: float, t_
     if start < 0:
         pts = cut_polyline(pts, -start * speed)
         start = 0.0
-    return make_obstacle(scenario, index, waypoints=tuple(map(tuple, np.round(pts, 6).tolist())),
-                         speed=float(speed), start_time=float(round(start, 6)), **kw)
+    return make_obstacle(scenario, index, waypoints=tuple(map(tuple, np.asarray(pts, float).tolist())),
+                         speed=float(speed), start_time=float(start), **kw)
 
 
 def region_change_rate(result, region) -> float:
