@@ -12,7 +12,7 @@ TORCH_VERSION   ?= 2.13.0
 TORCH_CPU_INDEX ?= https://download.pytorch.org/whl/cpu
 TORCH_INDEX     ?= $(shell $(BIN)/python -c "import urllib.request as u; u.urlopen('$(TORCH_CPU_INDEX)/torch/', timeout=5).close(); print('$(TORCH_CPU_INDEX)')" 2>/dev/null)
 
-.PHONY: install test test-fast lint bench worlds benchmark results calibrate train clean-venv
+.PHONY: install test test-fast lint bench worlds benchmark results safety safety-report calibrate train clean-venv
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -73,6 +73,36 @@ results: $(STAMP)
 	$(BIN)/barn-eval report results/paper --out results --force
 	$(BIN)/barn-eval report results/gazebo/paper --out results/gazebo --force
 	$(BIN)/barn-eval report --compare-profiles results/paper results/gazebo/paper --out results --force
+
+# Unexpected obstacles (issue 11): the scenario protocols for the built-in planners at both speeds, ideal
+# profile, into $(SAFETY_OUT)/<suite> (resumable, --no-timing: byte-identical on a rerun): corner (25
+# instances: Env2 with SRob1 over 3 lanes x 4 timings, its static control, REnv1/REnv2/REnv3-like x 4),
+# crowd (20: REnv4/REnv5-like rooms, sequential-goal legs), dynamic (moving cylinders in BARN worlds:
+# SAFETY_DYN_REAL of barn_real, SAFETY_DYN_GEN of the generated barn300). Then results/safety/: table.md
+# (section "Unexpected obstacles"), safety.csv, the figures, and the episode files under results/safety/runs
+# (`make safety-report` rebuilds the tables and figures from those alone). Sized for about 15 min on 2 cores.
+SAFETY_OUT      ?= runs/safety
+SAFETY_PROFILE  ?= ideal
+SAFETY_DYN_REAL ?= 0,6,12
+SAFETY_DYN_GEN  ?= 0,6
+SAFETY_SUITES   := corner crowd dynamic_real dynamic_gen
+safety: $(STAMP)
+	$(BIN)/barn-eval benchmark --protocol corner --planners $(PLANNERS) --profile $(SAFETY_PROFILE) \
+	  --out $(SAFETY_OUT)/corner --resume --retry-errors --no-timing
+	$(BIN)/barn-eval benchmark --protocol crowd --planners $(PLANNERS) --profile $(SAFETY_PROFILE) \
+	  --out $(SAFETY_OUT)/crowd --resume --retry-errors --no-timing
+	$(BIN)/barn-eval benchmark --protocol dynamic --worlds barn_real:$(SAFETY_DYN_REAL) --planners $(PLANNERS) \
+	  --profile $(SAFETY_PROFILE) --out $(SAFETY_OUT)/dynamic_real --resume --retry-errors --no-timing
+	$(BIN)/barn-eval benchmark --protocol dynamic --worlds barn300:$(SAFETY_DYN_GEN) --planners $(PLANNERS) \
+	  --profile $(SAFETY_PROFILE) --out $(SAFETY_OUT)/dynamic_gen --resume --retry-errors --no-timing
+	mkdir -p results/safety && rm -rf results/safety/runs.new && mkdir results/safety/runs.new
+	for s in $(SAFETY_SUITES); do cp -r $(SAFETY_OUT)/$$s results/safety/runs.new/$$s && \
+	  rm -f results/safety/runs.new/$$s/.lock; done
+	rm -rf results/safety/runs && mv results/safety/runs.new results/safety/runs
+	$(MAKE) safety-report
+
+safety-report: $(STAMP)
+	$(BIN)/barn-eval report $(addprefix results/safety/runs/,$(SAFETY_SUITES)) --out results/safety --force
 
 # The gazebo profile's fitted values (lag, slip, latency) against the challenge's Gazebo DWA log
 # (../shared/gazebo_dwa_calibration); about 45 min on 2 cores. Writes results/calibration/. The lag
