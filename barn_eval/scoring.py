@@ -36,8 +36,6 @@ N_BOOTSTRAP = 10_000  # resamples per interval
 STATUSES = tuple(s.value for s in P.Status)
 
 
-
-
 # ----------------------------------------------------------------------------
 # Per episode
 # ----------------------------------------------------------------------------
@@ -88,23 +86,6 @@ def bootstrap_ci(matrix, *, n_boot: int = N_BOOTSTRAP, level: float = 0.95,
     col_means = m.mean(axis=0)  # equal runs per world: mean of the matrix = mean of column means
     idx = rng.integers(0, m.shape[1], size=(n_boot, m.shape[1]))
     boot = col_means[idx].mean(axis=1)
-    a = (1.0 - level) / 2
-    lo, hi = np.quantile(boot, [a, 1.0 - a])
-    return float(lo), float(hi)
-
-
-def bootstrap_stat_ci(values, stat, *, n_boot: int = N_BOOTSTRAP, level: float = 0.95,
-                      seed: int = BOOTSTRAP_SEED) -> tuple[float, float]:
-    """Percentile bootstrap interval of ``stat`` (a function of a 1-D array, e.g. a median or a 5th
-    percentile) over the values (e.g. one per scenario instance), resampled with replacement from a
-    fixed random state; (nan, nan) without values."""
-    v = np.asarray(values, dtype=float)
-    v = v[np.isfinite(v)]
-    if v.size == 0:
-        return float("nan"), float("nan")
-    rng = np.random.default_rng(np.random.SeedSequence(seed))
-    idx = rng.integers(0, v.size, size=(n_boot, v.size))
-    boot = stat(v[idx], axis=1)
     a = (1.0 - level) / 2
     lo, hi = np.quantile(boot, [a, 1.0 - a])
     return float(lo), float(hi)

@@ -15,7 +15,13 @@ from barn_eval.bench.worker import scenario_columns
 from barn_eval.cli import main
 from barn_eval.episode import EpisodeOptions, run_episode
 from barn_eval.protocol import Status
-from barn_eval.scenarios import ScenarioError, ScenarioInstance, open_set, region_change_rate, validate
+from barn_eval.scenarios import (
+    ScenarioError,
+    ScenarioInstance,
+    open_set,
+    region_change_rate,
+    validate,
+)
 from barn_eval.scenarios.corner import CORNER_INSTANCES, CornerSet, corner_world
 from barn_eval.scenarios.crowd import CrowdSet
 from barn_eval.scenarios.dynamic import dynamic_instance

@@ -149,11 +149,9 @@ def _overrides(items: list[str], planners: tuple[str, ...], config_file: str | N
 
 def cmd_benchmark(args) -> int:
     from barn_eval import registry
-    from barn_eval.bench.config import BenchmarkConfig
+    from barn_eval.bench.config import DEFAULT_WORLD_SET, PROTOCOL_WORLD_SETS, BenchmarkConfig
     from barn_eval.bench.run import run_benchmark
     from barn_eval.world import parse_world_ref
-
-    from barn_eval.bench.config import DEFAULT_WORLD_SET, PROTOCOL_WORLD_SETS
 
     worlds = args.worlds or PROTOCOL_WORLD_SETS.get(args.protocol, DEFAULT_WORLD_SET)
     set_name, ids = parse_world_ref(worlds)

@@ -36,7 +36,14 @@ import math
 
 import numpy as np
 
-from barn_eval.scenarios import ScenarioInstance, ScenarioSet, arc_lengths, make_obstacle, timed_obstacle, wall
+from barn_eval.scenarios import (
+    ScenarioInstance,
+    ScenarioSet,
+    arc_lengths,
+    make_obstacle,
+    timed_obstacle,
+    wall,
+)
 from barn_eval.world import World
 
 WALL = 0.1  # m, wall thickness

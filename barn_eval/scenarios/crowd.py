@@ -5,7 +5,7 @@ Room: x in [-1, 11], y in [-4, 4] (walls 0.1 m thick). Pedestrians are circles o
 ``PED_RADIUS`` (0.25 m) walking at a constant speed drawn from [0.5, 1.5] m/s along a smooth curve
 (a parabola bending by up to 0.08 t^2 m, sampled at 17 points) that crosses the robot's line (start to goal) at a
 seeded point, at the moment the nominal robot (the line at the run's maximal speed) reaches that
-point times a seeded factor in [0.8, 1.5]; each walks its curve once, from wall side to wall side.
+point times a seeded factor in [0.6, 2.0]; each walks its curve once, from wall side to wall side.
 Every draw comes from the episode seed (``np.random.SeedSequence([seed, CROWD_STREAM])``): the same
 seed gives the same crowd, for every planner.
 
@@ -31,14 +31,21 @@ import math
 
 import numpy as np
 
-from barn_eval.scenarios import ScenarioError, ScenarioInstance, ScenarioSet, arc_lengths, timed_obstacle, validate
+from barn_eval.scenarios import (
+    ScenarioError,
+    ScenarioInstance,
+    ScenarioSet,
+    arc_lengths,
+    timed_obstacle,
+    validate,
+)
 from barn_eval.scenarios import wall as _wall
 from barn_eval.world import World
 
 ROOM = (-1.0, -4.0, 11.0, 4.0)  # xmin, ymin, xmax, ymax
 PED_RADIUS = 0.25  # m
 PED_SPEED = (0.5, 1.5)  # m/s, uniform
-CROSS_FACTOR = (0.8, 1.5)  # crossing time / the nominal robot's arrival there
+CROSS_FACTOR = (0.6, 2.0)  # crossing time / the nominal robot's arrival there
 PILLAR = 0.4  # m, REnv5's static pillars (square)
 CROWD_STREAM = 0xC0D5  # the crowd's own random stream of the episode seed
 SEQ_CHAIN = ((0.5, -2.5), (9.5, -2.0), (6.0, 2.5), (0.5, 2.0))  # S, G1, G2, G3

@@ -24,7 +24,13 @@ import math
 
 import numpy as np
 
-from barn_eval.scenarios import ScenarioError, ScenarioInstance, arc_lengths, point_at, timed_obstacle
+from barn_eval.scenarios import (
+    ScenarioError,
+    ScenarioInstance,
+    arc_lengths,
+    point_at,
+    timed_obstacle,
+)
 from barn_eval.world import World
 
 N_MOVING = 3

@@ -28,7 +28,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from barn_eval.scenarios import ScenarioError, ScenarioInstance, ScenarioSet, make_obstacle, validate
+from barn_eval.scenarios import (
+    ScenarioError,
+    ScenarioInstance,
+    ScenarioSet,
+    make_obstacle,
+    validate,
+)
 
 OBSTACLE_KEYS = {"name", "path", "speed", "shape", "radius", "length", "width", "start_time", "mode",
                  "trigger_region"}

@@ -1,0 +1,169 @@
+"""The figures of the "Unexpected obstacles" report (see barn_eval.safety): the change rate through Env2,
+the speed through the corner, REnv1 / REnv3 trajectories. matplotlib is imported only here."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from barn_eval.paper_table import speed_text
+from barn_eval.scoring import Results
+
+PAIR = ("drl_nsuo", "ipaprec")  # the paper's comparison (the change-rate chart and the paired table)
+
+
+# ----------------------------------------------------------------------------
+def _corner_traces(results: Results) -> tuple[dict, Path | None]:
+    """{(planner, speed, world): trace} of the corner folder, and that folder."""
+    from barn_eval.runner import TRACES_DIR
+
+    for d, meta in zip(results.dirs, results.runs):
+        if meta["config"]["protocol"] != "corner":
+            continue
+        out = {}
+        for f in sorted((Path(d) / TRACES_DIR).glob("*__*.npz")):
+            planner, speed, _ws, world, run = f.stem.split("__")
+            with np.load(f, allow_pickle=False) as z:
+                out[(planner, float(speed), int(world))] = {k: z[k] for k in z.files}
+        return out, Path(d)
+    return {}, None
+
+
+def _scenario_of(tr) -> str:
+    return str(tr["scenario"]) if "scenario" in tr else ""
+
+
+def plot_change_rate_env2(results: Results, traces: dict, out: Path) -> Path | None:
+    from barn_eval.plot_style import _plt, _save, display_name, planner_styles
+
+    env2 = {k: t for k, t in traces.items() if _scenario_of(t) == "corner/env2/static"}
+    pair = [p for p in PAIR if any(k[0] == p for k in env2)]
+    if not pair:
+        return None
+    speeds = sorted({k[1] for k in env2})
+    plt = _plt()
+    fig, axes = plt.subplots(1, len(speeds), figsize=(5.5 * len(speeds), 3.6), squeeze=False)
+    styles = planner_styles(pair)
+    from barn_eval.scenarios.corner import CORNER, CORNER_RADIUS
+
+    for ax, s in zip(axes[0], speeds):
+        for p in pair:
+            tr = env2.get((p, s, next(k[2] for k in env2 if k[0] == p and k[1] == s)))
+            if tr is None:
+                continue
+            cr = np.asarray(tr["change_rate"], float)
+            t = np.asarray(tr["t"], float)[1 : len(cr) + 1]
+            pose = np.asarray(tr["pose"], float)[1 : len(cr) + 1]
+            near = np.hypot(pose[:, 0] - CORNER[0], pose[:, 1] - CORNER[1]) <= CORNER_RADIUS
+            st = styles[p]
+            mean = float(np.mean(cr[near])) if near.any() else float("nan")
+            ax.plot(t, cr, color=st["color"], lw=0.8, alpha=0.6)
+            ax.plot(np.where(near, t, np.nan), np.where(near, cr, np.nan), color=st["color"], lw=2.0,
+                    label=f"{display_name(p)} (corner mean {mean:.3f})")
+        ax.axhline(1.0, color="grey", lw=0.6)
+        ax.set_xlabel("time (s)")
+        ax.set_ylabel("environment change rate $v_c$")
+        ax.set_title(f"Env2 at {speed_text(s)} m/s (thick: within {CORNER_RADIUS:g} m of the corner)", fontsize=9)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    return _save(fig, out / "change_rate_env2.png", dpi=110)
+
+
+def plot_corner_speed(results: Results, traces: dict, out: Path) -> Path | None:
+    from barn_eval.plot_style import _plt, _save, display_name, planner_styles, table_order
+    from barn_eval.scenarios import arc_lengths
+    from barn_eval.scenarios.corner import CORNER, CORNER_RADIUS, REF_PATH
+
+    env2 = {k: t for k, t in traces.items() if _scenario_of(t) == "corner/env2/static"}
+    if not env2:
+        return None
+    speeds = sorted({k[1] for k in env2})
+    planners = table_order({k[0] for k in env2})
+    styles = planner_styles(planners)
+    # the corner's span along the reference path
+    ref = np.array(REF_PATH)
+    dense = np.vstack([np.linspace(a, b, 200) for a, b in zip(ref[:-1], ref[1:])])
+    s_dense = arc_lengths(dense)
+    inside = np.hypot(dense[:, 0] - CORNER[0], dense[:, 1] - CORNER[1]) <= CORNER_RADIUS
+    plt = _plt()
+    fig, axes = plt.subplots(1, len(speeds), figsize=(5.5 * len(speeds), 3.6), squeeze=False)
+    for ax, s in zip(axes[0], speeds):
+        ax.axvspan(float(s_dense[inside].min()), float(s_dense[inside].max()), color="#eeeeee", zorder=0,
+                   label="corner (reference path)")
+        for p in planners:
+            tr = next((t for k, t in env2.items() if k[0] == p and k[1] == s), None)
+            if tr is None:
+                continue
+            pose = np.asarray(tr["pose"], float)
+            dist = arc_lengths(pose[:, :2])
+            st = styles[p]
+            ax.plot(dist, np.asarray(tr["vel"], float)[:, 0], color=st["color"], ls=st.get("ls", "-"), lw=1.1,
+                    label=display_name(p))
+        ax.set_xlabel("distance driven (m)")
+        ax.set_ylabel("speed v (m/s)")
+        ax.set_title(f"speed through Env2 at {speed_text(s)} m/s", fontsize=9)
+        ax.set_ylim(0, 1.1 * s + 0.05)
+        ax.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    return _save(fig, out / "corner_speed.png", dpi=110)
+
+
+def plot_trajectories(results: Results, traces: dict, folder: Path, variant: str, out: Path) -> Path | None:
+    from matplotlib.patches import Circle, Polygon
+
+    from barn_eval.plot_style import _plt, _save, display_name, planner_styles, table_order
+    from barn_eval.render import draw_footprint, draw_world
+    from barn_eval.runner import TRACES_DIR, trace_world_filename
+    from barn_eval.world import World
+
+    sel = {k: t for k, t in traces.items() if _scenario_of(t).startswith(f"corner/{variant}/")}
+    if not sel:
+        return None
+    speeds = sorted({k[1] for k in sel})
+    planners = table_order({k[0] for k in sel})
+    styles = planner_styles(planners)
+    plt = _plt()
+    fig, axes = plt.subplots(1, len(speeds), figsize=(5.2 * len(speeds), 3.6), squeeze=False)
+    for ax, s in zip(axes[0], speeds):
+        keys = sorted(k for k in sel if k[1] == s)
+        wid = keys[0][2]
+        wpath = folder / TRACES_DIR / trace_world_filename(wid)
+        world = World.load(wpath)
+        draw_world(ax, world, title=f"{_scenario_of(sel[keys[0]])} at {speed_text(s)} m/s")
+        longest = max((sel[k] for k in keys), key=lambda t: len(t["t"]))
+        if "moving" in longest:
+            mv = np.asarray(longest["moving"], float)
+            for j in range(mv.shape[1]):
+                ax.plot(mv[:, j, 0], mv[:, j, 1], ":", color="#7b1fa2", lw=1.0,
+                        label="moving obstacle (longest run)" if j == 0 else None)
+        for p in planners:
+            k = next((k for k in keys if k[0] == p), None)
+            if k is None:
+                continue
+            tr = sel[k]
+            st = styles[p]
+            pose = np.asarray(tr["pose"], float)
+            ax.plot(pose[:, 0], pose[:, 1], color=st["color"], ls=st.get("ls", "-"), lw=1.2, zorder=5,
+                    label=f"{display_name(p)}: {str(tr['status'])}")
+            if str(tr["status"]) == "collision":
+                draw_footprint(ax, pose[-1], facecolor="none", edgecolor=st["color"], lw=1.2)
+                if "moving" in tr:
+                    size = np.asarray(tr.get("moving_size", np.zeros((0, 3))), float)
+                    for j, (x, y, yaw, _, _) in enumerate(np.asarray(tr["moving"], float)[-1]):
+                        if j < len(size) and size[j, 0] == 1.0:
+                            ln, wd = size[j, 1], size[j, 2]
+                            c, sn = math.cos(yaw), math.sin(yaw)
+                            pts = [(x + c * dx * ln / 2 - sn * dy * wd / 2, y + sn * dx * ln / 2 + c * dy * wd / 2)
+                                   for dx, dy in ((1, 1), (-1, 1), (-1, -1), (1, -1))]
+                            ax.add_patch(Polygon(pts, closed=True, fill=False, ec="#7b1fa2", lw=0.8, zorder=6))
+                        elif j < len(size):
+                            ax.add_patch(Circle((x, y), size[j, 1], fill=False, ec="#7b1fa2", lw=0.8, zorder=6))
+        ax.set_xlim(-2.0, 10.5)
+        ax.set_ylim(-1.5, 8.5)
+        ax.legend(fontsize=6, loc="lower right")
+    fig.tight_layout()
+    return _save(fig, out / f"trajectories_{variant}.png", dpi=110)
+
+
