@@ -1,4 +1,8 @@
-"""Moving-obstacle scenarios: the seed paper's closed-corner experiment (Env2), made concrete.
+"""A trigger-timed closed-corner scenario (a scripted helper for tests and examples).
+
+The benchmark's scenario protocols (the corner suite with SRob1's fixed sweep, crowds, dynamic BARN)
+live in :mod:`barn_eval.scenarios`; this module keeps the older single scenario whose SRob1 starts
+when the robot enters a trigger region of its corridor.
 
 ``corner_scenario`` builds a T-junction seen from its stem: the robot drives up
 a walled corridor (the stem) and turns right into the east arm of a crossing
