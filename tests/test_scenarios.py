@@ -372,3 +372,12 @@ def test_world_without_path_is_refused_for_dynamic():
     w = World(name="nopath", cylinders=np.zeros((0, 3)))
     with pytest.raises(ScenarioError, match="no reference path"):
         dynamic_instance(w, 0, 1.0, 0)
+
+
+def test_scenarios_run_under_the_gazebo_profile_too(tmp_path):
+    cfg = BenchmarkConfig(world_set="corner", worlds=(6,), planners=("test_route",), speeds=(1.0,), protocol="corner",
+                          profile="gazebo")
+    run_benchmark(cfg, tmp_path / "gz", workers=1, progress=False, timing=False)
+    (r,) = read_episode_file(tmp_path / "gz" / "episodes.csv")
+    assert r["status"] == "collision" and r["contact"] == "moving" and float(r["min_moving_dist_m"]) == 0.0
+    assert 0.5 < float(r["speed_at_nearest_mps"]) <= 1.0  # hit while driving on: the blind driver keeps its speed
