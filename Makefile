@@ -99,10 +99,11 @@ safety: $(STAMP)
 	for s in $(SAFETY_SUITES); do cp -r $(SAFETY_OUT)/$$s results/safety/runs.new/$$s && \
 	  rm -f results/safety/runs.new/$$s/.lock; done
 	rm -rf results/safety/runs && mv results/safety/runs.new results/safety/runs
-	$(MAKE) safety-report
+	$(SAFETY_REPORT)
 
+SAFETY_REPORT = $(BIN)/barn-eval report $(addprefix results/safety/runs/,$(SAFETY_SUITES)) --out results/safety --force
 safety-report: $(STAMP)
-	$(BIN)/barn-eval report $(addprefix results/safety/runs/,$(SAFETY_SUITES)) --out results/safety --force
+	$(SAFETY_REPORT)
 
 # The gazebo profile's fitted values (lag, slip, latency) against the challenge's Gazebo DWA log
 # (../shared/gazebo_dwa_calibration); about 45 min on 2 cores. Writes results/calibration/. The lag
