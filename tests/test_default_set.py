@@ -1,6 +1,7 @@
 """The protocols run on the real BARN worlds by default; barn300 stays a named set."""
 
 from barn_eval import protocol as P
+from barn_eval.bench.config import default_world_set
 from barn_eval.cli import build_parser
 from barn_eval.paper_table import PAPER_NOTE, paper_note
 from barn_eval.runner import DEFAULT_WORLD_SET, BenchmarkConfig, paper_world_ids, protocol_defaults
@@ -11,7 +12,11 @@ def test_default_world_set_is_barn_real():
     assert DEFAULT_WORLD_SET == "barn_real"
     assert BenchmarkConfig(planners=("dwa",)).world_set == "barn_real"
     args = build_parser().parse_args(["benchmark", "--out", "x"])
-    assert args.worlds == DEFAULT_WORLD_SET  # the CLI's default is the runner's
+    # no --worlds: the protocol's set, which for the static protocols (and dynamic) is the runner's
+    assert args.worlds is None
+    for protocol in ("paper", "challenge", "all300", "dynamic"):
+        assert default_world_set(protocol) == DEFAULT_WORLD_SET
+    assert default_world_set("corner") == "corner" and default_world_set("crowd") == "crowd"
 
 
 def test_protocols_draw_from_the_real_set():

@@ -99,6 +99,12 @@ class BenchmarkConfig:
         return jsonable(d)
 
 
+def default_world_set(protocol: str) -> str:
+    """The set a protocol runs on when --worlds is not given: corner and crowd their built-in
+    scenario sets, every other protocol (dynamic too) DEFAULT_WORLD_SET."""
+    return PROTOCOL_WORLD_SETS.get(protocol, DEFAULT_WORLD_SET)
+
+
 def profile_text(config: dict) -> str:
     """The simulator profile of a run.json config with its overrides, e.g. ``gazebo, turn_slip=0``
     (``ideal`` for a run from before profiles)."""
