@@ -22,6 +22,7 @@ from torch import nn
 
 from .network import NetSpec
 
+
 class InversePerception(nn.Module):
     """p_i = 1 / (d_i - beta_i), beta_i = -softplus(raw_i), on the first n inputs."""
 

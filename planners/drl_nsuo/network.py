@@ -25,6 +25,9 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+_LOG2 = math.log(2.0)
+_HALF_LOG_2PI = 0.5 * math.log(2 * math.pi)
+
 
 @dataclass(frozen=True)
 class NetSpec:
@@ -103,6 +106,9 @@ class MLP(nn.Module):
             d = hidden
         self.body = nn.Sequential(*layers)
         self.head = nn.Linear(d, out)
+        self.dropout = dropout
+        # the hidden Linear layers, for forward (a plain tuple: deepcopy keeps it pointing at the copies)
+        self._linears = tuple(m for m in layers if isinstance(m, nn.Linear))
         self._bank: torch.Tensor | None = None
 
     def mask_bank(self, width: int, p: float) -> torch.Tensor:
@@ -112,7 +118,24 @@ class MLP(nn.Module):
         return self._bank
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return self.head(self.body(x))
+        """= head(body(x)), without a module call per layer: in training mode all the dropout
+        offsets of one call are drawn at once (the same numbers, in the same order, as one draw per
+        layer) and the mask and ReLU are applied in place (relu(h * m) = relu(h) * m for m >= 0)."""
+        linears = self._linears
+        masks = None
+        if self.training and self.dropout > 0:
+            bank = self.mask_bank(linears[0].out_features, self.dropout)
+            n = x.shape[0] if x.dim() > 1 else 1
+            if n > bank.shape[0]:
+                raise ValueError(f"dropout batch {n} larger than the mask bank ({bank.shape[0]})")
+            offs = torch.randint(0, bank.shape[0] - n + 1, (len(linears),)).tolist()
+            masks = [bank[o : o + n] if x.dim() > 1 else bank[o] for o in offs]
+        for i, lin in enumerate(linears):
+            x = F.linear(x, lin.weight, lin.bias)
+            if masks is not None:
+                x = x.mul_(masks[i])
+            x = x.relu_()
+        return F.linear(x, self.head.weight, self.head.bias)
 
 
 class Actor(nn.Module):
@@ -133,13 +156,12 @@ class Actor(nn.Module):
     def sample(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """A reparameterised sample and its log-probability (with the tanh correction)."""
         mu, log_std = self(obs)
-        std = log_std.exp()
-        u = mu + std * torch.randn_like(mu)
+        zeta = torch.randn_like(mu)
+        u = torch.addcmul(mu, log_std.exp(), zeta)
         a = torch.tanh(u)
-        logp = (-0.5 * ((u - mu) / std) ** 2 - log_std - 0.5 * math.log(2 * math.pi)).sum(-1)
-        # log(1 - tanh(u)^2) written stably
-        logp = logp - (2.0 * (math.log(2.0) - u - F.softplus(-2.0 * u))).sum(-1)
-        return a, logp
+        # log N(u; mu, sigma) - log(1 - tanh(u)^2), the latter written stably; (u - mu) / sigma = zeta
+        logp = (-0.5 * zeta.square() - log_std - 2.0 * (_LOG2 - u - F.softplus(-2.0 * u))).sum(-1)
+        return a, logp - self.spec.act_dim * _HALF_LOG_2PI
 
     @torch.no_grad()
     def mean_action(self, obs: torch.Tensor) -> torch.Tensor:
@@ -168,3 +190,85 @@ class TwinCritic(nn.Module):
 
     def forward(self, obs: torch.Tensor, act: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         return self.q1(obs, act), self.q2(obs, act)
+
+
+class FusedTwinCritic(nn.Module):
+    """Both critics of a TwinCritic as one network: every weight has a leading dimension of 2.
+
+    One forward computes Q1 and Q2 with one batched matrix product per layer (torch.baddbmm over
+    the pair), so the pair costs the small-operation overhead of one critic. The numbers are those
+    of TwinCritic: own inverse perception per critic, the same layers, and dropout masks from one
+    bank per critic, with the offsets drawn in TwinCritic's order (critic 1's layers, then critic
+    2's); ``FusedTwinCritic(spec, twin)`` and ``to_twin`` convert. Returns Q as a (2, batch) tensor.
+    """
+
+    def __init__(self, spec: NetSpec, twin: TwinCritic | None = None):
+        """The weights of ``twin``, or of a new TwinCritic(spec): the same initialisation (and random
+        draws) as the two separate networks."""
+        super().__init__()
+        self.spec = spec
+        twin = TwinCritic(spec) if twin is None else twin
+        q1, q2 = twin.q1, twin.q2
+        self.ip_raw = nn.Parameter(torch.stack([q1.ip.raw.detach(), q2.ip.raw.detach()]))
+        lin1, lin2 = q1.net._linears + (q1.net.head,), q2.net._linears + (q2.net.head,)
+        # weight l: (2, in, out), so that h @ W is the layer; bias l: (2, 1, out)
+        self.weights = nn.ParameterList(
+            [nn.Parameter(torch.stack([a.weight.detach().t(), b.weight.detach().t()]).contiguous())
+             for a, b in zip(lin1, lin2)])
+        self.biases = nn.ParameterList(
+            [nn.Parameter(torch.stack([a.bias.detach(), b.bias.detach()]).unsqueeze(1)) for a, b in zip(lin1, lin2)])
+        self.dropout = spec.critic_dropout
+        self.n_hidden = spec.n_layers
+        self._layers = tuple(zip(self.biases, self.weights))  # plain tuple: no ParameterList lookups
+        self._bank: torch.Tensor | None = None
+
+    @torch.no_grad()
+    def to_twin(self) -> TwinCritic:
+        """The two separate networks with these weights (the global torch RNG is left as it was)."""
+        with torch.random.fork_rng(devices=[]):
+            twin = TwinCritic(self.spec)
+        for c, q in enumerate((twin.q1, twin.q2)):
+            q.ip.raw.copy_(self.ip_raw[c])
+            for lin, w, b in zip(q.net._linears + (q.net.head,), self.weights, self.biases):
+                lin.weight.copy_(w[c].t())
+                lin.bias.copy_(b[c, 0])
+        return twin
+
+    def _masks(self, n: int) -> list[torch.Tensor] | None:
+        """One (2, n, hidden) dropout mask per hidden layer: views of the two banks, no copy."""
+        if not self.training or self.dropout == 0.0:
+            return None
+        rows, width = MLP.BANK_ROWS, self.weights[0].shape[-1]
+        if n > rows:
+            raise ValueError(f"dropout batch {n} larger than the mask bank ({rows})")
+        hi = rows - n + 1
+        if self._bank is None:  # TwinCritic's order: bank 1, critic 1's offsets, bank 2, critic 2's
+            banks, offs = [], []
+            for _ in range(2):
+                banks.append((torch.rand(rows, width) >= self.dropout).float() / (1.0 - self.dropout))
+                offs += torch.randint(0, hi, (self.n_hidden,)).tolist()
+            self._bank = torch.stack(banks)
+        else:
+            offs = torch.randint(0, hi, (2 * self.n_hidden,)).tolist()
+        bank = self._bank
+        # critic c's mask of layer l is bank[c, o:o + n] with o = offs[c * n_hidden + l]: both in one
+        # strided view (row stride of the pair = the distance between the two slices)
+        out = []
+        for o1, o2 in zip(offs[: self.n_hidden], offs[self.n_hidden :]):
+            out.append(bank.as_strided((2, n, width), ((rows + o2 - o1) * width, width, 1), o1 * width))
+        return out
+
+    def forward(self, obs: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
+        n_s = self.spec.n_sectors
+        b = obs.shape[0]
+        p = torch.reciprocal(obs[:, :n_s] + F.softplus(self.ip_raw).unsqueeze(1))  # (2, b, n_sectors)
+        rest = torch.cat([obs[:, n_s:], act], dim=-1)
+        x = torch.cat([p, rest.expand(2, b, rest.shape[-1])], dim=-1)
+        masks = self._masks(b)
+        layers = self._layers
+        for i in range(self.n_hidden):
+            x = torch.baddbmm(layers[i][0], x, layers[i][1])
+            if masks is not None:
+                x = x.mul_(masks[i])
+            x = x.relu_()
+        return torch.baddbmm(layers[-1][0], x, layers[-1][1]).squeeze(-1)

@@ -148,28 +148,186 @@ def package_versions() -> dict:
 
 
 class ReplayBuffer:
+    """Transitions in one preallocated torch tensor, a row each (obs, act, rew, next_obs, done);
+    a batch is one index_select of rows drawn uniformly by ``rng`` (the same draws as numpy's
+    rng.integers(0, len, n)), its parts views of it."""
+
     def __init__(self, size: int, obs_dim: int, act_dim: int, rng: np.random.Generator):
-        self.obs = np.zeros((size, obs_dim), np.float32)
-        self.next_obs = np.zeros((size, obs_dim), np.float32)
-        self.act = np.zeros((size, act_dim), np.float32)
-        self.rew = np.zeros(size, np.float32)
-        self.done = np.zeros(size, np.float32)
+        import torch
+
+        self.torch = torch
+        self.data = torch.zeros((size, 2 * obs_dim + act_dim + 2), dtype=torch.float32)
+        o, a = obs_dim, act_dim
+        self.cols = (slice(0, o), slice(o, o + a), o + a, slice(o + a + 1, 2 * o + a + 1), 2 * o + a + 1)
         self.size, self.ptr, self.full, self.rng = size, 0, False, rng
+        self._row = np.zeros((0, self.data.shape[1]), np.float32)
 
     def add(self, obs, act, rew, next_obs, done):
-        for i in range(len(obs)):
-            p = self.ptr
-            self.obs[p], self.act[p], self.rew[p] = obs[i], act[i], rew[i]
-            self.next_obs[p], self.done[p] = next_obs[i], done[i]
-            self.ptr = (p + 1) % self.size
-            self.full = self.full or self.ptr == 0
+        n = len(obs)
+        if self._row.shape[0] != n:
+            self._row = np.zeros((n, self.data.shape[1]), np.float32)
+        row = self._row  # the n rows assembled in numpy, then copied in at most two slices
+        for col, x in zip(self.cols, (obs, act, rew, next_obs, done)):
+            row[:, col] = x
+        rows = self.torch.from_numpy(row)
+        p = self.ptr
+        k = min(n, self.size - p)
+        self.data[p : p + k] = rows[:k]
+        if k < n:
+            self.data[: n - k] = rows[k:]
+        self.ptr = (p + n) % self.size
+        self.full = self.full or p + n >= self.size
 
     def __len__(self):
         return self.size if self.full else self.ptr
 
     def sample(self, n: int):
-        idx = self.rng.integers(0, len(self), n)
-        return self.obs[idx], self.act[idx], self.rew[idx], self.next_obs[idx], self.done[idx]
+        idx = self.torch.from_numpy(self.rng.integers(0, len(self), n))
+        batch = self.data.index_select(0, idx)
+        return tuple(batch[:, c] for c in self.cols)
+
+
+class FlatParams:
+    """A module's parameters as views into one flat tensor, their gradients as views into another.
+
+    Adam, the gradient-norm clip and the Polyak average then cost a few tensor operations for the
+    whole network instead of a few per parameter tensor (on one CPU thread torch.optim.Adam's
+    per-tensor loop over the 4 x 128 actor and critics cost ~2 ms per update). Gradients
+    accumulate into the flat buffer (backward adds into a parameter's existing .grad in place), so
+    ``zero_grad`` zeroes it rather than setting it to None. The module keeps its parameters and
+    state_dict keys.
+    """
+
+    def __init__(self, module, grads: bool = True):
+        import torch
+
+        params = list(module.parameters())
+        with torch.no_grad():
+            self.data = torch.cat([p.detach().reshape(-1) for p in params])
+        self.grad = torch.zeros_like(self.data) if grads else None
+        o = 0
+        for p in params:
+            n = p.numel()
+            p.data = self.data[o : o + n].view_as(p)
+            if grads:
+                p.grad = self.grad[o : o + n].view_as(p)
+            o += n
+        self.params = params
+
+    def zero_grad(self) -> None:
+        self.grad.zero_()
+
+    def clip_grad_norm_(self, max_norm: float) -> None:
+        """torch.nn.utils.clip_grad_norm_ over the parameters (one norm of the flat gradient)."""
+        import torch
+
+        norm = torch.linalg.vector_norm(self.grad)
+        self.grad.mul_(torch.clamp(max_norm / (norm + 1e-6), max=1.0))
+
+    def requires_grad_(self, flag: bool) -> None:
+        for p in self.params:
+            p.requires_grad_(flag)
+
+
+class FlatAdam:
+    """torch.optim.Adam (no weight decay, not amsgrad) on one flat tensor: the same operations as
+    its single-tensor implementation, without its per-step Python machinery."""
+
+    def __init__(self, param, grad, lr: float, betas=(0.9, 0.999), eps: float = 1e-8):
+        import torch
+
+        self.param, self.grad, self.lr, self.betas, self.eps = param, grad, lr, betas, eps
+        self.exp_avg, self.exp_avg_sq = torch.zeros_like(param), torch.zeros_like(param)
+        self.t = 0
+
+    def step(self) -> None:
+        self.t += 1
+        b1, b2 = self.betas
+        self.exp_avg.lerp_(self.grad, 1 - b1)
+        self.exp_avg_sq.mul_(b2).addcmul_(self.grad, self.grad, value=1 - b2)
+        bias_correction1 = 1 - b1 ** self.t
+        bias_correction2_sqrt = (1 - b2 ** self.t) ** 0.5
+        denom = (self.exp_avg_sq.sqrt() / bias_correction2_sqrt).add_(self.eps)
+        self.param.addcdiv_(self.exp_avg, denom, value=-self.lr / bias_correction1)
+
+
+class SAC:
+    """The learner: actor, fused twin critics and their Polyak targets, the temperature alpha.
+
+    ``update`` is one SAC gradient step (Haarnoja et al. 2018): the critics regressed on
+    r + gamma (1 - done) (min(Q1', Q2')(s', a') - alpha log pi(a'|s')), a' ~ pi(s'); then the actor
+    on alpha log pi(a|s) - min(Q1, Q2)(s, a), a ~ pi(s) reparameterised, the critics frozen; then
+    log alpha towards the target entropy; then the targets by tau. Each network's gradient norm is
+    clipped to ``grad_clip``. The numbers are those of legacy_sac.LegacySAC (tests/test_drl_nsuo_fast.py).
+    """
+
+    def __init__(self, spec, sac: SACConfig):
+        import torch
+
+        from .network import Actor, FusedTwinCritic
+
+        self.torch, self.sac = torch, sac
+        self.actor = Actor(spec)
+        self.critic = FusedTwinCritic(spec)
+        self.critic_t = copy.deepcopy(self.critic)
+        for p in self.critic_t.parameters():
+            p.requires_grad_(False)
+        self.a_flat, self.q_flat = FlatParams(self.actor), FlatParams(self.critic)
+        self.qt_flat = FlatParams(self.critic_t, grads=False)
+        self.a_opt = FlatAdam(self.a_flat.data, self.a_flat.grad, sac.actor_lr)
+        self.q_opt = FlatAdam(self.q_flat.data, self.q_flat.grad, sac.critic_lr)
+        self.log_alpha = torch.tensor(math.log(sac.init_alpha), requires_grad=True)
+        self.log_alpha.grad = torch.zeros_like(self.log_alpha)
+        self.al_opt = FlatAdam(self.log_alpha.data, self.log_alpha.grad, sac.alpha_lr)
+        self._last = None  # the last update's losses (tensors; read at log time)
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        with self.torch.no_grad():
+            return self.actor.sample(self.torch.from_numpy(obs))[0].numpy()
+
+    @property
+    def alpha(self) -> float:
+        return self.log_alpha.exp().item()
+
+    def stats(self) -> tuple[float, float, float]:
+        """(critic loss, actor loss, policy entropy estimate) of the last update."""
+        if self._last is None:
+            return float("nan"), float("nan"), float("nan")
+        ql, al, logp = self._last
+        return ql.item(), al.item(), -logp.mean().item()
+
+    def update(self, batch) -> None:
+        torch, sac = self.torch, self.sac
+        actor, critic = self.actor, self.critic
+        o, a, r, o2, d = batch
+        alpha = self.log_alpha.detach().exp()
+        with torch.no_grad():
+            a2, logp2 = actor.sample(o2)
+            target = r + sac.gamma * (1.0 - d) * (self.critic_t(o2, a2).amin(0) - alpha * logp2)
+        ql = (critic(o, a) - target).square().mean(1).sum()  # mse(Q1, y) + mse(Q2, y)
+        self.q_flat.zero_grad()
+        ql.backward()
+        if sac.grad_clip > 0:
+            self.q_flat.clip_grad_norm_(sac.grad_clip)
+        self.q_opt.step()
+
+        self.q_flat.requires_grad_(False)
+        pa, logp = actor.sample(o)
+        al = (alpha * logp - critic(o, pa).amin(0)).mean()
+        self.a_flat.zero_grad()
+        al.backward()
+        if sac.grad_clip > 0:
+            self.a_flat.clip_grad_norm_(sac.grad_clip)
+        self.a_opt.step()
+        self.q_flat.requires_grad_(True)
+
+        # alpha loss -(log alpha (log pi + target entropy)).mean(): its gradient, written out
+        logp = logp.detach()
+        torch.neg(torch.mean(logp + sac.target_entropy), out=self.log_alpha.grad)
+        self.al_opt.step()
+
+        self.qt_flat.data.lerp_(self.q_flat.data, sac.tau)
+        self._last = (ql.detach(), al.detach(), logp)
 
 
 def save_weights(path: Path, actor, cfg: TrainConfig, net_spec, meta: dict) -> None:
@@ -201,13 +359,13 @@ def _kind_rate(recent, pred) -> float:
 
 
 def train(cfg: TrainConfig, out_dir: str | os.PathLike = DEFAULT_OUT, *, barn_worlds=None,
-          quiet: bool = False) -> dict:
+          quiet: bool = False, legacy: bool = False) -> dict:
     """Run one training; write ``<agent>.pt``, ``<agent>_log.csv``, ``<agent>_events.json``,
-    ``<agent>_curve.png`` and ``<agent>_config.json`` into out_dir. Returns a summary dict."""
+    ``<agent>_curve.png`` and ``<agent>_config.json`` into out_dir. Returns a summary dict.
+    ``legacy``: the learner and replay buffer of legacy_sac.py (the benchmark's reference)."""
     import torch
-    import torch.nn.functional as F
 
-    from .network import Actor, NetSpec, TwinCritic
+    from .network import NetSpec
 
     torch.set_num_threads(cfg.threads)
     torch.set_flush_denormal(True)
@@ -222,18 +380,15 @@ def train(cfg: TrainConfig, out_dir: str | os.PathLike = DEFAULT_OUT, *, barn_wo
     net_spec = NetSpec(obs_dim=cfg.obs.dim, n_sectors=cfg.obs.n_sectors, hidden=cfg.hidden,
                        n_layers=cfg.n_layers, actor_dropout=cfg.actor_dropout,
                        critic_dropout=cfg.critic_dropout)
-    actor = Actor(net_spec)
-    critic = TwinCritic(net_spec)
-    critic_t = copy.deepcopy(critic)
-    for p in critic_t.parameters():
-        p.requires_grad_(False)
-    q_params, qt_params = list(critic.parameters()), list(critic_t.parameters())
-    a_opt = torch.optim.Adam(actor.parameters(), lr=sac.actor_lr)
-    q_opt = torch.optim.Adam(q_params, lr=sac.critic_lr)
-    log_alpha = torch.tensor(math.log(sac.init_alpha), requires_grad=True)
-    al_opt = torch.optim.Adam([log_alpha], lr=sac.alpha_lr)
+    if legacy:  # the update before the fused critics, kept as the benchmark's reference
+        from .legacy_sac import LegacyReplayBuffer as Buffer
+        from .legacy_sac import LegacySAC as Learner
+    else:
+        Buffer, Learner = ReplayBuffer, SAC
+    learner = Learner(net_spec, sac)
+    actor = learner.actor
     rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, 0xB0FF]))
-    buf = ReplayBuffer(sac.buffer_size, cfg.obs.dim, 2, rng)
+    buf = Buffer(sac.buffer_size, cfg.obs.dim, 2, rng)
     act_rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, 0xAC7]))
 
     cur = Curriculum(cfg.curriculum)
@@ -251,8 +406,8 @@ def train(cfg: TrainConfig, out_dir: str | os.PathLike = DEFAULT_OUT, *, barn_wo
     recent: list = []
     events: list[dict] = []
     last_switch_saved = False
-    q_loss = a_loss = entropy = float("nan")
     updates = 0
+    update_s = 0.0  # wall seconds in SAC updates (sampling included)
     t_start = time.perf_counter()
 
     def episode_meta(step):
@@ -267,8 +422,7 @@ def train(cfg: TrainConfig, out_dir: str | os.PathLike = DEFAULT_OUT, *, barn_wo
         if step < sac.learning_starts:
             actions = act_rng.uniform(-1.0, 1.0, (env.n, 2)).astype(np.float32)
         else:
-            with torch.no_grad():
-                actions = actor.sample(torch.from_numpy(obs))[0].numpy()
+            actions = learner.act(obs)
         next_obs, rew, term, obs_after, finished = env.step(actions)
         buf.add(obs, actions, rew, next_obs, term)
         obs = obs_after
@@ -297,47 +451,16 @@ def train(cfg: TrainConfig, out_dir: str | os.PathLike = DEFAULT_OUT, *, barn_wo
         # ---- learn --------------------------------------------------------------------------
         if step >= sac.learning_starts:
             n_upd = step // sac.update_every - prev_step // sac.update_every
+            t_upd = time.perf_counter()
             for _ in range(n_upd):
-                o, a, r, o2, d = (torch.from_numpy(x) for x in buf.sample(sac.batch_size))
-                alpha = log_alpha.exp().detach()
-                with torch.no_grad():
-                    a2, logp2 = actor.sample(o2)
-                    q1t, q2t = critic_t(o2, a2)
-                    target = r + sac.gamma * (1.0 - d) * (torch.min(q1t, q2t) - alpha * logp2)
-                q1, q2 = critic(o, a)
-                ql = F.mse_loss(q1, target) + F.mse_loss(q2, target)
-                q_opt.zero_grad(set_to_none=True)
-                ql.backward()
-                if sac.grad_clip > 0:
-                    torch.nn.utils.clip_grad_norm_(q_params, sac.grad_clip)
-                q_opt.step()
-
-                for p in q_params:
-                    p.requires_grad_(False)
-                pa, logp = actor.sample(o)
-                q1p, q2p = critic(o, pa)
-                al = (alpha * logp - torch.min(q1p, q2p)).mean()
-                a_opt.zero_grad(set_to_none=True)
-                al.backward()
-                if sac.grad_clip > 0:
-                    torch.nn.utils.clip_grad_norm_(actor.parameters(), sac.grad_clip)
-                a_opt.step()
-                for p in q_params:
-                    p.requires_grad_(True)
-
-                alpha_loss = -(log_alpha * (logp.detach() + sac.target_entropy)).mean()
-                al_opt.zero_grad(set_to_none=True)
-                alpha_loss.backward()
-                al_opt.step()
-
-                with torch.no_grad():
-                    torch._foreach_lerp_(qt_params, q_params, sac.tau)
-                updates += 1
-                q_loss, a_loss, entropy = ql.item(), al.item(), -logp.mean().item()
+                learner.update(buf.sample(sac.batch_size))
+            update_s += time.perf_counter() - t_upd
+            updates += n_upd
 
         # ---- log --------------------------------------------------------------------------------
         if step // cfg.log_every > prev_step // cfg.log_every or stop or step >= sac.total_steps:
             wall = time.perf_counter() - t_start
+            q_loss, a_loss, entropy = learner.stats()
             n = len(recent)
             rates = {s: (sum(e.status == s for e in recent) / n if n else float("nan"))
                      for s in ("success", "collision", "timeout")}
@@ -353,7 +476,7 @@ def train(cfg: TrainConfig, out_dir: str | os.PathLike = DEFAULT_OUT, *, barn_wo
                 if n else float("nan"),
                 "mean_change_rate": (np.sum([e.v_c_sum for e in recent])
                                      / max(1, np.sum([e.v_c_n for e in recent]))) if n else float("nan"),
-                "c": cur.c, "curriculum_rate": cur.rate, "alpha": log_alpha.exp().item(),
+                "c": cur.c, "curriculum_rate": cur.rate, "alpha": learner.alpha,
                 "q_loss": q_loss, "actor_loss": a_loss, "entropy": entropy, "updates": updates,
                 "wall_s": wall, "steps_per_s": step / wall if wall > 0 else float("nan"),
             }
@@ -385,7 +508,8 @@ def train(cfg: TrainConfig, out_dir: str | os.PathLike = DEFAULT_OUT, *, barn_wo
     except ImportError:
         pass
     return {"steps": step, "updates": updates, "events": events, "curriculum": cur.state(),
-            "wall_s": time.perf_counter() - t_start, "weights": str(out / f"{agent}.pt")}
+            "wall_s": time.perf_counter() - t_start, "update_s": update_s,
+            "weights": str(out / f"{agent}.pt")}
 
 
 CURVE_DPI = 150
