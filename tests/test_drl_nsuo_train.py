@@ -125,16 +125,19 @@ def test_progress_lines_say_warming_up_before_learning_not_q_nan(tmp_path, capsy
 
     cfg = _tiny(steps=300)
     cfg = replace(cfg, sac=replace(cfg.sac, learning_starts=200))
-    train(cfg, tmp_path, quiet=False)  # a line every 100 steps, learning from step 200
-    lines = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("[drl_nsuo] step")]
-    assert lines and "warming up" in lines[0] and " q " not in lines[0]
-    assert all("nan" not in ln.split("alpha", 1)[1] for ln in lines)
-    assert " q " in lines[-1] and "warming up" not in lines[-1]
+    train(cfg, tmp_path, quiet=False)  # a line every 100 steps (stderr, not a terminal), learning from step 200
+    lines = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("[drl_nsuo] ")]
+    assert [ln.split()[1] for ln in lines] == ["100/300", "200/300", "300/300"]
+    assert "warming up" in lines[0] and " q " not in lines[0] and "alpha" not in lines[0]
+    assert all("nan" not in ln.split("alpha", 1)[-1] for ln in lines)
+    assert " q " in lines[-1] and "warming up" not in lines[-1] and "100.0% |" in lines[-1]
+    train(cfg, tmp_path / "q", quiet=True)
+    assert capsys.readouterr().err == ""
 
 
 def test_no_updates_0_in_the_closing_report():
     from barn_eval.cli.train import train_report
-    from planners.e2e.train import log_line
+    from planners.e2e.train import progress_status
 
     cfg = _tiny()
     base = {"weights": "w.pt", "steps": 50, "wall_s": 1.0, "curriculum": {"events": []}}
@@ -142,7 +145,8 @@ def test_no_updates_0_in_the_closing_report():
     assert "updates" not in early and "warming up" in early["note"]
     assert train_report({**base, "updates": 7}, cfg)["updates"] == 7
     nan = float("nan")
-    row = {"step": 10, "updates": 0, "success": 0.5, "critic_loss": nan, "actor_loss": nan, "q_mean": nan}
-    assert log_line(row) == "step=10 success=0.5 warming up"
-    assert log_line({**row, "updates": 3, "critic_loss": 0.25, "q_mean": 1.5}) == \
-        "step=10 updates=3 success=0.5 critic_loss=0.25 q_mean=1.5"
+    row = {"step": 10, "updates": 0, "success": 0.5, "collision": 0.25, "return_mean": 3.14159,
+           "critic_loss": nan, "actor_loss": nan, "q_mean": nan}
+    assert progress_status(row) == "SR 0.50 CR 0.25 ret 3.1 warming up"
+    assert progress_status({**row, "updates": 3, "critic_loss": 0.25, "q_mean": 1.5}) == \
+        "SR 0.50 CR 0.25 ret 3.1 q 1.5 critic 0.25"

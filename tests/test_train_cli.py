@@ -16,6 +16,8 @@ def test_forwarded_trainers_get_steps_seed_and_out(agent, module, monkeypatch, t
     assert seen == [["--seed", "4", "--steps", "300", "--out", str(tmp_path)]]
     assert main(["train", agent, "--force"]) == 0  # defaults: the trainer's own (those of the shipped weights)
     assert seen[-1] == ["--seed", "0", "--force"]
+    assert main(["train", agent, "--out", str(tmp_path), "--quiet"]) == 0
+    assert seen[-1] == ["--seed", "0", "--out", str(tmp_path), "--quiet"]
 
 
 @pytest.mark.parametrize("agent", ["drl_nsuo", "ipaprec", "e2e", "drl_vo"])

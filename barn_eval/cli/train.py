@@ -2,8 +2,8 @@
 
 The defaults reproduce the shipped weights (``planners/*/weights/``); ``make
 train`` runs all four. ``e2e`` and ``drl_vo`` have trainers of their own
-(``planners/e2e/train.py``, ``planners/drl_vo/train.py``): ``--steps``, ``--seed``
-and ``--out`` are passed to them (their other options: ``python -m planners.e2e.train
+(``planners/e2e/train.py``, ``planners/drl_vo/train.py``): ``--steps``, ``--seed``,
+``--out``, ``--force`` and ``--quiet`` are passed to them (their other options: ``python -m planners.e2e.train
 --help``). torch is imported only when the command runs.
 """
 
@@ -50,7 +50,9 @@ def add_commands(subparsers) -> None:
     p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                    help="override any config field, e.g. env.barn_fraction=0.3, sac.batch_size=128, "
                         "reward.k1=2.0, curriculum.c_max=3.0, hidden=256")
-    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.add_argument("--quiet", action="store_true",
+                   help="no progress output (default: a progress bar on stderr when it is a terminal, else a "
+                        "line per logged row; the same format for all four trainers)")
     p.set_defaults(func=_cmd_train)
 
 
@@ -146,7 +148,7 @@ def _forward(args) -> int:
     """Train e2e / drl_vo with their own trainer's main(argv)."""
     import importlib
 
-    for flag, given in (("--speed", args.speed), ("--set", args.set), ("--quiet", args.quiet)):
+    for flag, given in (("--speed", args.speed), ("--set", args.set)):
         if given:
             raise UserError(f"{flag} is for drl_nsuo and ipaprec; the {args.agent} trainer's options are in "
                             f"'python -m {FORWARDED[args.agent]} --help'")
@@ -158,6 +160,8 @@ def _forward(args) -> int:
         argv += ["--out", args.out]
     if args.force:
         argv += ["--force"]
+    if args.quiet:
+        argv += ["--quiet"]
     return int(importlib.import_module(FORWARDED[args.agent]).main(argv) or 0)
 
 

@@ -37,11 +37,13 @@ import os
 import platform
 import sys
 import time
+from collections import deque
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 
 import numpy as np
 
+from barn_eval.progress import TrainProgress
 from barn_eval.weights import save_weights_blob
 
 from .curriculum import Curriculum, CurriculumConfig
@@ -373,7 +375,7 @@ def train(cfg: TrainConfig, out_dir: str | os.PathLike = DEFAULT_OUT, *, barn_wo
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     sac = cfg.sac
-    say = (lambda *a: None) if quiet else (lambda *a: print(*a, flush=True))
+    progress = TrainProgress(cfg.agent, sac.total_steps, enabled=not quiet)
 
     # ---- environment, networks, optimisers ------------------------------------------------
     env = VecTrainEnv(cfg.env, cfg.obs, cfg.reward, sac.n_envs, cfg.seed, barn_worlds=barn_worlds)
@@ -403,7 +405,7 @@ def train(cfg: TrainConfig, out_dir: str | os.PathLike = DEFAULT_OUT, *, barn_wo
     log_f = open(log_path, "w", newline="")
     log_w = csv.writer(log_f)
     log_w.writerow(LOG_FIELDS)
-    recent: list = []
+    recent: deque = deque(maxlen=cfg.stats_window or None)  # the last stats_window finished episodes
     events: list[dict] = []
     last_switch_saved = False
     updates = 0
@@ -434,8 +436,8 @@ def train(cfg: TrainConfig, out_dir: str | os.PathLike = DEFAULT_OUT, *, barn_wo
             ev = cur.record(st.status == "success")
             if ev is not None:
                 events.append({"step": step, **asdict(ev)})
-                say(f"[{agent}] step {step}: curriculum {'completed' if ev.completed else 'switch'} "
-                    f"c {ev.c_before} -> {ev.c_after} at success rate {ev.rate:.2f}")
+                progress.note(f"[{agent}] step {step:,}: curriculum {'completed' if ev.completed else 'switch'} "
+                              f"c {ev.c_before} -> {ev.c_after} at success rate {ev.rate:.2f}")
                 # the network at this switch: the paper ships the last one
                 save_weights(out / f"{agent}.pt", actor, cfg, net_spec,
                              {**episode_meta(step), "selected": "last curriculum switch"})
@@ -445,8 +447,6 @@ def train(cfg: TrainConfig, out_dir: str | os.PathLike = DEFAULT_OUT, *, barn_wo
                 env.set_c(cur.c, cfg.curriculum.c_start)
                 if ev.completed and cfg.stop_when_complete:
                     stop = True
-        if len(recent) > cfg.stats_window:
-            recent = recent[-cfg.stats_window:]
 
         # ---- learn --------------------------------------------------------------------------
         if step >= sac.learning_starts:
@@ -482,17 +482,18 @@ def train(cfg: TrainConfig, out_dir: str | os.PathLike = DEFAULT_OUT, *, barn_wo
             }
             log_w.writerow([f"{row[k]:.6g}" if isinstance(row[k], float) else row[k] for k in LOG_FIELDS])
             log_f.flush()
-            say(f"[{agent}] step {step:>7d} ep {cur.episodes:>5d} SR {row['success_rate']:.2f} "
-                f"CR {row['collision_rate']:.2f} room {row['success_room']:.2f} barn {row['success_barn']:.2f} "
-                f"barn0 {row['success_barn_start']:.2f} ret {row['mean_return']:7.2f} c {cur.c:.1f} "
-                f"curSR {cur.rate:.2f} alpha {row['alpha']:.3f} "
-                f"{f'q {q_loss:.3f}' if updates else 'warming up'} "
-                f"{row['steps_per_s']:.0f} st/s")
+            progress.log(step, f"SR {row['success_rate']:.2f} CR {row['collision_rate']:.2f} "
+                               f"ret {row['mean_return']:.1f}"
+                               + (f" c {cur.c:.1f}" if cfg.curriculum.enabled else "")
+                               + (f" alpha {row['alpha']:.3f} q {q_loss:.3f}" if updates else " warming up"))
+        else:
+            progress.update(step)
         if step % 20_000 < env.n and step >= sac.learning_starts:
             save_weights(out / f"{agent}_latest.pt", actor, cfg, net_spec,
                          {**episode_meta(step), "selected": "latest checkpoint"})
 
     log_f.close()
+    progress.close()
     final_meta = {**episode_meta(step), "selected": "final network"}
     save_weights(out / f"{agent}_final.pt", actor, cfg, net_spec, final_meta)
     if not last_switch_saved:  # c never moved (or IPAPRec): ship the final network

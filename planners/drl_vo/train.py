@@ -38,6 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from barn_eval.api import EpisodeContext, Observation
+from barn_eval.progress import TrainProgress
 from barn_eval.specs import RobotSpec, lidar_preset
 from barn_eval.weights import save_weights_blob
 from planners.e2e.train import plot_curve
@@ -133,7 +134,10 @@ class VORobot:
         return nxt.obs, r, done, status
 
 
-def train(cfg: TrainConfig, out_dir: Path | None, *, worlds=None, log=print, name: str = "drl_vo") -> dict:
+def train(cfg: TrainConfig, out_dir: Path | None, *, worlds=None, log=None, name: str = "drl_vo") -> dict:
+    """Run one training; write <out>/drl_vo.pt, drl_vo_train.csv, drl_vo_train.png (out None: nothing
+    written). Progress (barn_eval.progress): a bar on stderr when it is a terminal, else a line per
+    rollout; ``log``: a callable given those lines instead."""
     import torch
 
     from .network import ActorCritic, DRLVONetSpec
@@ -159,6 +163,7 @@ def train(cfg: TrainConfig, out_dir: Path | None, *, worlds=None, log=print, nam
     t0 = time.perf_counter()
     step = 0
     n_env, T = p.n_envs, p.n_steps
+    progress = TrainProgress(name, p.total_steps, sink=log)
     while step < p.total_steps:
         b_obs = np.zeros((T, n_env, spec.dim), np.float32)
         b_act = np.zeros((T, n_env, 2), np.float32)
@@ -184,6 +189,7 @@ def train(cfg: TrainConfig, out_dir: Path | None, *, worlds=None, log=print, nam
                                      "from_start": nav.from_start, "world": nav.world.name, "vmax": nav.vmax})
                     o2 = rb.reset()
                 obs[k] = o2
+            progress.update(step + (t + 1) * n_env)
         step += T * n_env
         with torch.no_grad():
             b_val[T] = model.value(torch.from_numpy(obs)).numpy()
@@ -234,10 +240,12 @@ def train(cfg: TrainConfig, out_dir: Path | None, *, worlds=None, log=print, nam
                "policy_loss": pl, "value_loss": vl, "approx_kl": kl,
                "std": float(model.log_std.detach().exp().mean())}
         rows.append(row)
-        log(" ".join(f"{k}={v:.3g}" if isinstance(v, float) else f"{k}={v}" for k, v in row.items()))
+        progress.log(step, f"SR {row['success']:.2f} CR {row['collision']:.2f} ret {row['return_mean']:.1f} "
+                           f"kl {kl:.3g} std {row['std']:.3g}")
         if out_dir is not None and cfg.save_every and step < p.total_steps and \
                 step // cfg.save_every != (step - T * n_env) // cfg.save_every:
             save_outputs(cfg, _summary(model, rows, episodes, net, t0), Path(out_dir), name)
+    progress.close()
     summary = _summary(model, rows, episodes, net, t0)
     if out_dir is not None:
         save_outputs(cfg, summary, Path(out_dir), name)
@@ -283,6 +291,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--heading-positive", action="store_true",
                     help="DRL-VO's unclipped heading term (default: clipped at 0, see planners.drl_vo.rewards)")
     ap.add_argument("--force", action="store_true", help="replace drl_vo.pt if --out holds one (default: refused)")
+    ap.add_argument("--quiet", action="store_true", help="no progress output")
     a = ap.parse_args(argv)
     if a.seed < 0:
         ap.error("--seed must be >= 0")
@@ -291,7 +300,7 @@ def main(argv: list[str] | None = None) -> int:
     cfg = TrainConfig(ppo=PPOConfig(total_steps=a.steps, n_envs=a.n_envs),
                       worlds=WorldsConfig(world_set=a.world_set), seed=a.seed,
                       reward=RewardConfig(heading_penalty_only=not a.heading_positive))
-    train(cfg, Path(a.out), log=lambda s: print(s, flush=True))
+    train(cfg, Path(a.out), log=(lambda s: None) if a.quiet else None)
     print(f"wrote {Path(a.out) / 'drl_vo.pt'}", flush=True)
     return 0
 

@@ -44,6 +44,7 @@ from pathlib import Path
 
 import numpy as np
 
+from barn_eval.progress import TrainProgress
 from barn_eval.specs import RobotSpec, lidar_preset
 from barn_eval.weights import save_weights_blob
 
@@ -144,9 +145,10 @@ def _seed_int(*key: int) -> int:
     return int(np.random.SeedSequence(list(key)).generate_state(1, np.uint32)[0])
 
 
-def train(cfg: TrainConfig, out_dir: Path | None, *, worlds=None, log=print, name: str = "e2e") -> dict:
+def train(cfg: TrainConfig, out_dir: Path | None, *, worlds=None, log=None, name: str = "e2e") -> dict:
     """Run one training; write <out>/e2e.pt, e2e_train.csv, e2e_train.png (out None: nothing written).
-    Returns a summary with the final actor state dict."""
+    Returns a summary with the final actor state dict. Progress (barn_eval.progress): a bar on stderr
+    when it is a terminal, else a line per logged row; ``log``: a callable given those lines instead."""
     import torch
 
     from .network import Actor, Critic, E2ENetSpec
@@ -189,6 +191,7 @@ def train(cfg: TrainConfig, out_dir: Path | None, *, worlds=None, log=print, nam
     t0 = time.perf_counter()
     step = 0
     next_log = cfg.log_every
+    progress = TrainProgress(name, t_cfg.total_steps, sink=log)
     while step < t_cfg.total_steps:
         if step < t_cfg.learning_starts:
             act = rng.uniform(-1.0, 1.0, (len(robots), 2))
@@ -245,6 +248,7 @@ def train(cfg: TrainConfig, out_dir: Path | None, *, worlds=None, log=print, nam
                         for net_, tgt in ((actor, actor_t), (critic, critic_t)):
                             for p, pt in zip(net_.parameters(), tgt.parameters()):
                                 pt.mul_(1.0 - t_cfg.tau).add_(p, alpha=t_cfg.tau)
+        progress.update(step)
         if step >= next_log or step >= t_cfg.total_steps:
             next_log += cfg.log_every
             last = episodes[-50:]
@@ -260,24 +264,26 @@ def train(cfg: TrainConfig, out_dir: Path | None, *, worlds=None, log=print, nam
                    "timeout": rate(last, "timeout"), "success_from_start": rate(fs, "success"),
                    "critic_loss": c_loss, "actor_loss": a_loss, "q_mean": q_mean}
             rows.append(row)
-            log(log_line(row))
+            progress.log(step, progress_status(row))
             if out_dir is not None and cfg.save_every and step < t_cfg.total_steps and \
                     step // cfg.save_every != (step - len(robots)) // cfg.save_every:
                 save_outputs(cfg, _summary(actor, rows, episodes, net, t0, n_updates), Path(out_dir), name)
+    progress.close()
     summary = _summary(actor, rows, episodes, net, t0, n_updates)
     if out_dir is not None:
         save_outputs(cfg, summary, Path(out_dir), name)
     return summary
 
 
-def log_line(row: dict) -> str:
-    """A progress line of ``row``: before the first update 'warming up' instead of updates=0 and nan
+def progress_status(row: dict) -> str:
+    """The trainer's part of the progress line: before the first update 'warming up' instead of nan
     losses (the CSV row keeps every column)."""
-    learning = ("updates", "critic_loss", "actor_loss", "q_mean")
-    shown = {k: v for k, v in row.items()
-             if not (k in learning and (not row["updates"] or (isinstance(v, float) and math.isnan(v))))}
-    text = " ".join(f"{k}={v:.3g}" if isinstance(v, float) else f"{k}={v}" for k, v in shown.items())
-    return text if row["updates"] else text + " warming up"
+    text = f"SR {row['success']:.2f} CR {row['collision']:.2f} ret {row['return_mean']:.1f}"
+    if not row["updates"]:
+        return text + " warming up"
+    losses = [f"{k} {row[v]:.3g}" for k, v in (("q", "q_mean"), ("critic", "critic_loss"), ("actor", "actor_loss"))
+              if not math.isnan(row[v])]
+    return " ".join([text, *losses])
 
 
 def _summary(actor, rows, episodes, net, t0, n_updates) -> dict:
@@ -343,6 +349,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--world-set", default="train", help="training world set (never a test set: barn_real, barn300)")
     p.add_argument("--out", default=str(DEFAULT_OUT), help="folder for e2e.pt, e2e_train.csv, e2e_train.png")
     p.add_argument("--force", action="store_true", help="replace e2e.pt if --out holds one (default: refused)")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
     a = p.parse_args(argv)
     if a.seed < 0:
         p.error("--seed must be >= 0")
@@ -350,7 +357,7 @@ def main(argv: list[str] | None = None) -> int:
         p.error(f"{Path(a.out) / 'e2e.pt'} exists; pass --force to replace it or choose another --out")
     cfg = TrainConfig(td3=TD3Config(total_steps=a.steps, n_envs=a.n_envs),
                       worlds=WorldsConfig(world_set=a.world_set), seed=a.seed)
-    train(cfg, Path(a.out), log=lambda s: print(s, flush=True))
+    train(cfg, Path(a.out), log=(lambda s: None) if a.quiet else None)
     print(f"wrote {Path(a.out) / 'e2e.pt'}", flush=True)
     return 0
 
