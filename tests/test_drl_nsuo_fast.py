@@ -247,3 +247,25 @@ def test_legacy_training_still_runs_and_saves_the_same_format(tmp_path):
     assert [r["step"] for r in ll] == [r["step"] for r in ln]
     # the warm-up (uniform random actions, no update yet) is the same run
     assert ll[0] == ln[0]
+
+
+def test_bench_trainer_updates_only(capsys, tmp_path):
+    from barn_eval.cli import main
+
+    out = tmp_path / "bench_trainer.json"
+    assert main(["bench", "trainer", "--blocks", "2", "--block", "2", "--steps", "0", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "SAC update (4 x 128, batch 256, one thread): legacy" in text and "load average" in text
+    rec = json.loads(out.read_text())
+    assert rec["training"] is None and len(rec["updates"]["legacy"]["block_ms"]) == 2
+    assert rec["updates"]["speedup_paired_median"] > 0 and rec["machine"]["torch_threads"] == 1
+    assert main(["bench", "trainer", "--steps", "100"]) == 2  # not past learning_starts: nothing to time
+    assert "more than sac.learning_starts (5000)" in capsys.readouterr().err
+
+
+def test_updates_in_counts_like_the_trainer():
+    from planners.drl_nsuo.bench_trainer import updates_in
+
+    cfg = agent_config("drl_nsuo")
+    assert updates_in(cfg, 200_000) == 48_752  # the shipped runs' count (README)
+    assert updates_in(cfg, 5_000) == 2 and updates_in(cfg, 4_992) == 0

@@ -7,6 +7,8 @@ of each part, the same step with a straightforward dense numpy ray caster
 cost per physics step of the whole episode loop with a zero-cost planner.
 ``bench planners`` is provided by ``barn_eval.planner_bench`` (its ``main(args)``;
 an optional ``add_arguments(parser)`` there declares its options besides ``--json``).
+``bench trainer`` (``planners.drl_nsuo.bench_trainer``) times the SAC trainer's update and a
+short training, the legacy implementation against the fused one, in one process.
 """
 
 from __future__ import annotations
@@ -294,8 +296,14 @@ def _cmd_bench_planners(args) -> int:
     return int(pb.main(args) or 0)
 
 
+def _cmd_bench_trainer(args) -> int:
+    from planners.drl_nsuo import bench_trainer
+
+    return int(bench_trainer.main(args) or 0)
+
+
 def add_commands(subparsers) -> None:
-    p = subparsers.add_parser("bench", help="speed benchmarks of the simulator and the planners")
+    p = subparsers.add_parser("bench", help="speed benchmarks of the simulator, the planners and the SAC trainer")
     sub = p.add_subparsers(dest="bench_command", metavar="WHAT")
     sub.required = True
     s = sub.add_parser("sim", help="median time of one simulation step and of each part")
@@ -319,3 +327,15 @@ def add_commands(subparsers) -> None:
         q.add_argument("--worlds", default="barn300", help="world set (default: barn300)")
         q.add_argument("--planners", default=None, help="comma-separated planner names (default: all)")
     q.set_defaults(func=_cmd_bench_planners)
+    t = sub.add_parser("trainer", help="the SAC trainer's update and training speed, legacy against fused "
+                                       "(planners.drl_nsuo.bench_trainer)")
+    t.add_argument("--json", action="store_true", help="print one JSON object")
+    t.add_argument("--blocks", type=positive_int, default=20, help="timed blocks per implementation (default: 20)")
+    t.add_argument("--block", type=positive_int, default=25, help="updates per block (default: 25)")
+    t.add_argument("--steps", type=int, default=20_000,
+                   help="transitions per timed training run, more than sac.learning_starts (5000); 0 = time "
+                        "the updates only (default: 20000)")
+    t.add_argument("--repeats", type=positive_int, default=2,
+                   help="training runs per implementation, in ABBA order (default: 2)")
+    t.add_argument("--out", default=None, help="also write the JSON here (e.g. results/bench_trainer.json)")
+    t.set_defaults(func=_cmd_bench_trainer)
