@@ -10,7 +10,8 @@
    short warm-up run that compiles the simulator's kernels. Each run's wall time is split into the
    SAC updates (timed inside train) and the rest (simulation, policy calls, bookkeeping), and
    projected to the 200,000 steps of the shipped weights: rest per step x 200,000 + time per update
-   x the updates of a 200,000-step run.
+   x the updates of a 200,000-step run; and that projection times the share of a core the run got
+   (its CPU seconds / wall seconds): the time with one core to itself.
 
 The machine is shared: absolute times move with its load (recorded, os.getloadavg); the ratios
 are what the benchmark is for.
@@ -142,10 +143,15 @@ def bench_training(steps: int = 20_000, repeats: int = 2, agent: str = "drl_nsuo
         rs = [r for r in runs if r["impl"] == impl]
         ms_upd = statistics.fmean(r["ms_per_update"] for r in rs)
         ms_rest = statistics.fmean(r["rest_ms_per_step"] for r in rs)
+        projected = (ms_rest * FULL_STEPS + ms_upd * n_full) / 1e3
+        cpu_share = statistics.fmean(r["cpu_s"] / r["wall_s"] for r in rs)  # of one core, while sharing it
         summary[impl] = {"wall_s_mean": statistics.fmean(r["wall_s"] for r in rs),
                          "ms_per_update": ms_upd, "rest_ms_per_step": ms_rest,
-                         "projected_200k_s": (ms_rest * FULL_STEPS + ms_upd * n_full) / 1e3,
-                         "projected_200k_update_s": ms_upd * n_full / 1e3}
+                         "projected_200k_s": projected,
+                         "projected_200k_update_s": ms_upd * n_full / 1e3,
+                         "cpu_share": cpu_share,
+                         # the same work given one core to itself: the CPU seconds it took
+                         "projected_200k_cpu_s": projected * cpu_share}
     summary["speedup_wall"] = summary["legacy"]["wall_s_mean"] / summary["fused"]["wall_s_mean"]
     summary["speedup_update"] = summary["legacy"]["ms_per_update"] / summary["fused"]["ms_per_update"]
     summary["speedup_projected_200k"] = (summary["legacy"]["projected_200k_s"]
@@ -193,7 +199,8 @@ def report(out: dict) -> str:
             p = s[impl]
             lines.append(f"  {impl:6s}: {p['ms_per_update']:.2f} ms per update, {p['rest_ms_per_step']:.3f} ms per "
                          f"step besides -> 200,000 steps ({t['updates_200k']:,} updates) ~ "
-                         f"{p['projected_200k_s'] / 60:.1f} min")
+                         f"{p['projected_200k_s'] / 60:.1f} min wall at {p['cpu_share']:.0%} of a core, "
+                         f"{p['projected_200k_cpu_s'] / 60:.1f} min of CPU")
     m = out["machine"]
     lines.append(f"load average {m['loadavg_start'][0]:.2f} at the start, {m['loadavg_end'][0]:.2f} at the end "
                  f"({m['cpus']} CPUs, shared); {out['bench_wall_s']:.0f} s in all")
