@@ -97,9 +97,10 @@ class TrainProgress:
     # ---- output ---------------------------------------------------------------------------------
     def _draw(self, now: float) -> None:
         width = shutil.get_terminal_size((100, 20)).columns
-        line = self.text(now, bar=BAR_WIDTH)
-        if len(line) >= width:  # a wrapped line cannot be redrawn in place: no bar, then cut
-            line = self.text(now)[: max(10, width - 1)]
+        plain = self.text(now)
+        bar = min(BAR_WIDTH, width - 1 - len(plain) - 3)  # "[" + bar + "] "
+        # a wrapped line cannot be redrawn in place: a shorter bar, no bar, then cut
+        line = self.text(now, bar=bar) if bar >= 10 else plain[: max(10, width - 1)]
         self.stream.write("\r" + line + "\x1b[K")
         self.stream.flush()
         self._last_draw = now

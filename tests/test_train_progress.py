@@ -109,7 +109,14 @@ def test_one_redrawn_line_on_a_terminal(monkeypatch):
                         "0m01s elapsed | 0m09s left\x1b[K")
     assert draws[-1].endswith("| SR 0.50\x1b[K\n")
     assert "\r\x1b[K[drl_nsuo] step 110: curriculum switch\n" in text
-    # a narrow terminal: no bar, then cut (a wrapped line cannot be redrawn)
+    # a terminal too narrow for the full bar: a shorter one, then none and the line cut (a wrapped
+    # line cannot be redrawn in place)
+    monkeypatch.setattr(shutil, "get_terminal_size", lambda fallback=(100, 20): __import__("os").terminal_size(
+        (97, 20)))
+    mid = Tty()
+    TrainProgress("drl_nsuo", 1000, stream=mid, clock=clock).log(500, "SR 0.50")
+    line = mid.getvalue().split("\r")[-1].replace("\x1b[K", "")
+    assert len(line) == 96 and line.startswith("[drl_nsuo] [#######.......] 500/1,000 steps 50.0%")
     monkeypatch.setattr(shutil, "get_terminal_size", lambda fallback=(100, 20): __import__("os").terminal_size(
         (60, 20)))
     narrow = Tty()

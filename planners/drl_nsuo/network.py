@@ -1,5 +1,8 @@
 """DRL-NSUO networks: inverse perception, a squashed-Gaussian actor and twin critics.
 
+The trainer uses FusedTwinCritic, the two critics as one network with batched weights (the same
+numbers as TwinCritic, which stays the reference and the layout of the initialisation).
+
 Both the actor and each critic start with their own trainable inverse
 perception of the min-pooled scan, p_i = 1 / (d_i - beta_i) with
 beta_i = -softplus(raw_i) < 0, so d_i - beta_i > 0 for every range d_i >= 0
