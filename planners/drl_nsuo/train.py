@@ -18,13 +18,21 @@ What happens:
 5. A CSV row every ``log_every`` transitions; at the end the weights file (actor
    + all configs + package versions), the CSV, an events JSON and a curve PNG.
 
-Compute (2 shared CPU cores, one thread): the update dominates. Measured here
-(see README): a 4 x 128 actor + twin critics at batch 256 costs ~8.6 ms per update,
-a 4 x 256 one ~23 ms; the 8 simulated robots cost ~0.3 ms per transition. So the
-defaults are 4 x 128 units and one update per 4 transitions (UTD 0.25): 50k
-updates ~ 7 min + 200k transitions ~ 1-2 min for 200k steps on an idle core (a
-pilot at UTD 0.5 already reached 0.9 training success after ~6.5k updates, so
-the budget goes to more environment steps rather than more updates).
+Compute (2 shared CPU cores, one thread): the update dominates. It is one fused twin critic
+(network.FusedTwinCritic: both Q networks as one module with a leading dimension of 2, one
+torch.baddbmm per layer for Q1 and Q2, targets likewise), each network's parameters and gradients
+views into one flat tensor (FlatParams: Adam, the gradient-norm clip and the Polyak average are a
+few tensor operations per network instead of a few per parameter tensor), a replay buffer that is
+one preallocated torch tensor, and the losses read only when a row is logged. The numbers are
+those of the update it replaced (legacy_sac.py, kept as the reference: tests/test_drl_nsuo_fast.py
+checks 30 updates against it in float64). ``barn-eval bench trainer`` times both in one process
+(results/bench_trainer.json, at load average 4-5 on the 2 shared cores): a 4 x 128 update at batch
+256 takes 20.6 ms legacy and 13.8 ms fused (13.6 / 9.4 ms of CPU), 20,000 training steps 92.8 s and
+58.0 s, and 200,000 steps project to 19.5 and 12.0 min (13.7 and 9.5 min of one core's CPU). A
+full 200,000-step run of the fused trainer took 752 s (results/bench_trainer_200k/). The defaults
+stay 4 x 128 units and one update per 4 transitions (UTD 0.25): 48,752 updates in 200,000 steps (a
+pilot at UTD 0.5 already reached 0.9 training success after ~6.5k updates, so the budget goes to
+more environment steps rather than more updates); ``train(..., legacy=True)`` runs the old update.
 """
 
 from __future__ import annotations
