@@ -198,7 +198,7 @@ def test_update_is_the_legacy_update():
         assert max(float((so[k] - sn[k]).abs().max()) for k in so) < 1e-12
         for o_net, n_net in ((old.critic, new.critic), (old.critic_t, new.critic_t)):
             for a, b in zip(o_net.parameters(), n_net.to_twin().parameters()):
-                assert float((a.detach() - b).abs().max()) < 1e-12
+                assert float((a - b).detach().abs().max()) < 1e-12
         assert new.alpha == pytest.approx(old.alpha, abs=1e-14)
         assert np.allclose(new.stats(), old.stats(), rtol=1e-12, atol=0)
     finally:
