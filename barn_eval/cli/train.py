@@ -2,8 +2,8 @@
 
 The defaults reproduce the shipped weights (``planners/*/weights/``); ``make
 train`` runs all four. ``e2e`` and ``drl_vo`` have trainers of their own
-(``planners/e2e/train.py``, ``planners/drl_vo/train.py``): ``--steps``, ``--seed``
-and ``--out`` are passed to them (their other options: ``python -m planners.e2e.train
+(``planners/e2e/train.py``, ``planners/drl_vo/train.py``): ``--steps``, ``--seed``,
+``--out``, ``--force`` and ``--quiet`` are passed to them (their other options: ``python -m planners.e2e.train
 --help``). torch is imported only when the command runs.
 """
 
@@ -54,7 +54,9 @@ def add_commands(subparsers) -> None:
                    help="simulator profile of the training robots: ideal (the shipped weights) or gazebo "
                         "(the calibrated Jackal: body, drive, odometry, UST-10 LiDAR; the policy sees the odom "
                         "estimate). Sets env.profile, and the profile's LiDAR (env.lidar, obs.n_beams) (default: ideal)")
-    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.add_argument("--quiet", action="store_true",
+                   help="no progress output (default: a progress bar on stderr when it is a terminal, else a "
+                        "line per logged row; the same format for all four trainers)")
     p.set_defaults(func=_cmd_train)
 
 
@@ -159,7 +161,7 @@ def _forward(args) -> int:
     """Train e2e / drl_vo with their own trainer's main(argv)."""
     import importlib
 
-    for flag, given in (("--speed", args.speed), ("--set", args.set), ("--quiet", args.quiet)):
+    for flag, given in (("--speed", args.speed), ("--set", args.set)):
         if given:
             raise UserError(f"{flag} is for drl_nsuo and ipaprec; the {args.agent} trainer's options are in "
                             f"'python -m {FORWARDED[args.agent]} --help'")
@@ -173,6 +175,8 @@ def _forward(args) -> int:
         argv += ["--force"]
     if args.profile != "ideal":
         argv += ["--profile", args.profile]
+    if args.quiet:
+        argv += ["--quiet"]
     return int(importlib.import_module(FORWARDED[args.agent]).main(argv) or 0)
 
 

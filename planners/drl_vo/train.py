@@ -38,6 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from barn_eval.api import EpisodeContext, Observation
+from barn_eval.progress import TrainProgress
 from barn_eval.specs import PROFILES, RobotSpec, lidar_preset
 from planners._train_sim import profile_lidar
 from barn_eval.weights import save_weights_blob
@@ -134,7 +135,10 @@ class VORobot:
         return nxt.obs, r, done, status
 
 
-def train(cfg: TrainConfig, out_dir: Path | None, *, worlds=None, log=print, name: str = "drl_vo") -> dict:
+def train(cfg: TrainConfig, out_dir: Path | None, *, worlds=None, log=None, name: str = "drl_vo") -> dict:
+    """Run one training; write <out>/drl_vo.pt, drl_vo_train.csv, drl_vo_train.png (out None: nothing
+    written). Progress (barn_eval.progress): a bar on stderr when it is a terminal, else a line per
+    rollout; ``log``: a callable given those lines instead."""
     import torch
 
     from .network import ActorCritic, DRLVONetSpec
@@ -160,6 +164,7 @@ def train(cfg: TrainConfig, out_dir: Path | None, *, worlds=None, log=print, nam
     t0 = time.perf_counter()
     step = 0
     n_env, T = p.n_envs, p.n_steps
+    progress = TrainProgress(name, p.total_steps, sink=log)
     while step < p.total_steps:
         b_obs = np.zeros((T, n_env, spec.dim), np.float32)
         b_act = np.zeros((T, n_env, 2), np.float32)
@@ -185,6 +190,7 @@ def train(cfg: TrainConfig, out_dir: Path | None, *, worlds=None, log=print, nam
                                      "from_start": nav.from_start, "world": nav.world.name, "vmax": nav.vmax})
                     o2 = rb.reset()
                 obs[k] = o2
+            progress.update(step + (t + 1) * n_env)
         step += T * n_env
         with torch.no_grad():
             b_val[T] = model.value(torch.from_numpy(obs)).numpy()
@@ -235,10 +241,12 @@ def train(cfg: TrainConfig, out_dir: Path | None, *, worlds=None, log=print, nam
                "policy_loss": pl, "value_loss": vl, "approx_kl": kl,
                "std": float(model.log_std.detach().exp().mean())}
         rows.append(row)
-        log(" ".join(f"{k}={v:.3g}" if isinstance(v, float) else f"{k}={v}" for k, v in row.items()))
+        progress.log(step, f"SR {row['success']:.2f} CR {row['collision']:.2f} ret {row['return_mean']:.1f} "
+                           f"kl {kl:.3g} std {row['std']:.3g}")
         if out_dir is not None and cfg.save_every and step < p.total_steps and \
                 step // cfg.save_every != (step - T * n_env) // cfg.save_every:
             save_outputs(cfg, _summary(model, rows, episodes, net, t0), Path(out_dir), name)
+    progress.close()
     summary = _summary(model, rows, episodes, net, t0)
     if out_dir is not None:
         save_outputs(cfg, summary, Path(out_dir), name)
@@ -286,6 +294,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--profile", default="ideal",
                     help="simulator profile of the training robots (ideal, gazebo; its LiDAR is used)")
     ap.add_argument("--force", action="store_true", help="replace drl_vo.pt if --out holds one (default: refused)")
+    ap.add_argument("--quiet", action="store_true", help="no progress output")
     a = ap.parse_args(argv)
     if a.profile not in PROFILES:
         ap.error(f"unknown --profile {a.profile!r}; valid profiles: {', '.join(PROFILES)}")
@@ -297,7 +306,7 @@ def main(argv: list[str] | None = None) -> int:
                       worlds=WorldsConfig(world_set=a.world_set, profile=a.profile), seed=a.seed,
                       lidar=profile_lidar(a.profile),
                       reward=RewardConfig(heading_penalty_only=not a.heading_positive))
-    train(cfg, Path(a.out), log=lambda s: print(s, flush=True))
+    train(cfg, Path(a.out), log=(lambda s: None) if a.quiet else None)
     print(f"wrote {Path(a.out) / 'drl_vo.pt'}", flush=True)
     return 0
 
