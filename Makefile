@@ -12,7 +12,7 @@ TORCH_VERSION   ?= 2.13.0
 TORCH_CPU_INDEX ?= https://download.pytorch.org/whl/cpu
 TORCH_INDEX     ?= $(shell $(BIN)/python -c "import urllib.request as u; u.urlopen('$(TORCH_CPU_INDEX)/torch/', timeout=5).close(); print('$(TORCH_CPU_INDEX)')" 2>/dev/null)
 
-.PHONY: install test test-fast lint bench worlds benchmark results safety safety-report calibrate train train-gazebo clean-venv
+.PHONY: install test test-fast lint bench worlds benchmark results safety safety-report calibrate train train-gazebo train-seeds seeds clean-venv
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -140,6 +140,26 @@ train-gazebo: $(STAMP)
 	$(BIN)/barn-eval train ipaprec --profile gazebo --out planners/drl_nsuo/weights/gazebo --force
 	$(BIN)/barn-eval train e2e --profile gazebo --out planners/e2e/weights/gazebo --force
 	$(BIN)/barn-eval train drl_vo --profile gazebo --out planners/drl_vo/weights/gazebo --force
+
+# The paper's safety claim over training seeds (issue 11): DRL-NSUO and IPAPRec, seed 0 = the shipped
+# networks, seeds 1 and 2 trained with the same command and another --seed (make train-seeds, ~12 min each
+# on one core), each network through the corner suite and the paper protocol; results/seeds/table.md.
+SEEDS ?= 0 1 2
+TRAIN_SEEDS ?= 1 2
+train-seeds: $(STAMP)
+	for s in $(TRAIN_SEEDS); do for a in drl_nsuo ipaprec; do \
+	  $(BIN)/barn-eval train $$a --seed $$s --out planners/drl_nsuo/weights/seeds/seed$$s --force || exit 1; \
+	done; done
+
+seeds: $(STAMP)
+	for a in drl_nsuo ipaprec; do for s in $(SEEDS); do \
+	  if [ $$s = 0 ]; then w=planners/drl_nsuo/weights/$$a.pt; else w=planners/drl_nsuo/weights/seeds/seed$$s/$$a.pt; fi; \
+	  for p in corner paper; do \
+	    $(BIN)/barn-eval benchmark --protocol $$p --planners $$a --set $$a.weights=$$w --profile ideal \
+	      --out $(BENCH_OUT)/seeds/$$a/seed$$s/$$p --resume --retry-errors --no-timing --quiet || exit 1; \
+	  done; done; done
+	$(call install_run,$(BENCH_OUT)/seeds,results/seeds/runs)
+	$(BIN)/python -m barn_eval.seeds results/seeds/runs --out results/seeds
 
 clean-venv:
 	rm -rf $(VENV)

@@ -79,7 +79,8 @@ def _episode(task):
     from barn_eval.bench.config import episode_seed
     from barn_eval.registry import make
 
-    planner_name, speed, world_id, run, profile_fields = task
+    planner_name, speed, world_id, run, profile_fields = task[:5]
+    planner_overrides = task[5] if len(task) > 5 else None
     ws = _W["set"]
     if world_id not in _W["worlds"]:
         _W["worlds"][world_id] = ws.load(world_id)
@@ -88,12 +89,12 @@ def _episode(task):
     seed = episode_seed(0, _W["name"], world_id, run, speed)
     opt = EpisodeOptions(profile=profile, clock_start=ClockStart.MOVED, record_trajectory=False,
                          act_budget_s=30.0)
-    res = run_episode(world, make(planner_name), max_speed=speed, seed=seed, options=opt)
+    res = run_episode(world, make(planner_name, planner_overrides), max_speed=speed, seed=seed, options=opt)
     return (world_id, run, seed, res.status.value, res.time_s, res.min_clearance_m, res.error)
 
 
-def evaluate(pool, planner, speed, worlds, runs, fields) -> list[tuple]:
-    tasks = [(planner, speed, w, r, fields) for w in worlds for r in range(runs)]
+def evaluate(pool, planner, speed, worlds, runs, fields, planner_overrides=None) -> list[tuple]:
+    tasks = [(planner, speed, w, r, fields, planner_overrides) for w in worlds for r in range(runs)]
     return list(pool.map(_episode, tasks, chunksize=1))
 
 

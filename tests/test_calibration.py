@@ -93,3 +93,23 @@ def test_calibrate_end_to_end_on_two_worlds(tmp_path):
     assert "| fit (1) |" in (out / "scores.md").read_text()
     # refuses an existing --out
     assert calibrate.main(["--data", str(d), "--out", str(out)]) == 2
+
+
+def test_calibration_trial_on_two_worlds_and_its_bad_input(tmp_path, capsys):
+    import calibration_trial
+
+    ids = sorted(int(p.stem.split("_")[1]) for p in (SAMPLE / "worlds").glob("world_*.world"))[:2]
+    d = _data(tmp_path, [f"{ids[0]} 1 0 0 30.0 4.0", f"{ids[1]} 1 0 0 25.0 3.0"])
+    for p in (d / "worlds").glob("world_*.world"):
+        if int(p.stem.split("_")[1]) not in ids:
+            p.unlink()
+            (d / "path_files" / f"path_{p.stem.split('_')[1]}.npy").unlink()
+    log = tmp_path / "trials.log"
+    rc = calibration_trial.main(["--data", str(d), "--planner", "eband", "--runs", "1", "--workers", "1",
+                                 "--profile-set", "icr_offset_m=0.05", "--log", str(log)])
+    assert rc == 0
+    line = log.read_text().strip()
+    assert line.startswith("icr_offset_m=0.05 (2 worlds x 1 runs") and "Gazebo 100.0" in line
+    assert f" {ids[0]}:" in line and f" {ids[1]}:" in line
+    assert calibration_trial.main(["--data", str(d), "--profile-set", "icr_offset_m=0.5"]) == 2
+    assert "icr_offset_m must be in [-0.2, 0.2]" in capsys.readouterr().err
