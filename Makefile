@@ -83,10 +83,8 @@ results: $(STAMP)
 	$(BIN)/barn-eval report results/paper --out results --force
 	$(BIN)/barn-eval report results/gazebo/paper --out results/gazebo --force
 	$(BIN)/barn-eval report --compare-profiles results/paper results/gazebo/paper --out results --force
-	if [ -d results/retrained/gazebo ]; then \
-	  $(BIN)/barn-eval report results/gazebo/paper results/retrained/gazebo --out results/retrained --force && \
-	  $(BIN)/barn-eval report --compare-profiles results/retrained/ideal results/retrained/gazebo \
-	    --out results/retrained --force; fi
+	$(BIN)/barn-eval report results/gazebo/paper results/retrained/gazebo --out results/retrained --force
+	$(BIN)/barn-eval report --compare-profiles results/retrained/ideal results/retrained/gazebo --out results/retrained --force
 
 # Unexpected obstacles (issue 11): the scenario protocols for the built-in planners at both speeds, ideal
 # profile, into $(SAFETY_OUT)/<suite> (resumable, --no-timing: byte-identical on a rerun): corner (25

@@ -78,7 +78,13 @@ PLANNER_METHOD = {
 }
 
 
+GAZEBO_TRAINED_SUFFIX = "_gz"  # X_gz: planner X with its weights trained under the gazebo profile
+
+
 def method_name(planner: str) -> str:
+    """The paper's method of a planner; a gazebo-trained variant (``drl_nsuo_gz``) is its planner's method."""
+    if planner.endswith(GAZEBO_TRAINED_SUFFIX) and planner[: -len(GAZEBO_TRAINED_SUFFIX)] in PLANNER_METHOD:
+        return PLANNER_METHOD[planner[: -len(GAZEBO_TRAINED_SUFFIX)]]
     return PLANNER_METHOD.get(planner, planner)
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from barn_eval.paper_table import PAPER_ROWS, method_name
+from barn_eval.paper_table import GAZEBO_TRAINED_SUFFIX, PAPER_ROWS, method_name
 from barn_eval.scoring import Results
 
 RATE_KEYS = (("success", "SR", "#2e7d32"), ("collision", "CR", "#c62828"), ("timeout", "TO", "#f9a825"))
@@ -26,8 +26,7 @@ PAPER_DPI = 200  # rates, trajectories, success vs difficulty
 # Labels where a barn-eval planner is not the paper's method of the same name.
 DISPLAY_NAMES = {"drl_vo": "DRL-VO-style"}
 NOT_THE_PAPERS = {"drl_vo"}  # its Table I row is another planner's (the real DRL-VO)
-# The same learned planner with weights trained under the gazebo simulator profile (planners/*/weights/gazebo)
-GAZEBO_TRAINED_SUFFIX = "_gz"
+
 
 # One style per planner in every figure (Okabe-Ito colours, none shared with the reference path); widths
 # fall in drawing order and dashes leave gaps, so no planner hides another one drawn before it.

@@ -47,7 +47,7 @@ def test_make_results_passes_force_to_every_report():
     text = (ROOT / "Makefile").read_text()
     recipe = text.split("\nresults:", 1)[1].split("\n\n", 1)[0]
     lines = [ln for ln in recipe.splitlines() if "barn-eval report" in ln]
-    assert len(lines) == 3 and all(ln.rstrip().endswith("--force") for ln in lines)
+    assert len(lines) == 5 and all(ln.rstrip().endswith("--force") for ln in lines)
 
 
 def test_worlds_show_refuses_existing_pngs_and_force_replaces(tmp_path, capsys):
