@@ -150,9 +150,12 @@ def _pct(x: float) -> str:
 
 
 def _ci_pct(m, lo, hi) -> str:
+    """A rate and its interval in %, the interval clipped to [0, 100] (a t interval of a rate can leave it)."""
     if not math.isfinite(m):
         return DASH
-    return f"{100 * m:.1f}" + ("" if not math.isfinite(lo) else f" [{100 * lo:.1f}, {100 * hi:.1f}]")
+    if not math.isfinite(lo):
+        return f"{100 * m:.1f}"
+    return f"{100 * m:.1f} [{100 * max(0.0, lo):.1f}, {100 * min(1.0, hi):.1f}]"
 
 
 def _ci_num(m, lo, hi, nd=3) -> str:
@@ -210,13 +213,14 @@ def table_md(eps) -> str:
         if not c["pairs"]:
             continue
         less = c["p"] < 0.05 and c["only_a"] < c["only_b"]
+        more = c["p"] < 0.05 and c["only_a"] > c["only_b"]
         lower = math.isfinite(c["dvc_ci"][1]) and c["dvc_ci"][1] < 0
         out.append(f"| {speed_text(s)} m/s | {len(c['seeds'])} | {c['pairs']} | {c['hits_a']} | {c['hits_b']} | "
                    f"{c['only_a']} | {c['only_b']} | {c['p']:.3g} | {'yes' if less else 'no'} | "
                    f"{_ci_num(c['dvc'], *c['dvc_ci'])} | {'yes' if lower else 'no'} |")
         answers.append(
             f"- At {speed_text(s)} m/s: DRL-NSUO's moving-obstacle collision rate is "
-            f"{'lower than' if less else 'not shown lower than'} IPAPRec's ({c['hits_a']} against {c['hits_b']} of "
+            f"{'lower than' if less else 'higher than' if more else 'not shown lower than'} IPAPRec's ({c['hits_a']} against {c['hits_b']} of "
             f"{c['pairs']} paired instances, McNemar p = {c['p']:.3g}); its corner change rate is "
             f"{'lower' if lower else 'not shown lower'} (A - B = {_ci_num(c['dvc'], *c['dvc_ci'])}).")
     if answers:

@@ -58,3 +58,11 @@ def test_rows_and_pairs_pool_over_seeds_by_hand():
 def test_an_empty_folder_names_what_it_wants(tmp_path):
     with pytest.raises(SeedsError, match="seed<N>/<protocol>"):
         find_runs(tmp_path)
+
+
+def test_rate_intervals_stay_in_0_100():
+    from barn_eval.seeds import _ci_pct
+
+    m, lo, hi = mean_t_interval([0.0, 0.5])  # the t interval runs far below 0 and above 1
+    assert lo < 0 and hi > 1
+    assert _ci_pct(m, lo, hi) == "25.0 [0.0, 100.0]"
