@@ -94,7 +94,11 @@ results: $(STAMP)
 # SAFETY_DYN_REAL of barn_real, SAFETY_DYN_GEN of the generated barn300). Then results/safety/: table.md
 # (section "Unexpected obstacles"), safety.csv, the figures, and the episode files under results/safety/runs
 # (`make safety-report` rebuilds the tables and figures from those alone). Sized for about 15 min on 2 cores.
+# Under the gazebo profile, with the gazebo-trained planners too (results/safety_gazebo/):
+#   make safety SAFETY_PROFILE=gazebo SAFETY_OUT=runs/safety_gazebo SAFETY_RESULTS=results/safety_gazebo \
+#     PLANNERS=dwa,fast_dwa,eband,e2e,drl_vo,drl_nsuo,ipaprec,e2e_gz,drl_vo_gz,drl_nsuo_gz,ipaprec_gz
 SAFETY_OUT      ?= runs/safety
+SAFETY_RESULTS  ?= results/safety
 SAFETY_PROFILE  ?= ideal
 SAFETY_DYN_REAL ?= 0,6,12
 SAFETY_DYN_GEN  ?= 0,6
@@ -108,13 +112,13 @@ safety: $(STAMP)
 	  --profile $(SAFETY_PROFILE) --out $(SAFETY_OUT)/dynamic_real --resume --retry-errors --no-timing
 	$(BIN)/barn-eval benchmark --protocol dynamic --worlds barn300:$(SAFETY_DYN_GEN) --planners $(PLANNERS) \
 	  --profile $(SAFETY_PROFILE) --out $(SAFETY_OUT)/dynamic_gen --resume --retry-errors --no-timing
-	mkdir -p results/safety && rm -rf results/safety/runs.new && mkdir results/safety/runs.new
-	for s in $(SAFETY_SUITES); do cp -r $(SAFETY_OUT)/$$s results/safety/runs.new/$$s && \
-	  rm -f results/safety/runs.new/$$s/.lock; done
-	rm -rf results/safety/runs && mv results/safety/runs.new results/safety/runs
+	mkdir -p $(SAFETY_RESULTS) && rm -rf $(SAFETY_RESULTS)/runs.new && mkdir $(SAFETY_RESULTS)/runs.new
+	for s in $(SAFETY_SUITES); do cp -r $(SAFETY_OUT)/$$s $(SAFETY_RESULTS)/runs.new/$$s && \
+	  rm -f $(SAFETY_RESULTS)/runs.new/$$s/.lock; done
+	rm -rf $(SAFETY_RESULTS)/runs && mv $(SAFETY_RESULTS)/runs.new $(SAFETY_RESULTS)/runs
 	$(SAFETY_REPORT)
 
-SAFETY_REPORT = $(BIN)/barn-eval report $(addprefix results/safety/runs/,$(SAFETY_SUITES)) --out results/safety --force
+SAFETY_REPORT = $(BIN)/barn-eval report $(addprefix $(SAFETY_RESULTS)/runs/,$(SAFETY_SUITES)) --out $(SAFETY_RESULTS) --force
 safety-report: $(STAMP)
 	$(SAFETY_REPORT)
 
