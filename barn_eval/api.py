@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import abc
 import dataclasses
+import math
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -27,6 +28,17 @@ class TrackedObstacle:
     position: np.ndarray  # (2,) world x, y, m
     velocity: np.ndarray  # (2,) world vx, vy, m/s
     radius: float  # m, radius of the enclosing circle
+
+
+def to_robot_frame(point, pose) -> np.ndarray:
+    """(2,) ``point`` (x, y, world frame) in the frame of ``pose`` (x, y, yaw): x forward, y left.
+
+    The one home of the transform behind :attr:`Observation.goal_robot` (the episode loop, the warm-up
+    and the trainers use it)."""
+    x, y, yaw = float(pose[0]), float(pose[1]), float(pose[2])
+    dx, dy = float(point[0]) - x, float(point[1]) - y
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([c * dx + s * dy, -s * dx + c * dy])
 
 
 @dataclass(frozen=True)

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from barn_eval import protocol as P
-from barn_eval.api import EpisodeContext, Observation, Planner
+from barn_eval.api import EpisodeContext, Observation, Planner, to_robot_frame
 from barn_eval.budget import BudgetExceeded, CallGuard, first_call
 from barn_eval.change_rate import change_rate_from_sums, scan_sum
 from barn_eval.protocol import ClockStart, Status
@@ -211,12 +211,10 @@ def run_episode(world: World, planner: Planner, *, max_speed: float, seed: int,
             if s_prev is not None:
                 rates.append(change_rate_from_sums(s_prev, s_now))
             s_prev = s_now
-            c, s = math.cos(oyaw), math.sin(oyaw)
-            dx, dy = gx - ox, gy - oy
             obs = Observation(
                 ranges=scan, angles=angles, pose=np.array([ox, oy, oyaw]),
                 velocity=np.array([ov, ow]), goal=goal,
-                goal_robot=np.array([c * dx + s * dy, -s * dx + c * dy]), time=sim.time,
+                goal_robot=to_robot_frame((gx, gy), (ox, oy, oyaw)), time=sim.time,
                 tracks=sim.tracks(lidar.range_max) if wants_tracks else None,
             )
             n_calls += 1

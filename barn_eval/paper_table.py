@@ -81,11 +81,17 @@ PLANNER_METHOD = {
 GAZEBO_TRAINED_SUFFIX = "_gz"  # X_gz: planner X with its weights trained under the gazebo profile
 
 
+def gazebo_trained_base(planner: str) -> str | None:
+    """``drl_nsuo`` for ``drl_nsuo_gz`` (the gazebo-trained weights of a built-in planner), else None."""
+    if planner.endswith(GAZEBO_TRAINED_SUFFIX):
+        base = planner[: -len(GAZEBO_TRAINED_SUFFIX)]
+        return base if base in PLANNER_METHOD else None
+    return None
+
+
 def method_name(planner: str) -> str:
     """The paper's method of a planner; a gazebo-trained variant (``drl_nsuo_gz``) is its planner's method."""
-    if planner.endswith(GAZEBO_TRAINED_SUFFIX) and planner[: -len(GAZEBO_TRAINED_SUFFIX)] in PLANNER_METHOD:
-        return PLANNER_METHOD[planner[: -len(GAZEBO_TRAINED_SUFFIX)]]
-    return PLANNER_METHOD.get(planner, planner)
+    return PLANNER_METHOD.get(gazebo_trained_base(planner) or planner, planner)
 
 
 def paper_row(method: str) -> PaperRow | None:

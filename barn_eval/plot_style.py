@@ -5,7 +5,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from barn_eval.paper_table import GAZEBO_TRAINED_SUFFIX, PAPER_ROWS, method_name
+from barn_eval.paper_table import PAPER_ROWS, gazebo_trained_base, method_name
 from barn_eval.scoring import Results
 
 RATE_KEYS = (("success", "SR", "#2e7d32"), ("collision", "CR", "#c62828"), ("timeout", "TO", "#f9a825"))
@@ -47,14 +47,6 @@ _EXTRA_STYLES = (  # planners beyond the built-ins, in order
 )
 OBSTACLE_MUTED = "#505050"
 BOX_MUTED = "#cdb891"  # the containment box: apart from the grey reference path
-
-
-def gazebo_trained_base(planner: str) -> str | None:
-    """``drl_nsuo`` for ``drl_nsuo_gz`` (the gazebo-trained weights of a built-in planner), else None."""
-    if planner.endswith(GAZEBO_TRAINED_SUFFIX):
-        base = planner[: -len(GAZEBO_TRAINED_SUFFIX)]
-        return base if base in PLANNER_STYLES else None
-    return None
 
 
 def display_name(planner: str) -> str:

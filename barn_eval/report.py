@@ -19,7 +19,7 @@ from barn_eval.bench.config import profile_text
 from barn_eval.paper_table import (  # speed_text: also used by plots.py
     PAPER_ROWS,
     PAPER_SPEEDS,
-    GAZEBO_TRAINED_SUFFIX,
+    gazebo_trained_base,
     method_name,
     paper_note,
     paper_row,
@@ -103,7 +103,7 @@ class _Table:
             return f"{method} (paper)"
         if source == PAPER_ONLY:
             return f"{method} (paper; {NOT_RUN} here)"
-        if planner is not None and planner.endswith(GAZEBO_TRAINED_SUFFIX) and method != planner:
+        if planner is not None and gazebo_trained_base(planner) is not None:
             return f"{method} (barn-eval, gazebo-trained)"
         return f"{method} (barn-eval)" if method != planner else f"{planner} (barn-eval)"
 

@@ -138,7 +138,7 @@ def _pct(x: float, ci=None) -> str:
     return s
 
 
-def _num(x: float, ci=None, nd: int = 2) -> str:
+def fmt_num(x: float, ci=None, nd: int = 2) -> str:
     if not math.isfinite(x):
         return DASH
     s = f"{x:.{nd}f}"
@@ -203,7 +203,7 @@ def _pair_lines(results: Results) -> list[str]:
             dm = float(np.mean(d)) if len(d) else float("nan")
             out.append(f"| {suite} | {speed_text(s)} m/s | {len(pairs)} | {sum(hit(x) for x, _ in pairs)} | "
                        f"{sum(hit(y) for _, y in pairs)} | {a_only} | {b_only} | {mcnemar_exact(a_only, b_only):.3g} | "
-                       f"{_num(dm, bootstrap_stat_ci(d, np.mean), 3) if len(d) else DASH} |")
+                       f"{fmt_num(dm, bootstrap_stat_ci(d, np.mean), 3) if len(d) else DASH} |")
     if not out:
         return []
     return ["", f"## {a} against {b} (same instances)", "",
@@ -235,8 +235,8 @@ def table_md(results: Results) -> str:
             out.append(
                 f"| {r.planner} | {speed_text(r.speed)} m/s | {r.n} | {_pct(*r.rate(r.success))} | "
                 f"{_pct(*r.rate(r.moving))} | {_pct(*r.rate(r.static))} | {_pct(r.rate(r.timeout)[0])} | {r.error} | "
-                f"{_num(r.dist_median, r.dist_median_ci)} | {_num(r.dist_p5, r.dist_p5_ci)} | "
-                f"{_num(r.speed_near_median)} | {_num(r.region_rate, r.region_rate_ci, 3)} |")
+                f"{fmt_num(r.dist_median, r.dist_median_ci)} | {fmt_num(r.dist_p5, r.dist_p5_ci)} | "
+                f"{fmt_num(r.speed_near_median)} | {fmt_num(r.region_rate, r.region_rate_ci, 3)} |")
         out += _variant_table(results, suite)
         out.append("")
     out += _pair_lines(results)

@@ -26,14 +26,13 @@ import argparse
 import math
 import re
 import sys
-from collections import defaultdict
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from barn_eval.paper_table import speed_text
-from barn_eval.safety import bootstrap_stat_ci
+from barn_eval.safety import DASH, bootstrap_stat_ci, fmt_num
 from barn_eval.scoring import Episode, load_results, mcnemar_exact, wilson
 from barn_eval.world import atomic_write_text
 
@@ -41,7 +40,6 @@ AGENTS = ("drl_nsuo", "ipaprec")
 PROTOCOLS = ("corner", "paper")
 # two-sided 95 % Student t quantiles by degrees of freedom (seeds - 1)
 T975 = {1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447, 7: 2.365, 8: 2.306, 9: 2.262, 10: 2.228}
-DASH = "—"
 
 
 class SeedsError(ValueError):
@@ -158,12 +156,6 @@ def _ci_pct(m, lo, hi) -> str:
     return f"{100 * m:.1f} [{100 * max(0.0, lo):.1f}, {100 * min(1.0, hi):.1f}]"
 
 
-def _ci_num(m, lo, hi, nd=3) -> str:
-    if not math.isfinite(m):
-        return DASH
-    return f"{m:.{nd}f}" + ("" if not math.isfinite(lo) else f" [{lo:.{nd}f}, {hi:.{nd}f}]")
-
-
 def table_md(eps) -> str:
     rows = seed_rows(eps)
     speeds = sorted({r.speed for r in rows})
@@ -177,7 +169,7 @@ def table_md(eps) -> str:
            "paper SR % | paper CR % |", "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         out.append(f"| {r.agent} | {r.seed} | {speed_text(r.speed)} m/s | {r.corner_n} | {r.corner_moving} / "
-                   f"{r.corner_n} | {_pct(r.corner_sr)} | {_ci_num(r.corner_vc, math.nan, math.nan)} | "
+                   f"{r.corner_n} | {_pct(r.corner_sr)} | {fmt_num(r.corner_vc, nd=3)} | "
                    f"{_pct(r.paper_sr)} | {_pct(r.paper_cr)} |")
     out += ["", "## Aggregated over seeds", "",
             "Mean over seeds with a 95 % t interval over the seeds; the pooled moving-collision rate counts every "
@@ -191,11 +183,12 @@ def table_md(eps) -> str:
                 continue
             k, n = sum(r.corner_moving for r in rs), sum(r.corner_n for r in rs)
             lo, hi = wilson(k, n) if n else (math.nan, math.nan)
+            vc, vc_lo, vc_hi = mean_t_interval([r.corner_vc for r in rs])
             out.append(
                 f"| {agent} | {speed_text(s)} m/s | {len(rs)} | "
                 f"{_ci_pct(*mean_t_interval([r.corner_moving / r.corner_n for r in rs if r.corner_n]))} | "
                 f"{_ci_pct(k / n if n else math.nan, lo, hi)} ({k} / {n}) | "
-                f"{_ci_num(*mean_t_interval([r.corner_vc for r in rs]))} | "
+                f"{fmt_num(vc, (vc_lo, vc_hi), 3)} | "
                 f"{_ci_pct(*mean_t_interval([r.corner_sr for r in rs]))} | "
                 f"{_ci_pct(*mean_t_interval([r.paper_sr for r in rs]))} | "
                 f"{_ci_pct(*mean_t_interval([r.paper_cr for r in rs]))} |")
@@ -217,12 +210,12 @@ def table_md(eps) -> str:
         lower = math.isfinite(c["dvc_ci"][1]) and c["dvc_ci"][1] < 0
         out.append(f"| {speed_text(s)} m/s | {len(c['seeds'])} | {c['pairs']} | {c['hits_a']} | {c['hits_b']} | "
                    f"{c['only_a']} | {c['only_b']} | {c['p']:.3g} | {'yes' if less else 'no'} | "
-                   f"{_ci_num(c['dvc'], *c['dvc_ci'])} | {'yes' if lower else 'no'} |")
+                   f"{fmt_num(c['dvc'], c['dvc_ci'], 3)} | {'yes' if lower else 'no'} |")
         answers.append(
             f"- At {speed_text(s)} m/s: DRL-NSUO's moving-obstacle collision rate is "
             f"{'lower than' if less else 'higher than' if more else 'not shown lower than'} IPAPRec's ({c['hits_a']} against {c['hits_b']} of "
             f"{c['pairs']} paired instances, McNemar p = {c['p']:.3g}); its corner change rate is "
-            f"{'lower' if lower else 'not shown lower'} (A - B = {_ci_num(c['dvc'], *c['dvc_ci'])}).")
+            f"{'lower' if lower else 'not shown lower'} (A - B = {fmt_num(c['dvc'], c['dvc_ci'], 3)}).")
     if answers:
         out += ["", "In plain words:", "", *answers]
     return "\n".join(out) + "\n"

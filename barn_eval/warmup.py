@@ -7,11 +7,9 @@ still. The benchmark and ``barn-eval run`` therefore give every planner one unti
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
-from barn_eval.api import EpisodeContext, Observation, Planner
+from barn_eval.api import EpisodeContext, Observation, Planner, to_robot_frame
 from barn_eval.budget import CallGuard, first_call
 from barn_eval.episode import EpisodeOptions
 from barn_eval.world import World
@@ -28,11 +26,9 @@ def warm_up(planner: Planner, world: World, *, max_speed: float, seed: int = 0,
     goal.setflags(write=False)
     ctx = EpisodeContext(seed=int(seed), max_speed=float(max_speed), robot=opt.robot, lidar=opt.lidar, goal=goal)
     x, y, yaw = (float(v) for v in world.start)
-    c, s = math.cos(yaw), math.sin(yaw)
-    dx, dy = goal[0] - x, goal[1] - y
     angles = opt.lidar.angles
     obs = Observation(ranges=np.full(len(angles), opt.lidar.range_max), angles=angles, pose=np.array([x, y, yaw]),
-                      velocity=np.zeros(2), goal=goal, goal_robot=np.array([c * dx + s * dy, -s * dx + c * dy]),
+                      velocity=np.zeros(2), goal=goal, goal_robot=to_robot_frame(goal, (x, y, yaw)),
                       time=0.0, tracks=() if getattr(planner, "wants_tracks", False) else None)
     first_call(planner)
     with CallGuard(opt.act_budget_s, warm_up=True) as g:

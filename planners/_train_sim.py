@@ -19,12 +19,10 @@ planners/e2e/train_env.py, which planners/drl_vo/train.py reuses):
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from barn_eval.sim import Simulator
-from barn_eval.specs import LidarSpec, RobotSpec, SimProfile, profile_preset
+from barn_eval.specs import LidarSpec, RobotSpec, SimProfile, profile_preset, resolve_lidar
 
 
 def training_profile(name: str) -> SimProfile:
@@ -32,13 +30,13 @@ def training_profile(name: str) -> SimProfile:
     return profile_preset(name)
 
 
-def check_training_lidar(profile_name: str, lidar_name: str) -> None:
-    """ValueError unless the training LiDAR preset is the one the profile simulates (if it imposes one)."""
-    own = training_profile(profile_name).lidar
-    if own is not None and lidar_name != own:
-        raise ValueError(f"profile {profile_name!r} simulates the {own!r} LiDAR but the training config "
-                         f"names {lidar_name!r}; set the LiDAR to {own!r} (barn-eval train --profile "
-                         f"{profile_name} does)")
+def check_training_lidar(profile_name: str, lidar: LidarSpec | str) -> None:
+    """ValueError unless the training LiDAR (a preset name or spec) is the one the profile simulates, if it
+    imposes one (the episodes' rule, :func:`barn_eval.specs.resolve_lidar`)."""
+    try:
+        resolve_lidar(training_profile(profile_name), lidar)
+    except ValueError as e:
+        raise ValueError(f"{e} (training: barn-eval train --profile {profile_name} sets the profile's LiDAR)") from None
 
 
 class TrainSim:
@@ -54,20 +52,10 @@ class TrainSim:
             self.sim.reset(self.sim.pose.copy(), seed=int(rng.integers(2 ** 31 - 1)))
 
     def observe(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(scan, believed pose (3,), measured velocity (2,)): the exact ones under ``ideal``."""
-        sim = self.sim
-        if not self.noisy:
-            return sim.scan(), sim.pose, sim.velocity
-        scan, pose, vel = sim.observe()
+        """(scan, believed pose (3,), measured velocity (2,)): :meth:`Simulator.observe`, as the episode loop
+        gives a planner (the true pose and velocity under ``ideal``)."""
+        scan, pose, vel = self.sim.observe()
         return scan, np.asarray(pose, dtype=np.float64), np.asarray(vel, dtype=np.float64)
-
-
-def goal_in_frame(goal, pose) -> np.ndarray:
-    """The goal (x, y) in the frame of ``pose`` (x forward, y left)."""
-    x, y, yaw = float(pose[0]), float(pose[1]), float(pose[2])
-    dx, dy = float(goal[0]) - x, float(goal[1]) - y
-    c, s = math.cos(yaw), math.sin(yaw)
-    return np.array([c * dx + s * dy, -s * dx + c * dy])
 
 
 def profile_lidar(profile_name: str) -> str:

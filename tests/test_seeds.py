@@ -5,7 +5,14 @@ import math
 import pytest
 
 from barn_eval.scoring import Episode
-from barn_eval.seeds import SeedsError, find_runs, mean_t_interval, paired_over_seeds, seed_rows, table_md
+from barn_eval.seeds import (
+    SeedsError,
+    find_runs,
+    mean_t_interval,
+    paired_over_seeds,
+    seed_rows,
+    table_md,
+)
 
 
 def _ep(planner, status, world, contact="", vc=float("nan"), speed=0.5, world_set="corner"):

@@ -5,13 +5,14 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from barn_eval.api import to_robot_frame
+from barn_eval.specs import RobotSpec, lidar_preset, profile_preset
 from barn_eval.world import World
-from planners._train_sim import TrainSim, goal_in_frame, profile_lidar
+from planners._train_sim import TrainSim, profile_lidar
 from planners.drl_nsuo.obs import ObsSpec
 from planners.drl_nsuo.rewards import RewardConfig
 from planners.drl_nsuo.train import agent_config
-from planners.drl_nsuo.train_env import EnvConfig, VecTrainEnv
-from barn_eval.specs import RobotSpec, lidar_preset, profile_preset
+from planners.drl_nsuo.train_env import VecTrainEnv
 
 
 def _open_world():
@@ -26,10 +27,10 @@ def _tiny_env(profile="ideal"):
                    max_steps=40, min_goal_dist=1.5, profile=profile, lidar=lidar)
 
 
-def test_goal_in_frame_by_hand():
+def test_to_robot_frame_by_hand():
     # robot at (1, 1) facing +y: a goal at (1, 3) is 2 m straight ahead, (0, 1) is 1 m to the right
-    assert np.allclose(goal_in_frame((1.0, 3.0), (1.0, 1.0, np.pi / 2)), (2.0, 0.0))
-    assert np.allclose(goal_in_frame((0.0, 1.0), (1.0, 1.0, np.pi / 2)), (0.0, 1.0))
+    assert np.allclose(to_robot_frame((1.0, 3.0), (1.0, 1.0, np.pi / 2)), (2.0, 0.0))
+    assert np.allclose(to_robot_frame((0.0, 1.0), (1.0, 1.0, np.pi / 2)), (0.0, 1.0))
 
 
 def test_ideal_train_sim_shows_the_true_state():
@@ -115,7 +116,7 @@ def test_e2e_nav_robot_under_gazebo():
     for _ in range(5):
         nav.step(0.5, 0.2)
     assert not np.allclose(nav.seen_pose, nav.sim.pose, atol=1e-9)
-    assert np.allclose(nav.goal_robot(), goal_in_frame(nav.goal, nav.seen_pose))
+    assert np.allclose(nav.goal_robot(), to_robot_frame(nav.goal, nav.seen_pose))
     with pytest.raises(ValueError, match="ust10"):
         NavRobot(cfg, [w], np.random.default_rng(0), RobotSpec(), lidar_preset("paper"), 5.0, 50)
 

@@ -46,18 +46,10 @@ class DRLNSUOConfig(PlannerConfig):
             raise ValueError(f"wmax must be >= 0 rad/s (0 = trained value), got {self.wmax!r}")
 
 
-def _regen_cmd(agent: str) -> str:
-    return f"'barn-eval train {agent}' (or 'make train')"
-
-
-def _regen_hint(command: str) -> str:
-    return f"regenerate it with {command}"
-
-
 def load_weights(path: Path, agent: str) -> dict:
     """The checked weights blob of ``agent`` (raises WeightsError with the fix)."""
     return load_weights_blob(path, WEIGHTS_FORMAT, ("actor", "net", "obs", "speeds", "wmax", "control_rate"),
-                             _regen_cmd(agent))
+                             train_command(agent))
 
 
 def _trained_preset(blob: dict) -> str | None:
@@ -92,7 +84,7 @@ class DRLNSUOPlanner(Planner):
         self._blob = None
 
     def _regen_hint(self) -> str:
-        return _regen_hint(train_command(self.agent, self.trained_profile))
+        return f"regenerate it with {train_command(self.agent, self.trained_profile)}"
 
     # -----------------------------------------------------------------------
     def _load(self):

@@ -38,11 +38,12 @@ from pathlib import Path
 import numpy as np
 
 from barn_eval import protocol as P
+from barn_eval.api import to_robot_frame
 from barn_eval.heldout import refuse_test_worlds
 from barn_eval.sim import SimError, Simulator
 from barn_eval.specs import LidarSpec, RobotSpec, SimProfile, lidar_preset
-from planners._train_sim import TrainSim, check_training_lidar, goal_in_frame, training_profile
 from barn_eval.world import World, WorldError, resolve_world_set
+from planners._train_sim import TrainSim, check_training_lidar, training_profile
 
 from .obs import ObsSpec, action_to_command, build_observation
 from .rewards import RewardConfig, step_reward
@@ -245,7 +246,7 @@ class TrainRobot:
 
     def observation(self) -> np.ndarray:
         """What the policy sees: the scan, the goal in the believed frame and the measured velocity."""
-        return build_observation(self.spec, self.scan, goal_in_frame(self.goal, self.seen_pose),
+        return build_observation(self.spec, self.scan, to_robot_frame(self.goal, self.seen_pose),
                                  self.seen_vel, self.vmax, self.cfg.wmax)
 
     def step(self, action: np.ndarray):

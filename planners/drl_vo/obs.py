@@ -31,6 +31,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from barn_eval.api import to_robot_frame
 from planners._sectors import sector_edges
 
 
@@ -116,10 +117,7 @@ def pure_pursuit(path: np.ndarray, pose: np.ndarray, lookahead: float) -> np.nda
     d = np.hypot(p[:, 0] - x, p[:, 1] - y)
     k = int(np.argmin(d))
     far = np.nonzero(d[k:] >= lookahead)[0]
-    gx, gy = p[k + int(far[0])] if len(far) else p[-1]
-    dx, dy = gx - x, gy - y
-    c, s = math.cos(yaw), math.sin(yaw)
-    return np.array([c * dx + s * dy, -s * dx + c * dy])
+    return to_robot_frame(p[k + int(far[0])] if len(far) else p[-1], (x, y, yaw))
 
 
 class ScanHistory:

@@ -19,8 +19,8 @@ from typing import ClassVar
 import numpy as np
 
 from barn_eval.api import EpisodeContext, Observation, Planner, PlannerConfig, PlannerError
-from planners._sectors import check_lidar, trained_lidar
 from barn_eval.weights import shipped_weights, train_command
+from planners._sectors import check_lidar, trained_lidar
 from planners.e2e.planner import WeightsError, load_blob, trained_preset
 
 from .features import Perception

@@ -40,8 +40,8 @@ import numpy as np
 from barn_eval.api import EpisodeContext, Observation
 from barn_eval.progress import TrainProgress
 from barn_eval.specs import PROFILES, RobotSpec, lidar_preset
-from planners._train_sim import profile_lidar
 from barn_eval.weights import save_weights_blob
+from planners._train_sim import profile_lidar
 from planners.e2e.train import plot_curve
 from planners.e2e.train_env import NavRobot, WorldsConfig, load_train_worlds
 

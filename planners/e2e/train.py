@@ -46,8 +46,8 @@ import numpy as np
 
 from barn_eval.progress import TrainProgress
 from barn_eval.specs import PROFILES, RobotSpec, lidar_preset
-from planners._train_sim import profile_lidar
 from barn_eval.weights import save_weights_blob
+from planners._train_sim import profile_lidar
 
 from .obs import E2EObsSpec, FrameStack, action_to_command, frame
 from .train_env import NavRobot, WorldsConfig, load_train_worlds

@@ -25,11 +25,12 @@ from pathlib import Path
 import numpy as np
 
 from barn_eval import protocol as P
+from barn_eval.api import to_robot_frame
 from barn_eval.heldout import refuse_test_worlds
 from barn_eval.sim import SimError, Simulator
-from barn_eval.specs import LidarSpec, RobotSpec, resolve_lidar
-from planners._train_sim import TrainSim, goal_in_frame, training_profile
+from barn_eval.specs import LidarSpec, RobotSpec
 from barn_eval.world import World, WorldError, resolve_world_set
+from planners._train_sim import TrainSim, check_training_lidar, training_profile
 
 FORBIDDEN_SETS = ("barn300", "barn_real", "barn_real_sample")  # test sets: never trained on
 
@@ -79,7 +80,7 @@ class NavRobot:
         self.cfg, self.worlds, self.rng = cfg, worlds, rng
         self.robot, self.lidar = robot, lidar
         self.profile = training_profile(cfg.profile)
-        resolve_lidar(self.profile, lidar)  # ValueError if the profile simulates another LiDAR
+        check_training_lidar(cfg.profile, lidar)
         period = 1.0 / (control_rate * P.PHYSICS_DT)
         if abs(period - round(period)) > 1e-6:
             raise ValueError(f"control_rate {control_rate} Hz is not a whole number of {P.PHYSICS_DT} s steps")
@@ -132,7 +133,7 @@ class NavRobot:
 
     def goal_robot(self) -> np.ndarray:
         """The goal in the frame of the believed pose."""
-        return goal_in_frame(self.goal, self.seen_pose)
+        return to_robot_frame(self.goal, self.seen_pose)
 
     def step(self, v: float, w: float) -> tuple[bool, bool, float]:
         """Hold (v, w) for one control period -> (crashed, reached, progress m)."""
