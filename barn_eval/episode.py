@@ -9,7 +9,7 @@ the planner is asked for a command every ``round(1 / (control_rate * dt))``
 physics steps (20 Hz -> every 5 steps), sees a fresh scan then, and its
 command is held in between. The verdict is checked after every physics step,
 in this order: collision (any contact), success (robot centre within
-SUCCESS_RADIUS of the goal), timeout (the episode clock reached timeout_s).
+``success_radius`` of the goal: the rule set's, barn_eval.rules), timeout (the episode clock reached timeout_s).
 
 Clock rule (protocol.ClockStart): ZERO counts from t = 0; MOVED (the
 challenge's) starts the clock once the robot centre is CLOCK_MOVE_THRESHOLD
@@ -44,6 +44,7 @@ class EpisodeOptions:
     profile: SimProfile = profile_preset("ideal")  # how the simulated robot departs from an exact one
     clock_start: ClockStart = P.DEFAULT_CLOCK_START  # when the episode clock starts
     timeout_s: float = P.TIMEOUT_S  # s, episode time limit on the clock
+    success_radius: float = P.SUCCESS_RADIUS  # m, success = robot centre within this of the goal (the rule set's)
     act_budget_s: float = 2.0  # s, CPU-time budget of one reset() / act() call (barn_eval.budget); exceeded -> error
     moving: tuple[MovingObstacle, ...] = ()  # scripted moving obstacles
     record_trajectory: bool = True  # keep per-control-step poses/commands (else empty arrays)
@@ -55,10 +56,10 @@ class EpisodeOptions:
             raise TypeError(f"EpisodeOptions.profile must be a SimProfile, got {type(self.profile).__name__}")
         object.__setattr__(self, "lidar", resolve_lidar(self.profile, self.lidar))
         object.__setattr__(self, "clock_start", ClockStart(self.clock_start))
-        for name in ("timeout_s", "act_budget_s"):
+        for name in ("timeout_s", "act_budget_s", "success_radius"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise ValueError(f"EpisodeOptions.{name} must be a positive number of seconds, got {v!r}")
+                raise ValueError(f"EpisodeOptions.{name} must be a positive number, got {v!r}")
         object.__setattr__(self, "moving", tuple(self.moving))
 
 
@@ -120,7 +121,7 @@ def run_episode(world: World, planner: Planner, *, max_speed: float, seed: int,
     sx0, sy0 = float(world.start[0]), float(world.start[1])
     timeout_steps = int(round(opt.timeout_s / dt))
     moved_thr2 = P.CLOCK_MOVE_THRESHOLD ** 2
-    success_r2 = P.SUCCESS_RADIUS ** 2
+    success_r2 = opt.success_radius ** 2
     clock_zero = opt.clock_start == ClockStart.ZERO
     clock_k0 = 0 if clock_zero else None  # physics step at which the clock started
 

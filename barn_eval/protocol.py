@@ -31,6 +31,11 @@ GOAL_XY = (-2.25, 13.0)  # 10 m straight ahead of the start
 SUCCESS_RADIUS = 1.0  # m, success = within this distance of the goal
 TIMEOUT_S = 100.0  # s, episode time limit
 CLOCK_MOVE_THRESHOLD = 0.1  # m, the challenge starts its clock after this much motion
+# The challenge's run.py of March 2022 (commit 9eb0fa1), under which the Gazebo DWA log was written
+# (../shared/gazebo_dwa_calibration, "Corrections"): start x -2 (not -2.25), yaw 1.57, success 0.5 m.
+START_POSE_2022 = (-2.0, 3.0, 1.57)
+GOAL_XY_2022 = (-2.0, 13.0)
+SUCCESS_RADIUS_2022 = 0.5  # m
 
 # Containment box the robot starts in (cylinders, as in the BARN .world files).
 BOX_BACK_Y = 0.075  # m, back wall along this y
@@ -139,12 +144,12 @@ def path_cell_to_world(r, c):
     return PATH_X0 + CELL_SIZE * np.asarray(r), PATH_Y0 + CELL_SIZE * np.asarray(c)
 
 
-def reference_path_world(cells: np.ndarray) -> np.ndarray:
+def reference_path_world(cells: np.ndarray, start=START_POSE[:2], goal=GOAL_XY) -> np.ndarray:
     """The challenge's reference path: cells mapped to the world, start prepended, goal appended."""
     cells = np.asarray(cells)
     x, y = path_cell_to_world(cells[:, 0], cells[:, 1])
     pts = np.column_stack([x, y]).astype(float)
-    return np.vstack([np.array(START_POSE[:2]), pts, np.array(GOAL_XY)])
+    return np.vstack([np.array(start[:2], dtype=float), pts, np.array(goal, dtype=float)])
 
 
 def path_length(points: np.ndarray) -> float:

@@ -18,13 +18,14 @@ import numpy as np
 
 from barn_eval import protocol as P
 
-PROTOCOLS = ("paper", "challenge", "all300", "corner", "crowd", "dynamic")
+PROTOCOLS = ("paper", "challenge", "challenge2022", "all300", "corner", "crowd", "dynamic")
 SCENARIO_PROTOCOLS = ("corner", "crowd", "dynamic")  # moving obstacles (barn_eval.scenarios)
 DEFAULT_WORLD_SET = "barn_real"  # the real BARN dataset; barn300 is the generated stand-in
 PROTOCOL_WORLD_SETS = {"corner": "corner", "crowd": "crowd"}  # the default set of a protocol (else barn_real)
 DYNAMIC_SET_SIZE = 10  # worlds of the dynamic protocol by default (drawn like the paper's set)
 DYNAMIC_SET_SEED = 11  # their draw's seed
 DEFAULT_EPISODE_FN = "barn_eval.episode:run_episode"
+PROTOCOL_RULES = {"challenge": "challenge", "challenge2022": "challenge2022"}  # a protocol's rule set (else barn_eval.rules.DEFAULT_RULES)
 TRACE_WORLD_DEFAULT = 207  # the paper's trajectory figure shows BARN world 207
 
 
@@ -46,12 +47,13 @@ class BenchmarkConfig:
     speeds: tuple[float, ...] = P.BENCHMARK_SPEEDS  # m/s, the runs' maximal speeds
     runs: int = 0  # runs per (planner, speed, world); 0 = the protocol's (1, or 10 for the challenge)
     seed: int = 0  # base seed; every episode seed derives from it and the episode identity
-    protocol: str = "paper"  # paper | challenge | all300 | corner | crowd | dynamic (worlds, runs, moving obstacles)
+    protocol: str = "paper"  # paper | challenge | challenge2022 | all300 | corner | crowd | dynamic (worlds, runs, moving obstacles)
+    rules: str = ""  # rule set (barn_eval.rules): start, goal, success radius, clock, timeout; "" = the protocol's
     lidar: str = ""  # LiDAR preset name (barn_eval.specs.LIDAR_PRESETS); "" = the profile's, else "paper"
     profile: str = "ideal"  # simulator profile (barn_eval.specs.PROFILES): ideal | gazebo
     profile_overrides: tuple[tuple[str, str], ...] = ()  # (field, value) changes to the profile
-    clock_start: str = P.DEFAULT_CLOCK_START.value  # zero | moved (the challenge's rule)
-    timeout_s: float = P.TIMEOUT_S  # s, episode time limit
+    clock_start: str = ""  # zero | moved (the challenge's rule); "" = the rule set's
+    timeout_s: float = 0.0  # s, episode time limit; 0 = the rule set's
     act_budget_s: float = 2.0  # s, CPU-time budget of one reset() / act() call (barn_eval.budget)
     planner_overrides: tuple[tuple[str, tuple[tuple[str, str], ...]], ...] = ()  # (planner, ((key, value), ...))
     trace_worlds: tuple[int, ...] = ()  # worlds whose trajectories are stored under DIR/traces
@@ -71,7 +73,7 @@ class BenchmarkConfig:
             raise BenchmarkError(f"--runs must be an integer >= 1, got {self.runs!r}")
         if not (isinstance(self.seed, int) and self.seed >= 0):
             raise BenchmarkError(f"--seed must be an integer >= 0, got {self.seed!r}")
-        if self.clock_start not in {c.value for c in P.ClockStart}:
+        if self.clock_start and self.clock_start not in {c.value for c in P.ClockStart}:
             raise BenchmarkError(
                 f"unknown clock start {self.clock_start!r}; valid: {', '.join(c.value for c in P.ClockStart)}"
             )
@@ -79,7 +81,14 @@ class BenchmarkConfig:
             self.sim_profile()
         except (KeyError, ValueError) as e:
             raise BenchmarkError(str(e).strip('"')) from None
-        if not (_positive_seconds(self.timeout_s) and _positive_seconds(self.act_budget_s)):
+        if self.rules:
+            from barn_eval.rules import RulesError, rule_set
+
+            try:
+                rule_set(self.rules)
+            except RulesError as e:
+                raise BenchmarkError(str(e)) from None
+        if not ((self.timeout_s == 0 or _positive_seconds(self.timeout_s)) and _positive_seconds(self.act_budget_s)):
             raise BenchmarkError(f"timeout_s and act_budget_s must be finite positive seconds, got "
                                  f"{self.timeout_s!r} and {self.act_budget_s!r}")
 
@@ -97,6 +106,13 @@ class BenchmarkConfig:
         d["planner_overrides"] = {p: dict(kv) for p, kv in self.planner_overrides}
         d["profile_overrides"] = dict(self.profile_overrides)
         return jsonable(d)
+
+
+def rules_of(config: dict):
+    """The RuleSet of a run.json config (a run from before rule sets ran under ``paper``)."""
+    from barn_eval.rules import DEFAULT_RULES, rule_set
+
+    return rule_set(config.get("rules") or PROTOCOL_RULES.get(config.get("protocol", ""), DEFAULT_RULES))
 
 
 def default_world_set(protocol: str) -> str:
@@ -119,11 +135,13 @@ def episode_options(config: dict, record_trajectory: bool):
     from barn_eval.specs import lidar_preset, make_profile
 
     profile = make_profile(config.get("profile", "ideal"), config.get("profile_overrides", {}))
+    rules = rules_of(config)
     return EpisodeOptions(
         lidar=lidar_preset(config["lidar"]) if config.get("lidar") else None,
         profile=profile,
-        clock_start=P.ClockStart(config["clock_start"]),
-        timeout_s=float(config["timeout_s"]),
+        clock_start=P.ClockStart(config.get("clock_start") or rules.clock),
+        timeout_s=float(config.get("timeout_s") or rules.timeout_s),
+        success_radius=rules.success_radius,
         act_budget_s=float(config["act_budget_s"]),
         record_trajectory=record_trajectory,
     )
@@ -157,7 +175,7 @@ def protocol_defaults(protocol: str, available: Sequence[int]) -> tuple[tuple[in
         return tuple(sorted(int(i) for i in rng.choice(ids, size=DYNAMIC_SET_SIZE, replace=False))), 1
     if protocol == "paper":
         return paper_world_ids(available), 1
-    if protocol == "challenge":
+    if protocol in ("challenge", "challenge2022"):
         missing = sorted(set(P.CHALLENGE_WORLDS) - set(available))
         if missing:
             raise BenchmarkError(f"the challenge protocol needs worlds {missing[:5]}... missing from the set")
@@ -192,7 +210,10 @@ def resolve_config(cfg: BenchmarkConfig):
     if not cfg.worlds:
         cfg = dataclasses.replace(cfg, worlds=protocol_defaults(cfg.protocol, ws.ids)[0])
     if not cfg.runs:
-        cfg = dataclasses.replace(cfg, runs=P.CHALLENGE_RUNS if cfg.protocol == "challenge" else 1)
+        cfg = dataclasses.replace(cfg, runs=P.CHALLENGE_RUNS if cfg.protocol in ("challenge", "challenge2022") else 1)
+    rules = rules_of(dataclasses.asdict(cfg))  # the rule set fills what the options leave open
+    cfg = dataclasses.replace(cfg, rules=rules.name, clock_start=cfg.clock_start or rules.clock.value,
+                              timeout_s=cfg.timeout_s or rules.timeout_s)
     unknown = sorted(set(cfg.worlds) - set(ws.ids))
     if unknown:
         raise BenchmarkError(

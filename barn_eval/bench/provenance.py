@@ -119,8 +119,10 @@ def planner_metadata(names: Sequence[str], cfg: BenchmarkConfig, *, world=None, 
 def comparable(run_meta: dict, skip: Sequence[str] = ()) -> dict:
     """The parts of run.json that must match for a resume (planners in ``skip`` not compared)."""
     planners = {n: m for n, m in run_meta["planners"].items() if n not in skip}
+    config = dict(run_meta["config"])
+    config.setdefault("rules", "paper")  # a run.json from before rule sets ran under the paper's rules
     return {
-        "config": run_meta["config"],
+        "config": config,
         "planner_configs": {n: m.get("config") for n, m in planners.items()},
         "planner_loaded": {n: bool(m.get("ok")) for n, m in planners.items()},
         "world_set_hash": run_meta["world_set"]["hash"],

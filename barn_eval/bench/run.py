@@ -32,7 +32,9 @@ from barn_eval.bench.config import (
     BenchmarkError,
     EpisodeKey,
     episode_keys,
+    jsonable,
     resolve_config,
+    rules_of,
 )
 from barn_eval.bench.files import (
     EPISODES_NAME,
@@ -160,6 +162,7 @@ def run_benchmark(cfg: BenchmarkConfig, out: str | os.PathLike, *, resume: bool 
             "planners": planner_metadata(cfg.planners, cfg, world=ws.load(cfg.worlds[0]), options=options),
             "world_set": {"name": ws.name, "hash": ws.set_hash, "n_worlds": len(ws)},
             "profile": dataclasses.asdict(cfg.sim_profile()),  # the simulator profile, every field
+            "rules": jsonable(dataclasses.asdict(rules_of(cfg.to_dict()))),  # the rule set, every field
             "metric_version": P.METRIC_VERSION,
             "score": {"default": "paper (OT = path / the run's maximal speed)",
                       "challenge": f"OT = path / {P.CHALLENGE_OPTIMAL_SPEED} m/s",

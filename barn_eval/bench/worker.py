@@ -123,6 +123,9 @@ def _load_world(st: _WorkerState, world_id: int):
             world = _scenario_set(st).load(world_id)
         else:
             world = WorldSet.open(st.payload["world_root"]).load(world_id)
+        from barn_eval.bench.config import rules_of
+
+        world = rules_of(st.payload["config"]).apply(world)  # the rule set's start, goal and reference path
         st.worlds[world_id] = world
     return world
 

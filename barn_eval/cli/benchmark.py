@@ -38,6 +38,7 @@ def add_commands(sub) -> None:
     b.add_argument("--protocol", choices=PROTOCOLS, default="paper",
                    help=f"default worlds and runs: paper = {P.PAPER_SET_SIZE} worlds drawn with seed "
                    f"{P.PAPER_SET_SEED}, 1 run; challenge = worlds 0,6,..,294 x {P.CHALLENGE_RUNS} runs; "
+                   "challenge2022 = the same worlds and runs under the March 2022 rules (the Gazebo DWA log's); "
                    "all300 = every world, 1 run. Scenario protocols (moving obstacles, barn_eval.scenarios): "
                    "corner = the closed-corner suite (set 'corner'), crowd = pedestrians in open rooms (set "
                    f"'crowd'), dynamic = moving cylinders in BARN worlds ({DYNAMIC_SET_SIZE} worlds of the set "
@@ -63,9 +64,13 @@ def add_commands(sub) -> None:
                    help="with --resume: run again the episodes that ended in status error (e.g. a planner "
                    "whose weights were missing then)")
     add_profile_args(b)
-    b.add_argument("--clock", choices=[c.value for c in P.ClockStart], default=P.DEFAULT_CLOCK_START.value,
+    b.add_argument("--rules", default="", metavar="NAME",
+                   help="rule set (start, goal, success radius, clock, timeout; barn_eval.rules): paper, "
+                   "challenge (today's run.py), challenge2022 (March 2022, the Gazebo DWA log's) (default: the "
+                   "protocol's: challenge and challenge2022 their own, else paper)")
+    b.add_argument("--clock", choices=[c.value for c in P.ClockStart], default="",
                    help="when the episode clock starts: zero, or moved (the challenge's 0.1 m rule) "
-                   f"(default: {P.DEFAULT_CLOCK_START.value})")
+                   "(default: the rule set's)")
     b.add_argument("--seed", type=nonnegative_int, default=0, help="base seed of the episode seeds (default: 0)")
     b.add_argument("--act-budget", type=positive_seconds, default=2.0,
                    help="CPU-time budget of one planner reset() or act() call, s; any planner call still "
@@ -164,7 +169,7 @@ def cmd_benchmark(args) -> int:
     overrides = _overrides(args.set, planners, args.planner_config)
     cfg = BenchmarkConfig(
         world_set=set_name, worlds=tuple(ids or ()), planners=planners, speeds=tuple(args.speeds),
-        runs=args.runs or 0, seed=args.seed, protocol=args.protocol, lidar=args.lidar or "", clock_start=args.clock,
+        runs=args.runs or 0, seed=args.seed, protocol=args.protocol, rules=args.rules, lidar=args.lidar or "", clock_start=args.clock,
         profile=args.profile, profile_overrides=profile_sets(args.profile_set),
         act_budget_s=args.act_budget, planner_overrides=overrides, trace_worlds=tuple(args.trace_worlds),
     )

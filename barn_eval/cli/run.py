@@ -133,8 +133,12 @@ def cmd_run(args) -> int:
         raise UserError(f"{args.png}: file exists; use --force to overwrite or choose another --png")
     overrides = planner_overrides(args.planner, args.planner_config, args.set)
     registry.get(args.planner)  # KeyError listing the valid names, before anything is constructed
-    world = load_one_world(args.world)
-    opts = EpisodeOptions(lidar=lidar, profile=profile, record_trajectory=True)
+    from barn_eval.rules import rule_set
+
+    rules = rule_set(args.rules)
+    world = rules.apply(load_one_world(args.world))
+    opts = EpisodeOptions(lidar=lidar, profile=profile, record_trajectory=True, clock_start=rules.clock,
+                          timeout_s=rules.timeout_s, success_radius=rules.success_radius)
     lidar_name = next(k for k, v in LIDAR_PRESETS.items() if v == opts.lidar)
     # constructed (ConfigError names the keys) and warmed up: unusable weights are a WeightsError, a
     # hang a BudgetExceeded, both one-line errors; the planner's other faults are the episode's to record
@@ -147,6 +151,7 @@ def cmd_run(args) -> int:
         "seed": seed,
         "lidar": lidar_name,
         "profile": profile.name,
+        "rules": rules.name,
         "profile_overrides": dict(profile_sets(args.profile_set)),
         "status": result.status.value,
         "time_s": _finite(result.time_s, 3),
@@ -197,5 +202,7 @@ def add_commands(subparsers) -> None:
                    help="override one config field (repeatable), on top of --planner-config; PLANNER. is "
                    "optional (as in 'barn-eval benchmark --set')")
     add_profile_args(r)
+    r.add_argument("--rules", default="paper", metavar="NAME",
+                   help="rule set (barn_eval.rules): paper, challenge, challenge2022 (default: paper)")
     r.add_argument("--json", action="store_true", help="print the verdict as one JSON object")
     r.set_defaults(func=cmd_run)

@@ -32,7 +32,7 @@ from barn_eval.sim.moving import MovingObstacle
 from barn_eval.world import World
 
 SCENARIO_PROTOCOLS = ("corner", "crowd", "dynamic")
-STATIC_PROTOCOLS = ("paper", "challenge", "all300")
+STATIC_PROTOCOLS = ("paper", "challenge", "challenge2022", "all300")
 BUILTIN_SETS = ("corner", "crowd")  # scenario sets made in code; `dynamic` runs on BARN world sets
 
 
