@@ -163,6 +163,12 @@ def run_episode(world: World, planner: Planner, *, max_speed: float, seed: int,
         if has_moving:
             info["min_moving_distance_m"] = float(min_mov)
             info["speed_at_nearest_mps"] = float(v_near)
+        try:  # what the planner reports of its episode (move_base: recoveries, wiped cells, ...)
+            pinfo = planner.episode_info() if hasattr(planner, "episode_info") else None
+        except Exception:  # noqa: BLE001 - a broken hook loses its columns, never the record
+            pinfo = None
+        if isinstance(pinfo, dict) and pinfo:
+            info["planner_info"] = dict(pinfo)
         info["sim_time_s"] = k * dt
         info["physics_steps"] = k
         info["control_steps"] = n_calls  # act() calls made (a failing one included)

@@ -1,13 +1,13 @@
 """What the classical planners share, as move_base runs them in the BARN challenge.
 
-:class:`MoveBaseConfig` holds the costmap and global-planner fields common to
+:class:`MoveBaseConfig` holds the costmap, global-planner and move_base fields common to
 DWA, Fast-DWA and E-Band; :class:`MoveBase` is the per-episode machinery: a
-10 x 10 m rolling local costmap and a 40 x 40 m global costmap, both built from
-the scans only, and a navfn global plan refreshed at ``planner_rate`` (and at
-once when the current plan runs into an inscribed or lethal cell of the local
-map, at most every ``blocked_replan_period`` seconds). When navfn finds no path
-the previous plan is kept (move_base keeps following its last plan); before the
-first plan exists the straight segment to the goal stands in.
+10 x 10 m rolling local costmap (updated at every control step) and a 40 x 40 m
+global costmap (at ``global_update_rate``), both built from the scans only, with
+costmap_2d's footprint clearing, and the navfn global plan. When navfn finds no
+path the previous plan is kept (move_base keeps following its last plan). The
+state machine around them (planning, controlling, recoveries, abort) is
+:class:`planners._movebase_fsm.MoveBaseFSM`.
 """
 
 from __future__ import annotations
@@ -30,7 +30,9 @@ def F(default, help: str):  # noqa: A002 - a dataclass field with its help text 
 @dataclass(frozen=True)
 class MoveBaseConfig(PlannerConfig):
     control_rate: float = F(20.0, "Hz, controller frequency")
-    planner_rate: float = F(1.0, "Hz, navfn replanning frequency (0 = plan once; a blocked plan always replans)")
+    planner_rate: float = F(20.0, "Hz, navfn replanning frequency: move_base's planner_frequency, 20 Hz in the "
+                                  "challenge's move_base_params.yaml, which its DWA and E-Band launches share "
+                                  "(0 = plan once)")
     blocked_replan_period: float = F(0.25, "s, shortest interval between replans caused by a blocked plan")
     footprint: str = F("barn_costmap", "footprint preset of the costmaps (specs.FOOTPRINTS)")
     footprint_padding: float = F(0.1, "m, added on every side of the footprint")
@@ -45,6 +47,21 @@ class MoveBaseConfig(PlannerConfig):
     plan_margin: float = F(4.0, "m, navfn searches the start-goal box grown by this (0 = whole map; "
                                 "the whole map is tried when the box has no path)")
     plan_horizon: float = F(5.0, "m, the local planner keeps the plan within this distance")
+    footprint_clearing: bool = F(True, "costmap_2d's footprint_clearing_enabled: every map update frees the cells "
+                                       "of the padded footprint (the default, in both maps)")
+    global_update_rate: float = F(10.0, "Hz, global costmap update_frequency (the challenge's; the local map "
+                                        "updates at every control step, 20 Hz)")
+    # move_base (move_base.cpp 1.16.7 defaults; the challenge sets none of them)
+    controller_patience: float = F(15.0, "s, controller failures tolerated before the recovery behaviours")
+    planner_patience: float = F(5.0, "s, navfn failures tolerated (while planning) before the recoveries")
+    recovery_behavior_enabled: bool = F(True, "run move_base's recovery behaviours (then abort the goal)")
+    # rotate_recovery: reads TrajectoryPlannerROS's max_vel_theta, min_in_place_vel_theta, acc_lim_theta and
+    # yaw_goal_tolerance, which the challenge's base_local_planner_params.yaml sets
+    recovery_max_vel_theta: float = F(1.57, "rad/s, rotate recovery's top speed")
+    recovery_min_vel_theta: float = F(0.314, "rad/s, rotate recovery's slowest speed")
+    recovery_acc_lim_theta: float = F(20.0, "rad/s^2, rotate recovery's deceleration for its speed profile")
+    recovery_yaw_tolerance: float = F(0.157, "rad, rotate recovery ends this close to its start angle")
+    recovery_sim_granularity: float = F(0.017, "rad, rotate recovery's collision check step")
 
     def validate(self) -> None:
         super().validate()
@@ -58,6 +75,18 @@ class MoveBaseConfig(PlannerConfig):
             v = getattr(self, f)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise ValueError(f"{f} must be a number >= 0, got {v!r}")
+        for f in ("global_update_rate", "recovery_max_vel_theta", "recovery_min_vel_theta", "recovery_acc_lim_theta",
+                  "recovery_sim_granularity"):
+            v = getattr(self, f)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"{f} must be a positive number, got {v!r} (range: > 0)")
+        for f in ("controller_patience", "planner_patience", "recovery_yaw_tolerance"):
+            v = getattr(self, f)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise ValueError(f"{f} must be a number >= 0, got {v!r} (range: >= 0)")
+        if self.recovery_min_vel_theta > self.recovery_max_vel_theta:
+            raise ValueError(f"recovery_min_vel_theta {self.recovery_min_vel_theta} exceeds recovery_max_vel_theta "
+                             f"{self.recovery_max_vel_theta}")
         if self.footprint not in FOOTPRINTS:
             raise ValueError(f"footprint: unknown preset {self.footprint!r}; valid: {sorted(FOOTPRINTS)}")
         if self.local_size < 4 * self.resolution:
@@ -141,8 +170,9 @@ class MoveBase:
         self.plan_ok = False  # whether self.plan came from navfn (else straight-line stand-in)
         self.n_plans = 0
         self.n_plan_failures = 0
-        self._next_plan_t = -math.inf
-        self._last_blocked_t = -math.inf
+        self._next_global_t = -math.inf
+        self._last_blocked_t = -math.inf  # E-Band: when its band last forced a replan
+        self.wiped_cells = 0  # obstacle cells footprint clearing removed from the local map
 
     def _init_maps(self, pose: np.ndarray) -> None:
         cfg = self.cfg
@@ -153,8 +183,10 @@ class MoveBase:
         self.global_ = Costmap(size, size, (mid[0], mid[1]), self.params)
         self.navfn = _navfn_for(self.global_.nx, self.global_.ny, cfg.allow_unknown)
 
-    def update(self, obs: Observation) -> None:
-        """Fold one scan into both costmaps, re-inflate the local map, replan when due."""
+    def update_maps(self, obs: Observation) -> None:
+        """Fold the scan into the costmaps as their update threads do: the local map at every control
+        step, the global map at ``global_update_rate``; each update clears along the rays, marks the
+        returns, then (``footprint_clearing``) frees the padded footprint at the pose the robot believes."""
         pose = np.asarray(obs.pose, dtype=np.float64)
         if self.local is None:
             self._init_maps(pose)
@@ -164,22 +196,19 @@ class MoveBase:
         ranges = np.asarray(obs.ranges, dtype=np.float64)
         self.local.update_origin((pose[0], pose[1]))
         self.local.update_scan((sx, sy), ranges, wa, lid.range_min, lid.range_max)
+        if self.cfg.footprint_clearing:
+            self.wiped_cells += self.local.clear_footprint(pose, self.corners)
         self.local.inflate()
-        self.global_.update_scan((sx, sy), ranges, wa, lid.range_min, lid.range_max)
         t = float(obs.time)
-        due = t >= self._next_plan_t
-        # a blocked plan replans early, unless the last replan failed already (then only at planner_rate:
-        # a failed search floods the whole map)
-        if (not due and self.plan_ok and t - self._last_blocked_t >= self.cfg.blocked_replan_period):
-            if self.plan_blocked(pose):
-                self._last_blocked_t = t
-                due = True
-        if due:
-            self.replan(pose)
-            rate = self.cfg.planner_rate
-            self._next_plan_t = t + (1.0 / rate if rate > 0 else math.inf)
+        if t + 1e-9 >= self._next_global_t:
+            self.global_.update_scan((sx, sy), ranges, wa, lid.range_min, lid.range_max)
+            if self.cfg.footprint_clearing:
+                self.global_.clear_footprint(pose, self.corners)
+            self._next_global_t = t + 1.0 / self.cfg.global_update_rate
 
     def replan(self, pose: np.ndarray) -> bool:
+        """navfn on the (re-inflated) global map from ``pose`` to the goal; False, keeping the last plan,
+        when it finds none (the controller keeps following its last plan, as in move_base)."""
         self.global_.inflate()
         path = None
         if self.cfg.plan_margin > 0:
@@ -220,3 +249,4 @@ class MoveBase:
         # the cells under the robot itself do not count (the robot may stand in an inscribed cell)
         far = np.hypot(pts[ok, 0] - pose[0], pts[ok, 1] - pose[1]) > self.inscribed_radius
         return bool(np.any((c >= INSCRIBED) & far))
+

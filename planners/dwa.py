@@ -50,7 +50,9 @@ import numpy as np
 from numba import njit
 
 from barn_eval.api import EpisodeContext, Observation, Planner
+from barn_eval.nav.footprint import footprint_cost
 from planners._movebase import F, MoveBase, MoveBaseConfig, padded_corners
+from planners._movebase_fsm import MoveBaseFSM
 
 
 @dataclass(frozen=True)
@@ -75,15 +77,17 @@ class DWAConfig(MoveBaseConfig):
     gdist_scale: float = F(1.0, "weight of the distance to the local goal")
     occdist_scale: float = F(0.1, "weight of the highest footprint cost")
     meter_scoring: bool = F(True, "multiply pdist/gdist(/occdist) scales by the resolution")
-    scale_occdist: bool = F(True, "meter_scoring also scales occdist_scale (TrajectoryPlannerROS does)")
+    scale_occdist: bool = F(False, "meter_scoring also scales occdist_scale (navigation 1.16.7 does not: 0.1 per "
+                                   "cost unit; true is an older release's reading)")
     heading_lookahead: float = F(0.325, "m, look-ahead of in-place rotations")
     escape_vel: float = F(-0.5, "m/s, backup speed when nothing is valid")
     escape_reset_dist: float = F(0.10, "m, escape mode ends after moving this far")
     escape_reset_theta: float = F(0.1, "rad, or after turning this much (the challenge's yaml; "
                                        "base_local_planner's own default is pi/4)")
     oscillation_reset_dist: float = F(0.05, "m, stuck-rotation flags reset after moving this far")
-    blind_backup: bool = F(False, "back up even when the unpadded footprint would hit a lethal cell within "
-                                  "2 x escape_reset_dist (base_local_planner backs up blindly); false stops")
+    blind_backup: bool = F(True, "take the escape rollout even across lethal cells, as base_local_planner does "
+                                 "(false: back up only if the unpadded footprint stays clear for 2 x "
+                                 "escape_reset_dist, else wait; a deviation)")
 
     def validate(self) -> None:
         super().validate()
@@ -195,65 +199,6 @@ def mark_footprint_cells(mask, ox, oy, res, corners, x, y, th):
 
 
 @njit(cache=True)
-def _line_cost(cost, x0, y0, x1, y1):
-    nx, ny = cost.shape
-    dx = abs(x1 - x0)
-    dy = abs(y1 - y0)
-    sx = 1 if x1 >= x0 else -1
-    sy = 1 if y1 >= y0 else -1
-    x, y = x0, y0
-    best = 0
-    n = max(dx, dy)
-    err = (dx if dx >= dy else dy) // 2
-    for _ in range(n + 1):
-        if x < 0 or y < 0 or x >= nx or y >= ny:
-            return -1
-        c = cost[x, y]
-        if c >= 254:
-            return -1
-        if c > best:
-            best = c
-        if dx >= dy:
-            x += sx
-            err -= dy
-            if err < 0:
-                y += sy
-                err += dx
-        else:
-            y += sy
-            err -= dx
-            if err < 0:
-                x += sx
-                err += dy
-    return best
-
-
-@njit(cache=True)
-def footprint_cost(cost, ox, oy, res, corners, x, y, th):
-    """CostmapModel::footprintCost: the highest cost on the rasterised footprint edges, -1 if lethal/off-map."""
-    c = math.cos(th)
-    s = math.sin(th)
-    n = corners.shape[0]
-    best = 0
-    wx = x + c * corners[n - 1, 0] - s * corners[n - 1, 1]
-    wy = y + s * corners[n - 1, 0] + c * corners[n - 1, 1]
-    px = int(math.floor((wx - ox) / res))
-    py = int(math.floor((wy - oy) / res))
-    for k in range(n):
-        wx = x + c * corners[k, 0] - s * corners[k, 1]
-        wy = y + s * corners[k, 0] + c * corners[k, 1]
-        qx = int(math.floor((wx - ox) / res))
-        qy = int(math.floor((wy - oy) / res))
-        lc = _line_cost(cost, px, py, qx, qy)
-        if lc < 0:
-            return -1
-        if lc > best:
-            best = lc
-        px, py = qx, qy
-    return best
-
-
-@njit(cache=True)
 def nonzero_table(cost):
     """Summed-area table of (cost != 0): sat[i, j] = number of non-zero cells in cost[:i, :j]."""
     nx, ny = cost.shape
@@ -289,7 +234,8 @@ def _new_vel(vg, vi, a, dt):
 @njit(cache=True)
 def score_rollouts(cost, ox, oy, res, pdist, gdist, corners, x, y, th, vx, vth, samp_v, samp_w,
                    acc_x, acc_th, sim_time, sim_gran, ang_gran, pscale, gscale, oscale, out_cost, out_end):
-    """generateTrajectory for every sample; out_cost: >= 0 cost, -1 footprint hit, -2 unreachable end.
+    """generateTrajectory for every sample; out_cost: >= 0 cost, -1 off the map or footprint on a lethal cell,
+    -2 a point whose path or goal distance is impossible (each checked at every step, in that order).
 
     A pose whose whole circumscribing square holds only zero-cost cells (a summed-area-table query)
     scores footprint cost 0 without rasterising the footprint (the same value, found faster)."""
@@ -329,6 +275,9 @@ def score_rollouts(cost, ox, oy, res, pdist, gdist, corners, x, y, th, vx, vth, 
             occ = max(occ, float(fc), float(cost[ci, cj]))
             pd = pdist[ci, cj]
             gd = gdist[ci, cj]
+            if pd >= impossible or gd >= impossible:  # a point with no clear path to the goal
+                result = -2.0
+                break
             out_end[s, 0] = xi
             out_end[s, 1] = yi
             out_end[s, 2] = ti
@@ -339,8 +288,6 @@ def score_rollouts(cost, ox, oy, res, pdist, gdist, corners, x, y, th, vx, vth, 
             ti += wi * dt
         if result < 0:
             out_cost[s] = result
-        elif pd >= impossible or gd >= impossible:
-            out_cost[s] = -2.0
         else:
             out_cost[s] = pscale * pd + gscale * gd + oscale * occ
 
@@ -372,6 +319,7 @@ class DWAPlanner(Planner):
         super().reset(ctx)
         cfg: DWAConfig = self.config
         self.mb = MoveBase(cfg, ctx)
+        self.fsm = MoveBaseFSM(cfg, self.mb)
         self._bare = padded_corners(cfg, padding=0.0)  # the footprint without padding (backup check)
         self.vmax = float(ctx.max_speed) if cfg.use_run_speed else min(cfg.max_vel_x, float(ctx.max_speed))
         self.vmin = min(cfg.min_vel_x, self.vmax)
@@ -413,6 +361,7 @@ class DWAPlanner(Planner):
             ix, iy = ix[:0], iy[:0]
         grid_distance(lc.cost, ix, iy, self._pdist, self._queue, self._within)  # path map: robot cells exempt
         grid_distance(lc.cost, ix[-1:], iy[-1:], self._gdist, self._queue, self._nowhere)
+        return plan[-1]
 
     def _samples(self, v, w, goal_dist):
         cfg: DWAConfig = self.config
@@ -447,14 +396,21 @@ class DWAPlanner(Planner):
         return np.array(sv), np.array(sw), n_fwd, np.array(rot_raw)
 
     def act(self, obs: Observation) -> tuple[float, float]:
+        return self.fsm.step(obs, self._control)
+
+    def episode_info(self) -> dict:
+        return self.fsm.info()
+
+    def _control(self, obs: Observation, new_plan: bool) -> tuple[float, float] | None:
+        """TrajectoryPlannerROS::computeVelocityCommands: (v, w), or None when no rollout is valid and
+        the escape rollout is impossible (move_base then stops and replans)."""
         cfg: DWAConfig = self.config
         mb = self.mb
-        mb.update(obs)
         pose = np.asarray(obs.pose, dtype=np.float64)
         x, y, th = float(pose[0]), float(pose[1]), float(pose[2])
         v, w = float(obs.velocity[0]), float(obs.velocity[1])
-        self._grids(pose)
-        goal_dist = float(np.hypot(*(mb.plan[-1] - pose[:2])))
+        end = self._grids(pose)
+        goal_dist = float(np.hypot(*(end - pose[:2])))  # to the end of the transformed plan (updatePlan)
         sv, sw, n_fwd, rot_raw = self._samples(v, w, goal_dist)
         costs = np.empty(len(sv))
         ends = np.zeros((len(sv), 3))
@@ -517,8 +473,8 @@ class DWAPlanner(Planner):
             self.escaping = True
         self._escape_reset(pose)
         if costs[kb] == -2.0:
-            self.last_choice = "stop"
-            return 0.0, 0.0
+            self.last_choice = "fail"
+            return None
         if costs[kb] == -1.0 and not cfg.blind_backup:
             # is the first escape_reset_dist of the backup free? (a short rollout of the same sample)
             short = np.empty(1)
@@ -546,4 +502,4 @@ class DWAPlanner(Planner):
             self.escaping = False
 
 
-__all__ = ["DWAConfig", "DWAPlanner", "footprint_cost", "grid_distance", "score_rollouts"]
+__all__ = ["DWAConfig", "DWAPlanner", "footprint_cost", "grid_distance", "score_rollouts"]  # footprint_cost: nav.footprint

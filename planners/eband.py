@@ -58,6 +58,7 @@ from numba import njit
 
 from barn_eval.api import EpisodeContext, Observation, Planner
 from planners._movebase import F, MoveBase, MoveBaseConfig
+from planners._movebase_fsm import MoveBaseFSM
 
 
 @dataclass(frozen=True)
@@ -277,6 +278,7 @@ class EBandPlanner(Planner):
         super().reset(ctx)
         cfg: EBandConfig = self.config
         self.mb = MoveBase(cfg, ctx)
+        self.fsm = MoveBaseFSM(cfg, self.mb)
         self.vmax = float(ctx.max_speed) if cfg.use_run_speed else min(cfg.max_vel_lin, float(ctx.max_speed))
         self.band = np.zeros((0, 3))  # x, y, r
         self._plan_id = -1
@@ -402,8 +404,15 @@ class EBandPlanner(Planner):
         return v, w
 
     def act(self, obs: Observation) -> tuple[float, float]:
+        return self.fsm.step(obs, self._control)
+
+    def episode_info(self) -> dict:
+        return self.fsm.info()
+
+    def _control(self, obs: Observation, new_plan: bool) -> tuple[float, float] | None:
+        """EBandPlannerROS::computeVelocityCommands: (v, w), or None when no band can be built (move_base
+        then stops and replans)."""
         mb = self.mb
-        mb.update(obs)
         pose = np.asarray(obs.pose, dtype=np.float64)
         if not self._update_band(pose):
             self.n_band_failures += 1
@@ -414,6 +423,6 @@ class EBandPlanner(Planner):
             self._plan_id = -1
             if not self._update_band(pose):
                 self.band = np.zeros((0, 3))
-                self.last_choice = "stop"
-                return 0.0, 0.0
+                self.last_choice = "fail"
+                return None
         return self._twist(pose)

@@ -35,8 +35,15 @@ COLUMNS = (
     "planner", "speed", "world_set", "world", "run", "seed", "status", "time_s", "ref_path_m",
     "ot_s", "score", "score_challenge", "distance_m", "min_clearance_m", "mean_change_rate",
     "scenario", "contact", "min_moving_dist_m", "speed_at_nearest_mps", "region_change_rate",
+    "recoveries", "reversal_m", "wiped_cells", "aborted",
     "planner_ms_mean", "error",
 )
+# The move_base columns (empty for planners that are not move_base planners), from the planner's
+# episode_info(): recovery behaviours run, distance driven backwards (m, odom), obstacle cells the
+# footprint clearing wiped from the local costmap, and 1 when move_base aborted the goal.
+NAV_COLUMNS = ("recoveries", "reversal_m", "wiped_cells", "aborted")
+# The columns of an episode file from before the move_base columns: still read (those cells empty)
+SCENARIO_ERA_COLUMNS = tuple(c for c in COLUMNS if c not in NAV_COLUMNS)
 # The scenario columns (empty in rows of the static protocols):
 #   scenario              the instance's name, e.g. corner/env2/lane7.0/f+0.15
 #   contact               what a collision touched: moving | static; none when it did not collide
@@ -45,7 +52,7 @@ COLUMNS = (
 #   region_change_rate    mean environment change rate v_c over the scenario's marked region (nan: never in it)
 SCENARIO_COLUMNS = ("scenario", "contact", "min_moving_dist_m", "speed_at_nearest_mps", "region_change_rate")
 # The columns of an episode file from before the scenario protocols: still read (the scenario cells empty)
-LEGACY_COLUMNS = tuple(c for c in COLUMNS if c not in SCENARIO_COLUMNS)
+LEGACY_COLUMNS = tuple(c for c in SCENARIO_ERA_COLUMNS if c not in SCENARIO_COLUMNS)
 MAX_ERROR_CHARS = 400
 
 
@@ -108,7 +115,7 @@ def read_episode_file(path: Path, *, repair: bool = False) -> list[dict[str, str
     if not lines:
         return []
     header = tuple(next(csv.reader([lines[0]])))
-    if header not in (COLUMNS, LEGACY_COLUMNS):
+    if header not in (COLUMNS, SCENARIO_ERA_COLUMNS, LEGACY_COLUMNS):
         raise BenchmarkError(
             f"{path}: not a barn-eval episode file (columns {list(header[:4])}...); expected {', '.join(COLUMNS)}"
         )
@@ -122,10 +129,10 @@ def read_episode_file(path: Path, *, repair: bool = False) -> list[dict[str, str
 
 
 def episode_file_is_legacy(path: Path) -> bool:
-    """True when ``path`` has the columns of before the scenario protocols."""
+    """True when ``path`` has the columns of an earlier version (before the scenario or move_base columns)."""
     with open(path, newline="") as f:
         first = f.readline()
-    return bool(first) and tuple(next(csv.reader([first]))) == LEGACY_COLUMNS
+    return bool(first) and tuple(next(csv.reader([first]))) in (LEGACY_COLUMNS, SCENARIO_ERA_COLUMNS)
 
 
 def write_episode_file(path: Path, rows: Iterable[dict[str, str]]) -> None:

@@ -20,7 +20,7 @@ import numpy as np
 
 from barn_eval import protocol as P
 from barn_eval.bench.config import SCENARIO_PROTOCOLS, EpisodeKey, episode_seed
-from barn_eval.bench.files import COLUMNS, SCENARIO_COLUMNS, fmt_value, one_line
+from barn_eval.bench.files import COLUMNS, NAV_COLUMNS, SCENARIO_COLUMNS, fmt_value, one_line
 from barn_eval.world import WorldSet
 
 
@@ -36,13 +36,16 @@ def score_fields(status: str, time_s: float, ref_path_m: float, speed: float) ->
 
 def make_row(key: EpisodeKey, seed: int, ref_path_m: float, *, status: str, time_s: float,
              distance_m: float, min_clearance_m: float, mean_change_rate: float,
-             planner_ms_mean: float, error: str = "", scenario: dict | None = None) -> dict[str, str]:
+             planner_ms_mean: float, error: str = "", scenario: dict | None = None,
+             nav: dict | None = None) -> dict[str, str]:
     """One episodes.csv row (all cells as text) with both scores. ``scenario``: the scenario columns
     (barn_eval.bench.files.SCENARIO_COLUMNS) of a scenario protocol's episode; empty otherwise."""
     status = P.Status(status).value
     sc = {c: "" for c in SCENARIO_COLUMNS}
     if scenario is not None:
         sc.update({k: fmt_value(v) for k, v in scenario.items() if k in sc})
+    for c in NAV_COLUMNS:  # move_base planners' episode_info(); empty for the others
+        sc[c] = fmt_value((nav or {})[c]) if c in (nav or {}) else ""
     values = {
         "planner": key.planner, "speed": float(key.speed), "world_set": key.world_set,
         "world": int(key.world), "run": int(key.run), "seed": int(seed), "status": status,
@@ -216,7 +219,8 @@ def run_one(payload: dict, key_tuple: tuple) -> tuple[tuple, dict[str, str], dic
         row = make_row(key, seed, ref, status=status, time_s=res.time_s, distance_m=res.distance_m,
                        min_clearance_m=res.min_clearance_m, mean_change_rate=mean_cr,
                        planner_ms_mean=res.planner_ms_mean if payload.get("timing", True) else float("nan"),
-                       error=res.error, scenario=None if inst is None else scenario_columns(inst, res))
+                       error=res.error, scenario=None if inst is None else scenario_columns(inst, res),
+                       nav=(res.info or {}).get("planner_info"))
     except Exception as e:  # e.g. a "success" without a finite time: the record itself is broken
         return key_tuple, error_row(key, seed, ref, f"bad episode record: {type(e).__name__}: {e}"), None
     trace = None

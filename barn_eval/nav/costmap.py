@@ -2,10 +2,13 @@
 
 The obstacle layer is built from LiDAR scans only (no prior map): every valid
 return (``range_min <= r < range_max``; misses are dropped, as laser_geometry
-does) first clears the cells along its ray by Bresenham ray tracing, up to
-``raytrace_range`` metres from the sensor (the hit cell included), then every
+does) first clears the cells along its ray by costmap_2d's Bresenham ray tracing (the ray's end
+clipped to the map, at most ceil(raytrace_range / resolution) cells of the dominant axis scaled by the
+ray's slope, the hit cell included), then every
 return closer than ``obstacle_range`` marks its cell lethal. Clearing of the
 whole scan happens before its marking, as in ``ObstacleLayer::updateBounds``.
+Then footprint clearing (``clear_footprint``; ObstacleLayer's ``footprint_clearing_enabled``, true by
+default) sets free every cell of the padded footprint at the robot's pose, permanently.
 Unknown space is not tracked (``track_unknown_space: false``, the costmap_2d
 default): a cell never seen is free.
 
@@ -76,46 +79,53 @@ def inflation_kernel(res: float, inscribed: float, scaling: float, radius: float
 
 
 @njit(cache=True)
-def _raytrace_clear(obs, x0, y0, x1, y1, max_cells):
-    """Bresenham from cell (x0, y0) to (x1, y1) (both included), at most max_cells steps; stop off the map."""
-    nx, ny = obs.shape
-    dx = abs(x1 - x0)
-    dy = abs(y1 - y0)
-    sx = 1 if x1 >= x0 else -1
-    sy = 1 if y1 >= y0 else -1
+def _raytrace_clear(obs, x0, y0, x1, y1, max_length):
+    """costmap_2d's raytraceLine(MarkCell(FREE), x0, y0 -> x1, y1, max_length): Bresenham over the
+    dominant axis, at most (unsigned)(scale * |d_major|) steps with scale = min(1, max_length /
+    hypot(dx, dy)), the last cell reached cleared too. Both ends lie on the map."""
+    dx = x1 - x0
+    dy = y1 - y0
+    adx = abs(dx)
+    ady = abs(dy)
+    sx = 1 if dx > 0 else -1
+    sy = 1 if dy > 0 else -1
+    dist = math.hypot(dx, dy)
+    scale = 1.0 if dist == 0.0 else min(1.0, max_length / dist)
     x, y = x0, y0
-    if dx >= dy:
-        err = dx // 2
-        n = min(dx, max_cells)
-        for _ in range(n):
-            if x < 0 or y < 0 or x >= nx or y >= ny:
-                return
+    if adx >= ady:
+        err = adx // 2
+        end = min(int(scale * adx), adx)
+        for _ in range(end):
             obs[x, y] = 0
             x += sx
-            err -= dy
-            if err < 0:
+            err += ady
+            if err >= adx:
                 y += sy
-                err += dx
+                err -= adx
     else:
-        err = dy // 2
-        n = min(dy, max_cells)
-        for _ in range(n):
-            if x < 0 or y < 0 or x >= nx or y >= ny:
-                return
+        err = ady // 2
+        end = min(int(scale * ady), ady)
+        for _ in range(end):
             obs[x, y] = 0
             y += sy
-            err -= dx
-            if err < 0:
+            err += adx
+            if err >= ady:
                 x += sx
-                err += dy
-    if 0 <= x < nx and 0 <= y < ny:
-        obs[x, y] = 0
+                err -= ady
+    obs[x, y] = 0
 
 
 @njit(cache=True)
 def _scan_update(obs, ci, cj, res, sx, sy, ranges, world_angles, range_min, range_max, mark_range, clear_range):
+    """ObstacleLayer::updateBounds for one scan: raytraceFreespace (every valid return's ray, its end
+    clipped to the map as the source clips it, at most ceil(clear_range / res) cells), then marking
+    (returns nearer than mark_range whose cell is on the map)."""
     # cell of a world point = floor(x / res) - ci: the same rounding in every map sharing the world grid
     nx, ny = obs.shape
+    ox = ci * res
+    oy = cj * res
+    ex_max = ox + nx * res
+    ey_max = oy + ny * res
     cx0 = int(math.floor(sx / res)) - ci
     cy0 = int(math.floor(sy / res)) - cj
     max_cells = int(math.ceil(clear_range / res))
@@ -126,11 +136,30 @@ def _scan_update(obs, ci, cj, res, sx, sy, ranges, world_angles, range_min, rang
             r = ranges[k]
             if not (r >= range_min and r < range_max):
                 continue
-            rc = min(r, clear_range)
-            ex = sx + rc * math.cos(world_angles[k])
-            ey = sy + rc * math.sin(world_angles[k])
-            cx1 = int(math.floor(ex / res)) - ci
-            cy1 = int(math.floor(ey / res)) - cj
+            wx = sx + r * math.cos(world_angles[k])
+            wy = sy + r * math.sin(world_angles[k])
+            a = wx - sx
+            b = wy - sy
+            if wx < ox:
+                t = (ox - sx) / a
+                wx = ox
+                wy = sy + b * t
+            if wy < oy:
+                t = (oy - sy) / b
+                wx = sx + a * t
+                wy = oy
+            if wx > ex_max:
+                t = (ex_max - sx) / a
+                wx = ex_max - 0.001
+                wy = sy + b * t
+            if wy > ey_max:
+                t = (ey_max - sy) / b
+                wx = sx + a * t
+                wy = ey_max - 0.001
+            cx1 = int(math.floor(wx / res)) - ci
+            cy1 = int(math.floor(wy / res)) - cj
+            if not (0 <= cx1 < nx and 0 <= cy1 < ny):
+                continue
             _raytrace_clear(obs, cx0, cy0, cx1, cy1, max_cells)
     for k in range(n):
         r = ranges[k]
@@ -142,6 +171,21 @@ def _scan_update(obs, ci, cj, res, sx, sy, ranges, world_angles, range_min, rang
         cy1 = int(math.floor(ey / res)) - cj
         if 0 <= cx1 < nx and 0 <= cy1 < ny:
             obs[cx1, cy1] = 254
+
+
+@njit(cache=True)
+def _wipe(obs, mask, i0, i1, j0, j1):
+    """obs = FREE where mask within cells [i0, i1] x [j0, j1] (mask reset there); returns how many
+    lethal cells that removed."""
+    n = 0
+    for i in range(i0, i1 + 1):
+        for j in range(j0, j1 + 1):
+            if mask[i, j]:
+                if obs[i, j] >= 254:
+                    n += 1
+                obs[i, j] = 0
+                mask[i, j] = 0
+    return n
 
 
 @njit(cache=True)
@@ -214,6 +258,7 @@ class Costmap:
         self._set_origin_cells(*self._corner_cells(center))
         self.obs = np.zeros((self.nx, self.ny), dtype=np.uint8)
         self.cost = np.zeros((self.nx, self.ny), dtype=np.uint8)
+        self._mask = None  # scratch of clear_footprint
         self.kernel = inflation_kernel(res, params.inscribed_radius, params.cost_scaling, params.inflation_radius)
 
     # -- frames ---------------------------------------------------------------
@@ -266,6 +311,28 @@ class Costmap:
                      np.ascontiguousarray(ranges, dtype=np.float64),
                      np.ascontiguousarray(world_angles, dtype=np.float64),
                      float(range_min), float(range_max), p.obstacle_range, p.raytrace_range)
+
+    def clear_footprint(self, pose, corners: np.ndarray) -> int:
+        """ObstacleLayer's footprint clearing (footprint_clearing_enabled, true by default): the cells of
+        the polygon ``corners`` (robot frame; the padded footprint) at ``pose`` become free in the
+        obstacle layer, as convexFillCells rasterises it; nothing when a corner is off the map.
+        Returns how many obstacle cells it wiped."""
+        from barn_eval.nav.footprint import fill_polygon
+
+        if self._mask is None:
+            self._mask = np.zeros((self.nx, self.ny), dtype=np.uint8)
+        ox, oy = self.origin
+        n = fill_polygon(self._mask, ox, oy, self.params.resolution, np.ascontiguousarray(corners, dtype=np.float64),
+                         float(pose[0]), float(pose[1]), float(pose[2]))
+        if n <= 0:
+            return 0
+        c, sn = math.cos(float(pose[2])), math.sin(float(pose[2]))
+        wx = float(pose[0]) + c * corners[:, 0] - sn * corners[:, 1]
+        wy = float(pose[1]) + sn * corners[:, 0] + c * corners[:, 1]
+        res = self.params.resolution
+        i = ((wx - ox) / res).astype(np.int64)
+        j = ((wy - oy) / res).astype(np.int64)
+        return int(_wipe(self.obs, self._mask, int(i.min()), int(i.max()), int(j.min()), int(j.max())))
 
     def inflate(self, window: tuple[int, int, int, int] | None = None) -> np.ndarray:
         """Recompute ``cost`` (all cells, or cells [x0:x1, y0:y1] of ``window``) and return it."""
