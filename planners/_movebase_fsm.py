@@ -7,7 +7,9 @@ import math
 import numpy as np
 
 from barn_eval.api import Observation
+from barn_eval.protocol import JACKAL_CMD_TIMEOUT_S
 from planners._movebase import MoveBase, MoveBaseConfig
+
 PLANNING, CONTROLLING, CLEARING = "planning", "controlling", "clearing"
 PLANNING_R, CONTROLLING_R = "planning", "controlling"  # recovery triggers (oscillation_timeout 0: no third)
 # The default recovery behaviours in order: conservative_reset and aggressive_reset clear a layer named
@@ -61,8 +63,8 @@ class MoveBaseFSM:
     the costmap updates, the planner thread (navfn at ``planner_rate`` while it is asked to run, at once
     when woken), then executeCycle:
 
-    - PLANNING: ask the planner to run; nothing is published (the last command, zero after a failure,
-      holds);
+    - PLANNING: ask the planner to run; nothing is published (the last command holds until the base's
+      0.25 s command timeout; after a failure it was zero);
     - CONTROLLING: the local planner's command; when it finds none, zero velocity and back to
       PLANNING, or to CLEARING once ``controller_patience`` has passed since its last valid command;
     - CLEARING: the next recovery behaviour (RECOVERIES), then PLANNING; when none is left, the goal is
@@ -92,6 +94,8 @@ class MoveBaseFSM:
         self.reversal_m = 0.0
         self.last_cmd = (0.0, 0.0)
         self._prev_xy: np.ndarray | None = None
+        self._t = self._t_pub = 0.0  # this step's time, and when a command was last published
+        self.events: list[tuple[float, str]] = []  # (t, what): each recovery behaviour started, the abort
 
     def _plan_step(self, t: float, pose: np.ndarray) -> None:
         if not self.run_planner or not (self.woken or t + 1e-9 >= self.next_plan_t):
@@ -116,6 +120,7 @@ class MoveBaseFSM:
         """One control step: ``controller(obs, new_plan)`` is the local planner's computeVelocityCommands,
         returning (v, w) or None when it finds no valid command."""
         t = float(obs.time)
+        self._t = t
         pose = np.asarray(obs.pose, dtype=np.float64)
         if self._prev_xy is not None and self.last_cmd[0] < 0:
             self.reversal_m += float(np.hypot(*(pose[:2] - self._prev_xy)))
@@ -134,7 +139,7 @@ class MoveBaseFSM:
         if self.state == PLANNING:
             self.run_planner = True
             self.woken = True
-            return self._out(self.last_cmd)
+            return self._held(t)
         if self.state == CONTROLLING:
             self.behaviour = None
             cmd = controller(obs, fresh)
@@ -160,8 +165,10 @@ class MoveBaseFSM:
             if not (self.cfg.recovery_behavior_enabled and self.recovery_index < len(RECOVERIES)):
                 self.aborted = True
                 self.run_planner = False
+                self.events.append((t, "abort"))
                 return self._out((0.0, 0.0))
             self.recoveries += 1
+            self.events.append((t, RECOVERIES[self.recovery_index]))
             if RECOVERIES[self.recovery_index] == "rotate_recovery":
                 self.behaviour = RotateRecovery(self.cfg, float(pose[2]))
             else:  # a clear-costmap reset of a layer this configuration does not have: nothing to do
@@ -176,11 +183,18 @@ class MoveBaseFSM:
         self.last_valid_plan = t
         self.state = PLANNING
         self.recovery_index += 1
-        return self._out(self.last_cmd)  # runBehavior returned: nothing new is published this cycle
+        return self._held(t)  # runBehavior returned: nothing new is published this cycle
 
     def _out(self, cmd) -> tuple[float, float]:
         self.last_cmd = (float(cmd[0]), float(cmd[1]))
+        self._t_pub = self._t
         return self.last_cmd
+
+    def _held(self, t: float) -> tuple[float, float]:
+        """Nothing published this cycle: the base keeps the last command until its cmd_vel_timeout."""
+        if t - self._t_pub < JACKAL_CMD_TIMEOUT_S - 1e-9:
+            return self.last_cmd
+        return (0.0, 0.0)
 
     def info(self) -> dict:
         """The episode's move_base columns (barn_eval.bench.files.NAV_COLUMNS)."""

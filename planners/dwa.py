@@ -480,7 +480,8 @@ class DWAPlanner(Planner):
             short = np.empty(1)
             horizon = 2.0 * cfg.escape_reset_dist / abs(cfg.escape_vel) if cfg.escape_vel else 0.0
             if horizon > 0:
-                score_rollouts(lc.cost, ox, oy, lc.resolution, self._pdist, self._gdist, self._bare, x, y, th,
+                free = np.zeros_like(self._pdist)  # the footprint alone decides (no distance check)
+                score_rollouts(lc.cost, ox, oy, lc.resolution, free, free, self._bare, x, y, th,
                                v, w, sv[kb:], sw[kb:], cfg.acc_lim_x, cfg.acc_lim_theta, horizon,
                                cfg.sim_granularity, cfg.angular_sim_granularity, 0.0, 0.0, 0.0, short,
                                np.zeros((1, 3)))

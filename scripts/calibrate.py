@@ -10,7 +10,8 @@ their best so far; ``lag_s`` sets both lag_v_s and lag_w_s) minimises barn_eval.
 the fit half only; the chosen values are then run on all worlds and scored on the fit half, the
 check half and both. Every value is global: nothing is chosen per world.
 
-Episodes are those of the benchmark: DWA at --speed with the challenge's clock (moved), --runs per
+Episodes are those of the benchmark: DWA at --speed under the rule set challenge2022 (the log's: start
+(-2, 3, 1.57), success within 0.5 m, the clock from 0.1 m of motion), --runs per
 world, seeds from the episode identity with the world set named --set-name (barn_real: the same
 seeds as `barn-eval benchmark --worlds barn_real:...`).
 
@@ -35,12 +36,14 @@ from pathlib import Path
 from barn_eval import barn_io
 from barn_eval import calibration as C
 from barn_eval.episode import EpisodeOptions, run_episode
-from barn_eval.protocol import ClockStart, Status
+from barn_eval.protocol import Status
+from barn_eval.rules import rule_set
 from barn_eval.specs import profile_preset
 from barn_eval.world import write_world_set
 
 ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_DATA = ROOT.parent / "shared" / "gazebo_dwa_calibration"
+CALIBRATION_RULES = "challenge2022"  # the log was written under the March 2022 run.py (barn_eval.rules)
 DEFAULT_PARAMS = ("lag_s=0.05,0.1,0.2", "turn_slip=0,0.1,0.2", "plan_latency_s=0,0.05,0.1",
                   "period_jitter_s=0,0.01")
 
@@ -82,13 +85,14 @@ def _episode(task):
     planner_name, speed, world_id, run, profile_fields = task[:5]
     planner_overrides = task[5] if len(task) > 5 else None
     ws = _W["set"]
+    rules = rule_set(CALIBRATION_RULES)
     if world_id not in _W["worlds"]:
-        _W["worlds"][world_id] = ws.load(world_id)
+        _W["worlds"][world_id] = rules.apply(ws.load(world_id))
     world = _W["worlds"][world_id]
     profile = profile_preset("gazebo").replace(**profile_fields) if profile_fields else profile_preset("gazebo")
     seed = episode_seed(0, _W["name"], world_id, run, speed)
-    opt = EpisodeOptions(profile=profile, clock_start=ClockStart.MOVED, record_trajectory=False,
-                         act_budget_s=30.0)
+    opt = EpisodeOptions(profile=profile, clock_start=rules.clock, timeout_s=rules.timeout_s,
+                         success_radius=rules.success_radius, record_trajectory=False, act_budget_s=30.0)
     res = run_episode(world, make(planner_name, planner_overrides), max_speed=speed, seed=seed, options=opt)
     return (world_id, run, seed, res.status.value, res.time_s, res.min_clearance_m, res.error)
 
