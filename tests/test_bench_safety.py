@@ -171,7 +171,7 @@ def test_warm_up_is_untimed_and_unusable_weights_fail_at_load(tmp_path):
     assert res.status.value == "success", res.error
     bad = tmp_path / "e2e.pt"
     bad.write_bytes(b"PK\x03\x04 truncated")
-    with pytest.raises(WeightsError, match="not a readable weights file"):
+    with pytest.raises(WeightsError, match=r"not a barn-eval weights file: .*e2e\.pt \(a damaged PyTorch archive"):
         load_planner("e2e", {"weights": str(bad)}, world=corridor_world(), max_speed=1.0,
                      options=EpisodeOptions())
 

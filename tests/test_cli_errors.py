@@ -141,12 +141,12 @@ def test_unusable_weights_exit_2_in_run_and_fail_to_load_in_benchmark(tmp_path, 
     bad = tmp_path / "e2e.pt"
     bad.write_bytes((ROOT / "planners" / "e2e" / "weights" / "e2e.pt").read_bytes()[:300])  # truncated
     line = _err(capsys, ["run", "--planner", "e2e", "--world", "barn300:0", "--speed", "0.5", "--set", f"weights={bad}"])
-    assert "not a readable weights file" in line
+    assert "not a barn-eval weights file" in line
     out = tmp_path / "b"
     assert main(["benchmark", "--worlds", "barn300:0", "--planners", "e2e,fake_good", "--speeds", "0.5", "--quiet",
                  "--out", str(out), "--set", f"e2e.weights={bad}"]) == 0
     meta = json.loads((out / "run.json").read_text())["planners"]
-    assert not meta["e2e"]["ok"] and "not a readable weights file" in meta["e2e"]["error"]
+    assert not meta["e2e"]["ok"] and "not a barn-eval weights file" in meta["e2e"]["error"]
     assert meta["fake_good"]["ok"]
 
 

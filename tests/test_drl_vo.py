@@ -134,7 +134,7 @@ def test_missing_and_corrupt_weights_are_clear_errors(tmp_path):
     p = DRLVOPlanner(DRLVOConfig(weights=str(bad)))
     ctx = EpisodeContext(seed=0, max_speed=0.5, robot=RobotSpec(), lidar=lidar_preset("paper"),
                          goal=np.array([0.0, 3.0]))
-    with pytest.raises(WeightsError, match=r"bad\.pt: not a readable weights file.*barn-eval train drl_vo"):
+    with pytest.raises(WeightsError, match=r"not a barn-eval weights file: .*bad\.pt \(not a PyTorch file.*barn-eval train drl_vo"):
         p.reset(ctx)
 
 

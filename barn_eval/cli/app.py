@@ -8,6 +8,8 @@ That is every exception whose message is a complete explanation (``_USER_ERRORS`
 ConfigError, BenchmarkError, ...), and every OSError (a file that cannot be read or written),
 UnicodeDecodeError, OverflowError and ValueError escaping a command: these come from what the user
 gave. Anything else is a bug and shows its traceback; ``BARN_EVAL_TRACEBACK=1`` shows it always.
+``--verbose`` (before or after the verb) adds a second line when the error carries the underlying
+library's full explanation (``detail``: e.g. torch's reason for refusing a weights file).
 """
 
 from __future__ import annotations
@@ -56,7 +58,27 @@ def build_parser() -> argparse.ArgumentParser:
                 continue  # that area is not built yet
             raise
         mod.add_commands(sub)
+    parser.add_argument("--verbose", action="store_true", help=_VERBOSE_HELP)
+    for leaf in _leaf_parsers(sub):  # 'barn-eval run ... --verbose' as well as 'barn-eval --verbose run ...'
+        leaf.add_argument("--verbose", action="store_true", default=argparse.SUPPRESS, help=_VERBOSE_HELP)
     return parser
+
+
+_VERBOSE_HELP = "on an error, also print the underlying library's full explanation (e.g. torch's) on a second line"
+
+
+def _leaf_parsers(sub) -> list[argparse.ArgumentParser]:
+    """The parsers of every verb (and of each ACTION under a verb such as 'worlds'), each once."""
+    out, seen = [], set()
+    todo = list(sub.choices.values())
+    while todo:
+        p = todo.pop(0)
+        if id(p) in seen:
+            continue
+        seen.add(id(p))
+        out.append(p)
+        todo += [c for a in p._actions if isinstance(a, argparse._SubParsersAction) for c in a.choices.values()]
+    return out
 
 
 def error_text(e: BaseException) -> str:
@@ -89,6 +111,9 @@ def main(argv: list[str] | None = None) -> int:
         if not user or os.environ.get("BARN_EVAL_TRACEBACK"):
             raise
         print(f"barn-eval: error: {error_text(e)}", file=sys.stderr)
+        detail = getattr(e, "detail", "")
+        if detail and getattr(args, "verbose", False):
+            print(f"barn-eval: reason: {detail}", file=sys.stderr)
         return 2
 
 

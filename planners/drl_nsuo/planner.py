@@ -20,7 +20,13 @@ from typing import ClassVar
 import numpy as np
 
 from barn_eval.api import EpisodeContext, Observation, Planner, PlannerConfig, PlannerError
-from barn_eval.weights import WeightsError, load_weights_blob, shipped_weights, train_command
+from barn_eval.weights import (
+    WeightsError,
+    load_weights_blob,
+    shipped_weights,
+    train_command,
+    weights_profile,
+)
 from planners._sectors import check_lidar, trained_lidar
 
 from .obs import ObsSpec, action_to_command, build_observation
@@ -46,10 +52,11 @@ class DRLNSUOConfig(PlannerConfig):
             raise ValueError(f"wmax must be >= 0 rad/s (0 = trained value), got {self.wmax!r}")
 
 
-def load_weights(path: Path, agent: str) -> dict:
-    """The checked weights blob of ``agent`` (raises WeightsError with the fix)."""
+def load_weights(path: Path, agent: str, profile: str = "ideal") -> dict:
+    """The checked weights blob of ``agent`` trained under ``profile`` (raises WeightsError with the fix:
+    the regen command of the file's profile, e.g. --profile gazebo for weights/gazebo/AGENT.pt)."""
     return load_weights_blob(path, WEIGHTS_FORMAT, ("actor", "net", "obs", "speeds", "wmax", "control_rate"),
-                             train_command(agent))
+                             train_command(agent, weights_profile(path, profile)))
 
 
 def _trained_preset(blob: dict) -> str | None:
@@ -84,7 +91,7 @@ class DRLNSUOPlanner(Planner):
         self._blob = None
 
     def _regen_hint(self) -> str:
-        return f"regenerate it with {train_command(self.agent, self.trained_profile)}"
+        return f"regenerate it with {train_command(self.agent, weights_profile(self.weights_path, self.trained_profile))}"
 
     # -----------------------------------------------------------------------
     def _load(self):
@@ -92,7 +99,7 @@ class DRLNSUOPlanner(Planner):
 
         from .network import Actor, NetSpec
 
-        blob = load_weights(self.weights_path, self.agent)
+        blob = load_weights(self.weights_path, self.agent, self.trained_profile)
         try:
             spec = NetSpec(**blob["net"])
             obs_spec = ObsSpec(**blob["obs"])

@@ -19,7 +19,7 @@ from typing import ClassVar
 import numpy as np
 
 from barn_eval.api import EpisodeContext, Observation, Planner, PlannerConfig, PlannerError
-from barn_eval.weights import shipped_weights, train_command
+from barn_eval.weights import shipped_weights, train_command, weights_profile
 from planners._sectors import check_lidar, trained_lidar
 from planners.e2e.planner import WeightsError, load_blob, trained_preset
 
@@ -28,7 +28,6 @@ from .obs import DRLVOObsSpec, action_to_command
 
 WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
 WEIGHTS_FORMAT = "barn-eval-drl-vo-weights-v1"  # also written by train.py
-REGEN = "barn-eval train drl_vo"
 
 
 @dataclass(frozen=True)
@@ -60,23 +59,27 @@ class DRLVOPlanner(Planner):
             shipped_weights(WEIGHTS_DIR, "drl_vo", self.trained_profile))
         if not self.weights_path.is_file():
             raise WeightsError(f"{self.weights_path}: no such weights file; regenerate it with "
-                               f"{train_command('drl_vo', self.trained_profile)}")
+                               f"{self._regen()}")
         self._model = None
         self._blob = None
+
+    def _regen(self) -> str:
+        """The command that regenerates the weights file (its profile's: weights/gazebo/ gets --profile gazebo)."""
+        return train_command("drl_vo", weights_profile(self.weights_path, self.trained_profile))
 
     def _load(self) -> None:
         import torch
 
         from .network import ActorCritic, DRLVONetSpec
 
-        blob = load_blob(self.weights_path, WEIGHTS_FORMAT, ("model", "net", "obs", "control_rate"), REGEN)
+        blob = load_blob(self.weights_path, WEIGHTS_FORMAT, ("model", "net", "obs", "control_rate"), self._regen())
         try:
             spec = DRLVOObsSpec(**blob["obs"])
             model = ActorCritic(spec, DRLVONetSpec(**blob["net"]))
             model.load_state_dict(blob["model"])
         except (TypeError, ValueError, RuntimeError, KeyError) as e:
             raise WeightsError(f"{self.weights_path}: weights do not fit the DRL-VO network "
-                               f"({(str(e).splitlines() or [''])[0][:160]}); regenerate it with '{REGEN}'") from None
+                               f"({(str(e).splitlines() or [''])[0][:160]}); regenerate it with {self._regen()}") from None
         trained = float(blob["control_rate"])
         if abs(trained - self.control_rate) > 1e-9:
             raise WeightsError(f"{self.weights_path}: trained at {trained:g} Hz, configured control_rate "

@@ -19,14 +19,19 @@ from typing import ClassVar
 import numpy as np
 
 from barn_eval.api import EpisodeContext, Observation, Planner, PlannerConfig, PlannerError
-from barn_eval.weights import WeightsError, load_weights_blob, shipped_weights, train_command
+from barn_eval.weights import (
+    WeightsError,
+    load_weights_blob,
+    shipped_weights,
+    train_command,
+    weights_profile,
+)
 from planners._sectors import check_lidar, trained_lidar
 
 from .obs import E2EObsSpec, FrameStack, action_to_command, frame
 
 WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
 WEIGHTS_FORMAT = "barn-eval-e2e-weights-v1"  # also written by train.py
-REGEN = "barn-eval train e2e"
 
 
 @dataclass(frozen=True)
@@ -43,7 +48,7 @@ class E2EConfig(PlannerConfig):
 
 def load_blob(path: Path, fmt: str, keys: tuple[str, ...], regen: str) -> dict:
     """The checked weights dict at ``path`` or WeightsError naming ``regen``, the command that remakes it."""
-    return load_weights_blob(path, fmt, keys, f"'{regen}'")
+    return load_weights_blob(path, fmt, keys, regen)
 
 
 def trained_preset(blob: dict) -> str | None:
@@ -70,16 +75,20 @@ class E2EPlanner(Planner):
             shipped_weights(WEIGHTS_DIR, "e2e", self.trained_profile))
         if not self.weights_path.is_file():
             raise WeightsError(f"{self.weights_path}: no such weights file; regenerate it with "
-                               f"{train_command('e2e', self.trained_profile)}")
+                               f"{self._regen()}")
         self._actor = None
         self._blob = None
+
+    def _regen(self) -> str:
+        """The command that regenerates the weights file (its profile's: weights/gazebo/ gets --profile gazebo)."""
+        return train_command("e2e", weights_profile(self.weights_path, self.trained_profile))
 
     def _load(self) -> None:
         import torch
 
         from .network import Actor, E2ENetSpec
 
-        blob = load_blob(self.weights_path, WEIGHTS_FORMAT, ("actor", "net", "obs", "control_rate"), REGEN)
+        blob = load_blob(self.weights_path, WEIGHTS_FORMAT, ("actor", "net", "obs", "control_rate"), self._regen())
         try:
             net = blob["net"]
             spec = E2ENetSpec(obs_dim=int(net["obs_dim"]), act_dim=int(net["act_dim"]),
@@ -89,10 +98,10 @@ class E2EPlanner(Planner):
             actor.load_state_dict(blob["actor"])
         except (TypeError, ValueError, RuntimeError, KeyError) as e:
             raise WeightsError(f"{self.weights_path}: weights do not fit the E2E actor "
-                               f"({(str(e).splitlines() or [''])[0][:160]}); regenerate it with '{REGEN}'") from None
+                               f"({(str(e).splitlines() or [''])[0][:160]}); regenerate it with {self._regen()}") from None
         if spec.obs_dim != obs_spec.dim or spec.act_dim != 2:
             raise WeightsError(f"{self.weights_path}: network input {spec.obs_dim} but observation size "
-                               f"{obs_spec.dim}; regenerate it with '{REGEN}'")
+                               f"{obs_spec.dim}; regenerate it with {self._regen()}")
         trained = float(blob["control_rate"])
         if abs(trained - self.control_rate) > 1e-9:
             raise WeightsError(f"{self.weights_path}: trained at {trained:g} Hz, configured control_rate "
