@@ -16,7 +16,9 @@ initial fill parameter, a different quantity.
 Layouts found by :func:`find_barn_files`: ``DIR/world_N.world``,
 ``DIR/worlds/world_N.world`` (the project's sample) and the challenge
 repository's ``DIR/jackal_helper/worlds/BARN/world_N.world``; path files in
-``path_files/`` next to the worlds or directly under ``DIR``.
+``path_files/`` next to the worlds or directly under ``DIR``. A file name there that is not UTF-8 is
+never skipped in silence (:func:`check_names`): an error when it looks like a world or path file, else a
+warning.
 
 Export writes the BARN layout back: ``world_N.world`` with ``unit_cylinder_K``
 models (coordinates printed like the real files, so re-import is exact) and
@@ -35,7 +37,7 @@ from barn_eval import generator as G
 from barn_eval import metrics as M
 from barn_eval import protocol as P
 from barn_eval import world as W
-from barn_eval.world import World, WorldError, _atomic_write_bytes
+from barn_eval.world import World, WorldError
 
 _WORLD_RE = re.compile(r"^world_(\d+)\.world$")
 _CYL_RE = re.compile(r"^unit_cylinder_\d+$")
@@ -76,6 +78,36 @@ def path_file_for(worlds_dir: Path, root: Path, n: int) -> Path:
             return c
     also = f" (also looked for {cands[1]})" if len(cands) > 1 else ""
     raise WorldError(f"{cands[0]}: missing path file of world_{n}.world{also}")
+
+
+def shown(path) -> str:
+    """``path`` as text; bytes of its name that are not UTF-8 shown as \\xNN escapes."""
+    return os.fsencode(path).decode("utf-8", "backslashreplace")
+
+
+def _utf8(name: str) -> bool:  # os.fsdecode turns bytes that are not UTF-8 into U+DC80..U+DCFF
+    return not any("\udc80" <= c <= "\udcff" for c in name)
+
+
+def check_utf8_path(path, role: str) -> None:
+    """WorldError naming the first folder of ``path`` whose name is not UTF-8 (PROVENANCE.md records it)."""
+    path = Path(os.path.abspath(path))
+    bad = next((p for p in [*reversed(path.parents), path] if not _utf8(p.name)), None)
+    if bad is not None:
+        raise WorldError(f"{shown(bad)}: name is not UTF-8 ({role}); rename it or give a link with a UTF-8 name")
+
+
+def check_names(folder: Path, notes: list[str] | None) -> None:
+    """A name in ``folder`` that is not UTF-8 and looks like a world or path file (has "world", "path" or
+    ".npy" in it) is a WorldError naming it; any other is skipped with a warning naming it in ``notes``."""
+    for f in sorted(folder.iterdir()) if folder.is_dir() else ():
+        if _utf8(f.name):
+            continue
+        if any(k in f.name.lower() for k in ("world", "path", ".npy")):
+            raise WorldError(f"{shown(f)}: file name is not UTF-8; rename it (world_N.world, "
+                             "path_files/path_N.npy) and import again")
+        if notes is not None:
+            notes.append(f"warning: skipped {shown(f)}: its name is not UTF-8 and not a world or path file")
 
 
 # ----------------------------------------------------------------------------
@@ -254,6 +286,8 @@ def import_barn_dir(root: str | os.PathLike, set_name: str = "barn_real",
     """All worlds of a BARN directory, keyed by their BARN number, with set-normalised metrics."""
     root = Path(root)
     wdir, files = find_barn_files(root)
+    for folder in dict.fromkeys((wdir, wdir / "path_files", root / "path_files")):
+        check_names(folder, notes)
     worlds = {}
     for n, f in files.items():
         worlds[n] = import_world(f, lambda n=n: path_file_for(wdir, root, n), f"{set_name}/{n}", n, notes)
@@ -356,12 +390,6 @@ def source_notes(root: str | os.PathLike, command: str, set_hash: str) -> dict[s
             text.append("\n")
     out["PROVENANCE.md"] = "".join(text).encode()
     return out
-
-
-def write_source_notes(root: str | os.PathLike, out: str | os.PathLike, command: str, set_hash: str) -> None:
-    """Write :func:`source_notes` into the set folder ``out`` (each file atomically)."""
-    for name, data in source_notes(root, command, set_hash).items():
-        _atomic_write_bytes(Path(out) / name, data)
 
 
 # Export lives in barn_eval/barn_export.py; its names stay importable from here.

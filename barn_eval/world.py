@@ -139,22 +139,11 @@ class World:
 
     # ------------------------------------------------------------------
     def to_arrays(self) -> dict[str, np.ndarray]:
-        meta = {
-            "format_version": FORMAT_VERSION,
-            "name": self.name,
-            "path_length": self.path_length,
-            "params": self.params,
-            "metrics": self.metrics,
-        }
-        arrays = {
-            "cylinders": self.cylinders,
-            "boxes": self.boxes,
-            "start": self.start,
-            "goal": self.goal,
-            "path": self.path,
-            "path_cells": self.path_cells,
-            "meta": np.array(json.dumps(meta, sort_keys=True)),
-        }
+        meta = {"format_version": FORMAT_VERSION, "name": self.name, "path_length": self.path_length,
+                "params": self.params, "metrics": self.metrics}
+        arrays = {"cylinders": self.cylinders, "boxes": self.boxes, "start": self.start, "goal": self.goal,
+                  "path": self.path, "path_cells": self.path_cells,
+                  "meta": np.array(json.dumps(meta, sort_keys=True))}
         if self.grid is not None:
             arrays["grid"] = self.grid
         return arrays
@@ -246,6 +235,15 @@ def world_filename(index: int) -> str:
     return f"world_{index:03d}.npz"
 
 
+SET_FILES = (INDEX_NAME, "LICENSE", "PROVENANCE.md")  # a set's own files besides its worlds (import's notes)
+
+
+def _own_file(f: Path) -> bool:  # one of a world set's own files: what --force may replace
+    name = f.name
+    own = name in SET_FILES or (name.startswith("world_") and name.endswith(".npz") and name[6:-4].isdigit())
+    return own and f.is_file() and not f.is_symlink()
+
+
 @dataclass(frozen=True)
 class WorldSet:
     """A folder of worlds. ``index.json`` lists ids, files, hashes and set metadata."""
@@ -303,10 +301,9 @@ class WorldSet:
             yield self.load(i)
 
 
-def write_world_set(root: str | os.PathLike, worlds: dict[int, World], meta: dict, *, overwrite=False) -> WorldSet:
-    """Write a set into ``root`` atomically: build in a temporary sibling folder, then rename."""
-    import shutil
-
+def check_set_target(root: str | os.PathLike, overwrite: bool = False) -> Path:
+    """``root`` as an absolute path, or WorldError when a set cannot be written there: it exists (without
+    ``overwrite``), is a link or a file, or holds anything but a set's own files (SET_FILES, world_N.npz)."""
     if Path(root).is_symlink():
         raise WorldError(f"{root}: is a symbolic link; give the folder it points to as --out")
     root = Path(os.path.abspath(root))  # so that the temporary folder is beside it (--out . included)
@@ -317,6 +314,20 @@ def write_world_set(root: str | os.PathLike, worlds: dict[int, World], meta: dic
     if root.exists() and not (root / INDEX_NAME).is_file() and any(root.iterdir()):
         # --force only ever replaces a world set (or an empty folder), never other data
         raise WorldError(f"{root}: not a world set (no {INDEX_NAME}); refusing to replace it, choose another --out")
+    foreign = next((f for f in sorted(root.iterdir()) if not _own_file(f)), None) if root.exists() else None
+    if foreign is not None:
+        raise WorldError(f"{foreign}: not part of the world set {root}; --force replaces only a set's own files "
+                         f"({', '.join(SET_FILES)}, world_N.npz): move it out first or choose another --out")
+    return root
+
+
+def write_world_set(root: str | os.PathLike, worlds: dict[int, World], meta: dict, *, overwrite=False,
+                    files: dict[str, bytes] | None = None) -> WorldSet:
+    """Write a set (and ``files``: an import's LICENSE, PROVENANCE.md) into ``root`` atomically: built in a
+    temporary sibling folder, then renamed; what it may replace: :func:`check_set_target`."""
+    import shutil
+
+    root = check_set_target(root, overwrite)
     root.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix="." + root.name + ".", dir=root.parent))
     try:
@@ -331,6 +342,8 @@ def write_world_set(root: str | os.PathLike, worlds: dict[int, World], meta: dic
         index["worlds"] = entries
         index["format_version"] = FORMAT_VERSION
         (tmp / INDEX_NAME).write_text(json.dumps(index, indent=1, sort_keys=True) + "\n")
+        for name, data in (files or {}).items():
+            (tmp / name).write_bytes(data)
         if root.exists():  # swap: the old set moves aside, the new one in, then the old one goes
             old = Path(tempfile.mkdtemp(prefix="." + root.name + ".old.", dir=root.parent))
             os.replace(root, old)

@@ -7,7 +7,13 @@ import sys
 import time
 from pathlib import Path
 
-from barn_eval.world import WorldError, parse_world_ref, resolve_world_set, write_world_set
+from barn_eval.world import (
+    WorldError,
+    check_set_target,
+    parse_world_ref,
+    resolve_world_set,
+    write_world_set,
+)
 
 
 def add_commands(subparsers) -> None:
@@ -36,18 +42,25 @@ def add_commands(subparsers) -> None:
         help="number of worlds (default 300; world i uses parameter set (i // 25) mod 12)",
     )
     g.add_argument("--out", required=True, help="output folder of the set, e.g. worlds/barn300")
-    g.add_argument("--force", action="store_true", help="replace --out if it exists")
+    g.add_argument("--force", action="store_true",
+                   help="replace --out if it is a world set holding only its own files (index.json, world_N.npz, "
+                   "LICENSE, PROVENANCE.md); a folder holding anything else is refused, nothing changed")
     g.set_defaults(func=_cmd_generate)
 
     i = sub.add_parser(
         "import",
         help="import real BARN worlds (world_N.world + path_files/path_N.npy)",
         description="Import a directory of real BARN worlds: DIR/world_N.world (or DIR/worlds/, or the "
-        "challenge layout DIR/jackal_helper/worlds/BARN/) and path_files/path_N.npy.",
+        "challenge layout DIR/jackal_helper/worlds/BARN/) and path_files/path_N.npy. Nothing is written "
+        "until every world is read (then one rename). A source or --out folder whose name is not UTF-8 is "
+        "refused (PROVENANCE.md records it); so is a file name that is not UTF-8 and looks like a world or "
+        "path file (has 'world', 'path' or '.npy' in it); any other such file is skipped with a warning line.",
     )
     i.add_argument("dir", help="directory holding the BARN worlds")
     i.add_argument("--out", required=True, help="output folder of the set, e.g. worlds/barn_real")
-    i.add_argument("--force", action="store_true", help="replace --out if it exists")
+    i.add_argument("--force", action="store_true",
+                   help="replace --out if it is a world set holding only its own files (index.json, world_N.npz, "
+                   "LICENSE, PROVENANCE.md); a folder holding anything else is refused, nothing changed")
     i.add_argument("--full", action="store_true",
                    help="require the whole BARN dataset (world_0..world_299 and their path files)")
     i.set_defaults(func=_cmd_import)
@@ -123,10 +136,7 @@ def _cmd_generate(args) -> int:
     if args.seed < 0:
         raise WorldError(f"--seed must be >= 0, got {args.seed}")
     out = Path(args.out)
-    if out.exists() and not args.force:
-        raise WorldError(
-            f"{out}: output directory exists; use --force to replace it or choose another --out"
-        )
+    _check_out(out, args.force)
     t0 = time.perf_counter()
     name = _set_name(out)
     worlds = G.generate_set(args.seed, count, set_name=name)
@@ -147,27 +157,35 @@ def _cmd_generate(args) -> int:
 
 def _cmd_import(args) -> int:
     from barn_eval import barn_io
+    from barn_eval.world import WorldSet
 
     out = Path(args.out)
-    if out.exists() and not args.force:
-        raise WorldError(
-            f"{out}: output directory exists; use --force to replace it or choose another --out"
-        )
-    src, out_abs = Path(os.path.abspath(args.dir)), Path(os.path.abspath(out))
+    barn_io.check_utf8_path(args.dir, "the source folder")
+    barn_io.check_utf8_path(out, "--out")
+    _check_out(out, args.force)
+    src = Path(os.path.abspath(args.dir))
     if args.full:
         barn_io.check_full_dataset(args.dir)
     notes: list[str] = []
     worlds = barn_io.import_barn_dir(args.dir, set_name=_set_name(out), notes=notes)
     meta = {"name": _set_name(out), "source": "barn", "imported_from": str(Path(args.dir).resolve().name)}
-    ws = write_world_set(out, worlds, meta, overwrite=args.force)
-    for note in notes:
-        print(f"note: {note}", file=sys.stderr)
     command = " ".join(["barn-eval worlds import", args.dir, "--out", args.out]
                        + ["--full"] * args.full)  # --force changes nothing in the set
-    # LICENSE, PROVENANCE.md; absolute paths: after the swap a relative --out (".") names a removed folder
-    barn_io.write_source_notes(src, out_abs, command, ws.set_hash)
+    # LICENSE and PROVENANCE.md are made before anything is written, and go in with the worlds in one swap
+    set_hash = WorldSet(out, {"worlds": [{"id": n, "hash": w.content_hash} for n, w in worlds.items()]}).set_hash
+    files = barn_io.source_notes(src, command, set_hash)
+    ws = write_world_set(out, worlds, meta, overwrite=args.force, files=files)
+    for note in notes:
+        print(note if note.startswith("warning: ") else f"note: {note}", file=sys.stderr)
     print(f"imported {len(ws)} worlds from {args.dir} to {out} (set hash {ws.set_hash[:16]})")
     return 0
+
+
+def _check_out(out: Path, force: bool) -> None:
+    """Before any work: --out must be free, or (--force) a world set holding only its own files."""
+    if out.exists() and not force:
+        raise WorldError(f"{out}: output directory exists; use --force to replace it or choose another --out")
+    check_set_target(out, force)
 
 
 def _load_ref(ref: str):
