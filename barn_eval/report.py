@@ -114,8 +114,8 @@ def _provenance(results: Results) -> list[str]:
     Only what decides the numbers: when, where, at which commit and how fast it ran is in the folder's
     sessions.json, not here, so a rerun of the same configuration writes the same table byte for byte."""
     lines = []
-    counts = results.counts or [(0, 0)] * len(results.runs)
-    for d, meta, (have, want) in zip(results.dirs, results.runs, counts):
+    counts = results.counts or [(0, 0, [])] * len(results.runs)
+    for d, meta, (have, want, missing) in zip(results.dirs, results.runs, counts):
         c = meta["config"]
         ws = meta["world_set"]
         line = (
@@ -124,8 +124,12 @@ def _provenance(results: Results) -> list[str]:
             f"simulator profile `{profile_text(c)}`, LiDAR `{c['lidar']}`, clock `{c['clock_start']}`, seed {c['seed']}; "
             f"how and when it ran: `{Path(d).name}/sessions.json`."
         )
-        if want and have < want:
-            line += f" **Incomplete: {have} of {want} episodes** (episodes run world by world, so the planners cover about the same worlds so far)."
+        if want and have < want:  # which planners and speeds, against run.json's planners x speeds x worlds x runs
+            per = len(c["worlds"]) * c["runs"]
+            what = "; ".join(missing) if missing else "the counts per planner and speed add up (duplicates?)"
+            line += (f" **Incomplete: {have} of {want} episodes** ({per} per planner and speed: "
+                     f"{len(c['worlds'])} worlds x {c['runs']} run(s)); missing: {what}. Finish it with "
+                     f"`barn-eval benchmark ... --out {Path(d).name} --resume`.")
         lines.append(line)
     return lines
 

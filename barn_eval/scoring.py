@@ -26,6 +26,7 @@ from barn_eval.bench.files import (
     EPISODES_NAME,
     RUN_JSON_NAME,
     WORLDS_NAME,
+    missing_cells,
     read_episode_file,
     row_key,
 )
@@ -64,8 +65,7 @@ def wilson(k: int, n: int, z: float = Z95) -> tuple[float, float]:
     denom = 1.0 + z2 / n
     center = (p + z2 / (2 * n)) / denom
     half = z / denom * math.sqrt(p * (1 - p) / n + z2 / (4 * n * n))
-    lo, hi = center - half, center + half
-    # exact at the edges (avoid -1e-17)
+    lo, hi = center - half, center + half  # exact at the edges below (avoid -1e-17)
     return (0.0 if k == 0 else max(0.0, lo)), (1.0 if k == n else min(1.0, hi))
 
 
@@ -166,7 +166,7 @@ class Results:
     planners: dict[str, dict]  # planner metadata (learned, uses_global_path, ...)
     world_metrics: dict[tuple[str, int], dict[str, float]] = field(default_factory=dict)
     dirs: list[Path] = field(default_factory=list)
-    counts: list[tuple[int, int]] = field(default_factory=list)  # per folder: (episodes there, episodes of its matrix)
+    counts: list[tuple[int, int, list[str]]] = field(default_factory=list)  # per folder: have, want, missing_cells
 
     @property
     def speeds(self) -> list[float]:
@@ -204,10 +204,10 @@ def load_results(dirs: Sequence[str | Path]) -> Results:
         rows = read_episode_file(ep_path)
         c = meta.get("config", {})
         expected = len(c.get("planners", [])) * len(c.get("speeds", [])) * len(c.get("worlds", [])) * c.get("runs", 0)
-        counts.append((len(rows), expected))
+        counts.append((len(rows), expected, missing_cells(rows, c)))
         if expected and len(rows) < expected:
-            print(f"barn-eval report: warning: {d} is incomplete ({len(rows)} of {expected} episodes); "
-                  f"finish it with 'barn-eval benchmark ... --out {d} --resume'", file=sys.stderr)
+            print(f"barn-eval report: warning: {d} is incomplete ({len(rows)} of {expected} episodes; missing "
+                  f"{'; '.join(counts[-1][2]) or '?'}); finish it with 'barn-eval benchmark ... --out {d} --resume'", file=sys.stderr)
         for n, row in enumerate(rows, start=2):
             k = row_key(row)
             if k in seen:

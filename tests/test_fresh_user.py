@@ -131,3 +131,25 @@ def test_another_planners_weights_say_so(capsys):
     e2e = TESTS.parent / "planners" / "e2e" / "weights" / "e2e.pt"
     lines = _err(capsys, [*RUN, "--set", f"weights={e2e}"])
     assert len(lines) == 1 and "'barn-eval-e2e-weights-v1'" in lines[0] and "another planner" in lines[0]
+
+
+# --------------------------------------------------------------------------- report of a truncated run
+def test_report_names_the_planners_and_speeds_a_truncated_run_lacks(tmp_path, capsys):
+    src = TESTS / "fixtures" / "results_small"  # dwa and fast_dwa at 0.5 and 1.0 m/s on 8 worlds, 1 run
+    run = tmp_path / "run"
+    run.mkdir()
+    for name in ("run.json", "worlds.csv"):
+        shutil.copy(src / name, run / name)
+    lines = (src / "episodes.csv").read_text().splitlines(keepends=True)
+    dwa = [ln for ln in lines[1:] if ln.startswith("dwa,")]  # planner, speed, ... are the first columns
+    kept = [ln for ln in dwa if ln.split(",")[1] == "0.5"] + [ln for ln in dwa if ln.split(",")[1] == "1.0"][:3]
+    (run / "episodes.csv").write_text(lines[0] + "".join(kept))  # only dwa survives, 1.0 m/s in part
+    assert main(["report", str(run), "--out", str(tmp_path / "rep"), "--no-plots"]) == 0
+    table = (tmp_path / "rep" / "table.md").read_text()
+    note = next(ln for ln in table.splitlines() if "**Incomplete" in ln)
+    assert "**Incomplete: 11 of 32 episodes**" in note
+    missing = "missing: dwa at 1 m/s (5 of 8 missing); fast_dwa at 0.5 m/s (all 8 missing) and 1 m/s (all 8 missing)."
+    assert missing in note and "(8 per planner and speed: 8 worlds x 1 run(s))" in note, note
+    assert "cover about the same worlds" not in table  # the old generic sentence
+    assert missing in (tmp_path / "rep" / "index.html").read_text()
+    assert missing[9:-1] in capsys.readouterr().err  # the warning on stderr names them too

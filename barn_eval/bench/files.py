@@ -121,6 +121,26 @@ def read_episode_file(path: Path, *, repair: bool = False) -> list[dict[str, str
     return rows
 
 
+def missing_cells(rows: Iterable[dict[str, str]], config: dict) -> list[str]:
+    """What a folder's episodes lack against its run.json matrix (planners x speeds x worlds x runs), one
+    entry per planner short of episodes, e.g. "e2e at 0.5 m/s (all 300 missing) and 1 m/s (180 of 300 missing)"."""
+    per = len(config.get("worlds", [])) * int(config.get("runs", 0) or 0)
+    have: dict[tuple[str, float], int] = {}
+    for r in rows:
+        try:
+            k = (r["planner"], float(r["speed"]))
+        except (KeyError, ValueError):
+            continue
+        have[k] = have.get(k, 0) + 1
+    out = []
+    for planner in config.get("planners", []):
+        short = [(float(s), per - have.get((planner, float(s)), 0)) for s in config.get("speeds", [])]
+        short = [f"{s:g} m/s ({f'{m} of {per}' if m < per else f'all {per}'} missing)" for s, m in short if m > 0]
+        if short:
+            out.append(f"{planner} at {' and '.join(short)}")
+    return out
+
+
 def episode_file_is_legacy(path: Path) -> bool:
     """True when ``path`` has the columns of before the scenario protocols."""
     with open(path, newline="") as f:
