@@ -29,10 +29,16 @@ from barn_eval.bench.files import (
     read_episode_file,
     row_key,
 )
+from barn_eval.intervals import (  # noqa: F401 - re-exported: the scorer's intervals
+    BOOTSTRAP_SEED,
+    N_BOOTSTRAP,
+    Z95,
+    bootstrap_ci,
+    effective_n,
+    mcnemar_exact,
+    wilson,
+)
 
-Z95 = 1.959963984540054  # two-sided 95 % normal quantile
-BOOTSTRAP_SEED = 0  # the fixed random state of every bootstrap interval
-N_BOOTSTRAP = 10_000  # resamples per interval
 STATUSES = tuple(s.value for s in P.Status)
 
 
@@ -48,56 +54,6 @@ def episode_scores(status: str, time_s: float, ref_path_m: float, speed: float) 
         raise BenchmarkError(f"a successful episode needs a finite time and a positive path length, "
                            f"got time {time_s!r}, path {ref_path_m!r}")
     return (P.paper_score(True, time_s, ref_path_m, speed), P.challenge_score(True, time_s, ref_path_m))
-
-
-# ----------------------------------------------------------------------------
-# Intervals
-# ----------------------------------------------------------------------------
-def wilson(k: int, n: int, z: float = Z95) -> tuple[float, float]:
-    """Wilson score interval of a proportion k/n (nan, nan when n == 0)."""
-    if n <= 0:
-        return float("nan"), float("nan")
-    if not 0 <= k <= n:
-        raise ValueError(f"wilson: need 0 <= k <= n, got k={k}, n={n}")
-    p = k / n
-    z2 = z * z
-    denom = 1.0 + z2 / n
-    center = (p + z2 / (2 * n)) / denom
-    half = z / denom * math.sqrt(p * (1 - p) / n + z2 / (4 * n * n))
-    lo, hi = center - half, center + half
-    # exact at the edges (avoid -1e-17)
-    return (0.0 if k == 0 else max(0.0, lo)), (1.0 if k == n else min(1.0, hi))
-
-
-def bootstrap_ci(matrix, *, n_boot: int = N_BOOTSTRAP, level: float = 0.95,
-                 seed: int = BOOTSTRAP_SEED) -> tuple[float, float]:
-    """Percentile bootstrap interval of the mean of a (runs x worlds) score matrix.
-
-    Worlds (columns) are resampled with replacement, all runs of a drawn world kept
-    (the rliable way: the worlds are the random sample). A 1-D input is one run.
-    The random state is fixed, so the interval is reproducible.
-    """
-    m = np.asarray(matrix, dtype=float)
-    if m.ndim == 1:
-        m = m[None, :]
-    if m.size == 0:
-        return float("nan"), float("nan")
-    rng = np.random.default_rng(np.random.SeedSequence(seed))
-    col_means = m.mean(axis=0)  # equal runs per world: mean of the matrix = mean of column means
-    idx = rng.integers(0, m.shape[1], size=(n_boot, m.shape[1]))
-    boot = col_means[idx].mean(axis=1)
-    a = (1.0 - level) / 2
-    lo, hi = np.quantile(boot, [a, 1.0 - a])
-    return float(lo), float(hi)
-
-
-def mcnemar_exact(b: int, c: int) -> float:
-    """Two-sided exact McNemar p-value from the discordant counts b and c."""
-    n = b + c
-    if n == 0:
-        return 1.0
-    tail = sum(math.comb(n, i) for i in range(min(b, c) + 1)) / 2.0**n
-    return min(1.0, 2.0 * tail)
 
 
 # ----------------------------------------------------------------------------
@@ -249,20 +205,6 @@ class Rate:
         return wilson(self.value * self.n_eff, self.n_eff)
 
 
-def effective_n(flags: np.ndarray) -> float:
-    """World-level effective sample size of a (runs x worlds) 0/1 matrix: n / design effect, where
-    the design effect is the variance of the mean over worlds (clusters) relative to the variance
-    the same rate would have with independent episodes (at least 1: never more than n)."""
-    m = np.asarray(flags, dtype=float)
-    n = m.size
-    p = float(m.mean())
-    if m.shape[0] <= 1 or p in (0.0, 1.0):
-        return float(n)
-    var_cluster = float(np.var(m.mean(axis=0))) / m.shape[1]
-    var_indep = p * (1.0 - p) / n
-    return float(n / max(1.0, var_cluster / var_indep))
-
-
 @dataclass(frozen=True)
 class Summary:
     planner: str
@@ -276,8 +218,16 @@ class Summary:
     score_challenge: float
     score_challenge_ci: tuple[float, float]
     mean_time_success_s: float  # mean time of the successful episodes
+    mean_at_ot_success: float  # mean AT / OT of the successful episodes (how fast the successes were)
+    successes_at_clip: int  # successes with AT <= SCORE_CLIP_LOW x OT: each scores the most, 1 / SCORE_CLIP_LOW
     planner_ms_mean: float  # mean act() wall time over episodes that report one
     error_examples: tuple[str, ...]  # distinct error reasons (first few)
+
+    @property
+    def saturated(self) -> bool:
+        """Every success at most SCORE_CLIP_LOW x OT: the score cannot tell them apart, Metric = SR / 2."""
+        k = self.rates["success"].k
+        return k > 0 and self.successes_at_clip == k
 
 
 def _matrix(eps: list[Episode], attr: str) -> np.ndarray:
@@ -305,13 +255,20 @@ def _rate(eps: list[Episode], status: str, k: int, n: int, runs_per_world: int) 
     return Rate(k, n, effective_n(flags) if flags.shape[0] > 1 else None)
 
 
+def at_over_ot(e: Episode) -> float:
+    """AT / OT of one episode: its time over the paper's optimal time (reference path / maximal speed)."""
+    return e.time_s / e.ot_s if e.ot_s > 0 else float("nan")
+
+
 def summarize(results: Results) -> list[Summary]:
     out = []
     for (planner, speed), eps in group(results).items():
         n = len(eps)
         counts = {s: sum(e.status == s for e in eps) for s in STATUSES}
         sm, cm = _matrix(eps, "score"), _matrix(eps, "score_challenge")
-        succ_t = [e.time_s for e in eps if e.status == "success"]
+        succ = [e for e in eps if e.status == "success"]
+        succ_t = [e.time_s for e in succ]
+        at_ot = [at_over_ot(e) for e in succ]
         ms = [e.planner_ms_mean for e in eps if math.isfinite(e.planner_ms_mean)]
         errs = tuple(dict.fromkeys(e.error for e in eps if e.status == "error" and e.error))[:3]
         out.append(Summary(
@@ -322,6 +279,8 @@ def summarize(results: Results) -> list[Summary]:
             score=float(sm.mean()), score_ci=bootstrap_ci(sm),
             score_challenge=float(cm.mean()), score_challenge_ci=bootstrap_ci(cm),
             mean_time_success_s=float(np.mean(succ_t)) if succ_t else float("nan"),
+            mean_at_ot_success=float(np.mean(at_ot)) if at_ot else float("nan"),
+            successes_at_clip=sum(e.time_s <= P.SCORE_CLIP_LOW * e.ot_s for e in succ),
             planner_ms_mean=float(np.mean(ms)) if ms else float("nan"),
             error_examples=errs,
         ))

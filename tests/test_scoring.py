@@ -126,6 +126,24 @@ def test_summary_rates_and_mean_score_by_hand():
     assert s.rates["success"].ci == wilson(2, 4)
 
 
+def test_mean_at_over_ot_of_the_successes_by_hand():
+    # path 10 m at 0.5 m/s: OT = 20 s. Successes at 30 s, 50 s, 100 s -> AT / OT 1.5, 2.5, 5.0; the
+    # collision and the timeout do not count.
+    eps = [_ep("a", 0, "success", 30.0), _ep("a", 1, "success", 50.0), _ep("a", 2, "success", 100.0),
+           _ep("a", 3, "collision", 12.0), _ep("a", 4, "timeout", 100.0)]
+    (s,) = summarize(_results(eps))
+    assert s.mean_at_ot_success == pytest.approx((1.5 + 2.5 + 5.0) / 3)
+    assert s.successes_at_clip == 1 and not s.saturated  # only the 30 s run is at most 2 OT = 40 s
+    # every success at most 2 OT (40 s and exactly 40 s): each scores 0.5, Metric = SR / 2
+    fast = [_ep("b", 0, "success", 25.0), _ep("b", 1, "success", 40.0), _ep("b", 2, "collision", 3.0)]
+    (f,) = summarize(_results(fast))
+    assert f.mean_at_ot_success == pytest.approx((1.25 + 2.0) / 2)
+    assert f.saturated and f.score == pytest.approx(f.rates["success"].value / 2)
+    # no success: no mean, never saturated
+    (n,) = summarize(_results([_ep("c", 0, "collision", 3.0)]))
+    assert math.isnan(n.mean_at_ot_success) and not n.saturated
+
+
 def test_paired_comparison_on_common_episodes():
     eps = [_ep("a", 0, "success", 30.0), _ep("a", 1, "success", 100.0), _ep("a", 2, "collision"),
            _ep("b", 0, "collision"), _ep("b", 1, "success", 30.0), _ep("b", 2, "collision"),
