@@ -86,17 +86,29 @@ class _Table:
         return (pr.drl, pr.global_path) if pr else (None, None)
 
     def cell(self, method: str, source: str, planner: str | None, speed: float):
-        """(metric, sr, cr, to, err) as fractions, or None."""
+        """(metric, sr, cr, to, err, mean AT / OT of the successes) as fractions, or None; err and AT / OT
+        are None in a paper row (the paper reports neither)."""
         if source in ("paper", PAPER_ONLY):
             c = paper_row(method).cells.get(speed)
-            return None if c is None else (c.metric, c.sr / 100, c.cr / 100, c.to / 100, None)
+            return None if c is None else (c.metric, c.sr / 100, c.cr / 100, c.to / 100, None, None)
         if planner is None:
             return None
         s = self.summ.get((planner, speed))
         if s is None:
             return None
         r = s.rates
-        return (s.score, r["success"].value, r["collision"].value, r["timeout"].value, r["error"].value)
+        return (s.score, r["success"].value, r["collision"].value, r["timeout"].value, r["error"].value,
+                s.mean_at_ot_success)
+
+    def saturated(self) -> list[str]:
+        """The measured rows whose every success is at most SCORE_CLIP_LOW x OT, as 'label at S m/s'."""
+        out = []
+        for method, source, planner in self.rows:
+            for s in self.speeds:
+                m = self.summ.get((planner, s)) if source == "barn-eval" else None
+                if m is not None and m.saturated:
+                    out.append(f"{self.label(method, source, planner)} at {_speed_label(s)}")
+        return out
 
     def label(self, method: str, source: str, planner: str | None) -> str:
         if source == "paper":
@@ -106,6 +118,18 @@ class _Table:
         if planner is not None and gazebo_trained_base(planner) is not None:
             return f"{method} (barn-eval, gazebo-trained)"
         return f"{method} (barn-eval)" if method != planner else f"{planner} (barn-eval)"
+
+
+def saturation_note(t: _Table) -> str:
+    """The note under Table I: what AT / OT is, and when (and where here) the Metric saturates at SR / 2."""
+    lo, hi = P.SCORE_CLIP_LOW, P.SCORE_CLIP_HIGH
+    sat = t.saturated()
+    return (f"AT / OT: the mean, over the successes, of the episode time AT over the optimal time OT (reference "
+            f"path / maximal speed); not in the paper. The Metric saturates at SR / {lo:g}: the score clips AT to "
+            f"[{lo:g} OT, {hi:g} OT], so every success faster than {lo:g} OT scores {1 / lo:g}, and when all "
+            f"successes are that fast Metric = SR / {lo:g} exactly, however fast they were. "
+            + (f"Saturated here (every success within {lo:g} OT): {'; '.join(sat)}." if sat
+               else f"No measured row here is saturated (each has a success slower than {lo:g} OT)."))
 
 
 def _provenance(results: Results) -> list[str]:
@@ -148,7 +172,7 @@ def table_md(results: Results) -> str:
     head = ["Method"]
     for s in t.speeds:
         lab = _speed_label(s)
-        head += [f"{lab} Metric", "SR", "CR", "TO", "Err"]
+        head += [f"{lab} Metric", "SR", "CR", "TO", "Err", "AT/OT"]
     head += ["DRL-based", "Global path"]
     out.append("| " + " | ".join(head) + " |")
     out.append("|" + "---|" * len(head))
@@ -157,21 +181,22 @@ def table_md(results: Results) -> str:
         for s in t.speeds:
             c = t.cell(method, source, planner, s)
             if c is None:
-                cells += [DASH] * 5
+                cells += [DASH] * 6
             else:
-                cells += [_num(c[0]), _pct(c[1]), _pct(c[2]), _pct(c[3]), DASH if c[4] is None else _pct(c[4])]
+                cells += [_num(c[0]), _pct(c[1]), _pct(c[2]), _pct(c[3]), DASH if c[4] is None else _pct(c[4]),
+                          DASH if c[5] is None else _num(c[5], 2)]
         drl, gp = t.flags(method, planner)
         cells += [_yn(drl), _yn(gp)]
         out.append("| " + " | ".join(cells) + " |")
-    out += ["", paper_note(m["world_set"]["name"] for m in results.runs), ""]
+    out += ["", saturation_note(t), "", paper_note(m["world_set"]["name"] for m in results.runs), ""]
 
     out += ["## Measured, with 95 % intervals", "",
             "Metric: bootstrap over worlds (10,000 resamples, fixed random state); rates: Wilson (with several "
             "runs per world, on the worlds' effective sample size: runs of one world are not independent). "
             f"Challenge score: OT = path / {P.CHALLENGE_OPTIMAL_SPEED:g} m/s.", "",
             "| Planner | Speed | Episodes | Metric [95% CI] | SR [95% CI] | CR [95% CI] | TO [95% CI] | Errors | "
-            "Challenge score [95% CI] | Mean success time (s) | act() ms |",
-            "|---|---|---|---|---|---|---|---|---|---|---|"]
+            "Challenge score [95% CI] | Mean success time (s) | Mean AT / OT of successes | act() ms |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for s in summarize(results):
         r = s.rates
         out.append(
@@ -180,7 +205,7 @@ def table_md(results: Results) -> str:
             f"{_pct(r['collision'].value)}{_ci(r['collision'].ci, True)} | "
             f"{_pct(r['timeout'].value)}{_ci(r['timeout'].ci, True)} | {r['error'].k} | "
             f"{_num(s.score_challenge)}{_ci(s.score_challenge_ci)} | {_num(s.mean_time_success_s, 1)} | "
-            f"{_num(s.planner_ms_mean, 2)} |"
+            f"{_num(s.mean_at_ot_success, 2)} | {_num(s.planner_ms_mean, 2)} |"
         )
     pairs = paired(results)
     focus = [p for p in pairs if FOCUS_PLANNER in (p.a, p.b)]
@@ -213,7 +238,7 @@ def _tex_escape(s: str) -> str:
 def table_tex(results: Results) -> str:
     t = _Table(results)
     ns = len(t.speeds)
-    cols = "l|" + "|".join(["cccc"] * ns) + "|c|c"
+    cols = "l|" + "|".join(["ccccc"] * ns) + "|c|c"
     lines = [
         "% Generated by barn-eval report; the paper's Table I layout, paper rows as reported.",
         "\\begin{table*}[tb]",
@@ -222,9 +247,9 @@ def table_tex(results: Results) -> str:
         "(paper: as reported; barn-eval: measured).}",
         f"\\begin{{tabular}}{{{cols}}}",
         "\\hline",
-        "Method & " + " & ".join(f"\\multicolumn{{4}}{{c|}}{{Speed: {speed_text(s)} m/s}}" for s in t.speeds)
+        "Method & " + " & ".join(f"\\multicolumn{{5}}{{c|}}{{Speed: {speed_text(s)} m/s}}" for s in t.speeds)
         + " & DRL-based & Use Global Path \\\\",
-        " & " + " & ".join(["Metric($\\uparrow$) & SR ($\\uparrow$) & CR ($\\downarrow$) & TO ($\\downarrow$)"] * ns)
+        " & " + " & ".join(["Metric($\\uparrow$) & SR ($\\uparrow$) & CR ($\\downarrow$) & TO ($\\downarrow$) & AT/OT"] * ns)
         + " & & \\\\",
         "\\hline",
     ]
@@ -234,15 +259,17 @@ def table_tex(results: Results) -> str:
         for s in t.speeds:
             c = t.cell(method, source, planner, s)
             if c is None:
-                cells += ["--"] * 4
+                cells += ["--"] * 5
             else:
-                cells += [_num(c[0]), _tex_escape(_pct(c[1])), _tex_escape(_pct(c[2])), _tex_escape(_pct(c[3]))]
+                cells += [_num(c[0]), _tex_escape(_pct(c[1])), _tex_escape(_pct(c[2])), _tex_escape(_pct(c[3])),
+                          "--" if c[5] is None else _num(c[5], 2).replace(DASH, "--")]
                 if c[4]:
                     errors.append(f"{_tex_escape(method)} at {speed_text(s)} m/s: {_tex_escape(_pct(c[4]))}")
         drl, gp = t.flags(method, planner)
         cells += [_yn(drl).replace(DASH, "--"), _yn(gp).replace(DASH, "--")]
         lines.append(" & ".join(cells) + " \\\\")
     lines += ["\\hline", "\\end{tabular}", "", "\\begin{minipage}{\\linewidth}", "\\vspace{3pt}", "\\footnotesize",
+              _tex_escape(saturation_note(t)), "",
               _tex_escape(paper_note(m["world_set"]["name"] for m in results.runs))]
     if errors:
         lines.append(" Episodes ended by planner errors (counted in none of SR, CR, TO): " + "; ".join(errors) + ".")
@@ -251,8 +278,8 @@ def table_tex(results: Results) -> str:
 
 
 CSV_COLUMNS = ("method", "planner", "source", "speed", "episodes", "metric", "metric_lo", "metric_hi", "sr", "sr_lo",
-               "sr_hi", "cr", "cr_lo", "cr_hi", "to", "to_lo", "to_hi", "err", "score_challenge", "drl_based",
-               "global_path")
+               "sr_hi", "cr", "cr_lo", "cr_hi", "to", "to_lo", "to_hi", "err", "score_challenge", "at_ot_success",
+               "drl_based", "global_path")
 
 
 def _f(x) -> str:
@@ -284,7 +311,8 @@ def table_csv(results: Results) -> str:
                            sr=r["success"].value, sr_lo=r["success"].ci[0], sr_hi=r["success"].ci[1],
                            cr=r["collision"].value, cr_lo=r["collision"].ci[0], cr_hi=r["collision"].ci[1],
                            to=r["timeout"].value, to_lo=r["timeout"].ci[0], to_hi=r["timeout"].ci[1],
-                           err=r["error"].value, score_challenge=m.score_challenge)
+                           err=r["error"].value, score_challenge=m.score_challenge,
+                           at_ot_success=m.mean_at_ot_success)
             else:
                 continue
             w.writerow([_f(row.get(c)) for c in CSV_COLUMNS])

@@ -93,8 +93,31 @@ def test_paper_rows_beside_measured_ones_and_paper_only_rows(tmp_path):
     assert "| DWA (barn-eval) | 0.1875 | 50.0% | 25.0% | 25.0% | 0.0% |" in md
     assert "| E2E (paper; not run here) | 0.2520 | 53.0% | 42.0% | 5.0% |" in md
     tex = (tmp_path / "out" / "table.tex").read_text()
-    assert "DWA (paper) & 0.2354 & 55.0\\% & 9.0\\% & 36.0\\% & 0.2070 & 43.0\\% & 26.0\\% & 31.0\\% & No & Yes" in tex
+    assert "DWA (paper) & 0.2354 & 55.0\\% & 9.0\\% & 36.0\\% & -- & 0.2070 & 43.0\\% & 26.0\\% & 31.0\\% & -- & No & Yes" in tex
     assert "IPAPRec at 0.5 m/s: 25.0\\%" in tex  # errors named in the footnote
+
+
+def test_mean_at_over_ot_column_and_the_saturation_note(tmp_path):
+    _hand_dir(tmp_path / "hand")
+    write_report([tmp_path / "hand"], tmp_path / "out", plots=False)
+    with open(tmp_path / "out" / "table.csv", newline="") as f:
+        rows = {r["planner"]: r for r in csv.DictReader(f) if r["source"] == "barn-eval"}
+    # OT = 5 m / 0.5 m/s = 10 s. dwa: successes at 20 s and 40 s -> AT / OT (2 + 4) / 2 = 3; ipaprec: 80 s -> 8
+    assert float(rows["dwa"]["at_ot_success"]) == 3.0 and float(rows["ipaprec"]["at_ot_success"]) == 8.0
+    with open(tmp_path / "out" / "table.csv", newline="") as f:
+        assert all(r["at_ot_success"] == "" for r in csv.DictReader(f) if r["source"] != "barn-eval")  # paper rows
+    md = (tmp_path / "out" / "table.md").read_text()
+    assert "| DWA (barn-eval) | 0.1875 | 50.0% | 25.0% | 25.0% | 0.0% | 3.00 |" in md
+    assert "| dwa | 0.5 m/s | 4 (4 worlds x 1) |" in md and "| 30.0 | 3.00 |" in md  # the measured table
+    table1 = md.split("## Table I", 1)[1].split("## Measured", 1)[0]
+    assert "The Metric saturates at SR / 2" in table1 and "every success faster than 2 OT scores 0.5" in table1
+    assert "No measured row here is saturated" in table1  # dwa's 40 s success is slower than 2 OT
+    tex = (tmp_path / "out" / "table.tex").read_text()
+    assert "DWA (barn-eval) & 0.1875 & 50.0\\% & 25.0\\% & 25.0\\% & 3.00" in tex and "saturates at SR / 2" in tex
+    # the fixture: every DWA success is within 2 OT, so its Metric is exactly SR / 2 and the note names it
+    write_report([FIXTURE], tmp_path / "fx", plots=False)
+    fx = (tmp_path / "fx" / "table.md").read_text()
+    assert "Saturated here (every success within 2 OT): DWA (barn-eval) at 0.5 m/s; DWA (barn-eval) at 1.0 m/s." in fx
 
 
 def _png_size(p: Path) -> tuple[int, int]:
