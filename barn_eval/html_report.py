@@ -32,7 +32,7 @@ tr:nth-child(even) td { background: #fafafa; }
 code { background: #f3f3f3; padding: 0 3px; border-radius: 3px; font-size: 0.92em; }
 figure { margin: 1em 0; } figure img { max-width: 100%; border: 1px solid #ddd; }
 figcaption { font-size: 0.9em; color: #555; }
-.scroll { overflow-x: auto; }
+.scroll { overflow-x: auto; max-width: 100%; }  /* a wide table scrolls in its own box, the page does not */
 td.s { color: #1b5e20; } td.c { color: #b71c1c; font-weight: bold; } td.t { color: #a66a00; font-weight: bold; }
 td.e { color: #555; font-style: italic; }
 nav a { margin-right: 1em; }
@@ -46,7 +46,9 @@ CAPTIONS = (
                                        "footprint where a run ended in contact."),
     (r"success_vs_difficulty_(.+)\.png", "Success rate against each difficulty metric at max speed {0} m/s "
                                          "(worlds in quantile bins, Wilson 95 % intervals)."),
-    (r"change_rate_world_(\d+)\.png", "The environment change rate v_c of two planners through world {0}."),
+    (r"change_rate_world_(\d+)\.png", "The environment change rate v_c = 1 + 10 (S_t+1 / S_t - 1) of two planners "
+                                       "through world {0} (S: the sum of one scan's LiDAR ranges in m; v_c is "
+                                       "dimensionless, 1 = scan unchanged)."),
 )
 
 

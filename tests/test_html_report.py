@@ -120,3 +120,18 @@ def test_make_results_reproduces_the_committed_index(tmp_path):
         pytest.skip("no committed results/index.html yet")
     write_report([src], tmp_path, plots=True)
     assert (tmp_path / "index.html").read_bytes() == committed.read_bytes()
+
+
+def test_every_table_scrolls_inside_its_own_box(tmp_path):
+    """A wide table (the measured numbers) scrolls in its box instead of widening the page."""
+    import re
+
+    from barn_eval.html_report import CSS
+
+    write_report([FIXTURE], tmp_path, plots=False)
+    text = (tmp_path / "index.html").read_text(encoding="utf-8")
+    tables = re.findall(r"<table[ >]", text)
+    assert len(tables) >= 4
+    assert len(re.findall(r'<div class="scroll"><table[ >]', text)) == len(tables)
+    rule = re.search(r"\.scroll \{([^}]*)\}", CSS).group(1)
+    assert "overflow-x: auto" in rule and "max-width: 100%" in rule

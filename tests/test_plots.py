@@ -51,7 +51,12 @@ def test_rates_figure_is_a_paper_figure(fixture_results):
         assert labels == ["DWA", "Fast-DWA"]
         assert "N = 8 episodes per bar" in fig._suptitle.get_text()
         assert "paper, Table I (Gazebo)" in _texts(fig.legends[0])
-        assert [t.get_text() for ax in fig.axes for t in ax.texts] == ["max speed 0.5 m/s", "max speed 1.0 m/s"]
+        # the speed labels are the panels' titles, above the data area: never on a (100 %) bar
+        assert [ax.get_title(loc="left") for ax in fig.axes] == ["max speed 0.5 m/s", "max speed 1.0 m/s"]
+        assert not [t for ax in fig.axes for t in ax.texts]
+        fig.canvas.draw()
+        for ax in fig.axes:
+            assert ax._left_title.get_window_extent().y0 >= ax.get_window_extent().y1 - 0.5
     finally:
         plots._plt().close(fig)
 
@@ -117,6 +122,30 @@ def test_binned_success_counts_and_wilson_intervals():
     assert plots.binned_success([2.0], [1], [1], np.array([2.0])) == []
 
 
+def test_success_vs_difficulty_points_with_intervals_lines_only_between_full_bins(fixture_results, monkeypatch):
+    from barn_eval import difficulty_plots
+
+    colors = {s["color"] for s in plots.planner_styles(fixture_results.planner_names).values()}
+
+    def joined(fig):  # planner-coloured lines through two or more bins
+        return [ln for ax in fig.axes for ln in ax.lines
+                if ln.get_color() in colors and ln.get_linestyle() != "None" and len(ln.get_xdata()) >= 2]
+
+    fig = plots.success_vs_difficulty_figure(fixture_results, 0.5)  # 8 worlds in 4 bins: 2 worlds a bin
+    try:
+        assert joined(fig) == []
+        assert all(c for ax in fig.axes[:5] for c in ax.containers)  # every planner's points carry intervals
+        assert "lines only between bins of >= 10 worlds" in fig._suptitle.get_text()
+    finally:
+        plots._plt().close(fig)
+    monkeypatch.setattr(difficulty_plots, "MIN_WORLDS_FOR_LINE", 2)
+    fig = plots.success_vs_difficulty_figure(fixture_results, 0.5)
+    try:
+        assert joined(fig)  # bins of 2 worlds now count as full: joined
+    finally:
+        plots._plt().close(fig)
+
+
 def test_success_vs_difficulty_names_units(fixture_results):
     fig = plots.success_vs_difficulty_figure(fixture_results, 0.5)
     try:
@@ -162,3 +191,101 @@ def test_drl_nsuo_curve_labels_the_curriculum_switches(tmp_path, monkeypatch):
     assert any("reached again (2x" in t and "9,000" in t for t in texts)
     assert sum(len(ax.lines) for ax in fig.axes) < 20  # three labelled event lines per panel, not one per event
     real_close(fig)
+
+
+# --------------------------------------------------------------------------- every figure names its run
+SAFETY_CORNER = ROOT / "results" / "safety" / "runs" / "corner"
+
+
+def _with_rules(results, rules=None, profile=None):
+    import copy
+
+    results.runs = copy.deepcopy(results.runs)
+    for m in results.runs:
+        if rules is not None:
+            m["rules"] = rules
+        if profile is not None:
+            m["config"]["profile"] = profile
+    return results
+
+
+def _barn_figures(results):
+    traces = plots._traces(results)
+    w = plots._trace_world(results, 207)
+    return {"rates": plots.rates_figure(results),
+            "success_vs_difficulty": plots.success_vs_difficulty_figure(results, 0.5),
+            "trajectories": plots.trajectories_figure(results, traces, "barn300", 207, w),
+            "change_rate": plots.change_rate_figure(results, traces, "barn300", 207)}
+
+
+def _safety_figures(results):
+    from barn_eval import safety_plots
+
+    traces, folder = safety_plots._corner_traces(results)
+    return {"change_rate_env2": safety_plots.change_rate_env2_figure(results, traces),
+            "corner_speed": safety_plots.corner_speed_figure(results, traces),
+            "trajectories_renv1": safety_plots.trajectories_figure(results, traces, folder, "renv1"),
+            "trajectories_renv3": safety_plots.trajectories_figure(results, traces, folder, "renv3")}
+
+
+def _check_titles(figs, *expected):
+    try:
+        for name, fig in figs.items():
+            assert fig is not None, name
+            title = fig._suptitle.get_text()
+            last = title.splitlines()[-1]
+            for e in expected:
+                assert e in last, (name, title)
+    finally:
+        for fig in figs.values():
+            if fig is not None:
+                plots._plt().close(fig)
+
+
+def test_every_barn_figure_names_profile_rules_and_world_set(fixture_results):
+    # the fixture's run.json has no profile (an ideal run from before profiles) and no rules: the protocol
+    _check_titles(_barn_figures(fixture_results), "simulator profile ideal", "rules paper", "worlds barn300")
+    # a run.json that records its rule set and another profile
+    res = _with_rules(load_results([FIXTURE]), rules="challenge2022", profile="gazebo")
+    _check_titles(_barn_figures(res), "simulator profile gazebo", "rules challenge2022", "worlds barn300")
+
+
+def test_every_safety_figure_names_profile_rules_and_world_set():
+    if not (SAFETY_CORNER / "episodes.csv").is_file():
+        pytest.skip("no committed results/safety/runs/corner")
+    res = load_results([SAFETY_CORNER])
+    _check_titles(_safety_figures(res), "simulator profile ideal", "rules corner", "worlds corner")
+    _check_titles(_safety_figures(_with_rules(res, rules="challenge")), "rules challenge")
+
+
+def test_change_rate_figure_defines_v_c_and_draws_the_trajectory_figures_colours(fixture_results):
+    traces = plots._traces(fixture_results)
+    cr = plots.change_rate_figure(fixture_results, traces, "barn300", 207)
+    tj = plots.trajectories_figure(fixture_results, traces, "barn300", 207, plots._trace_world(fixture_results, 207))
+    try:
+        assert {ax.get_ylabel() for ax in cr.axes} == {"change rate $v_c$ [1]"}  # dimensionless, said so
+        title = cr._suptitle.get_text()
+        assert "S_{t+1} / S_t" in title and "LiDAR ranges [m]" in title and "1 = scan unchanged" in title
+        cr_colors = {ln.get_label().split(" (")[0]: ln.get_color() for ax in cr.axes for ln in ax.lines
+                     if not ln.get_label().startswith(("_", "$"))}
+        tj_colors = {ln.get_label().split(":")[0]: ln.get_color() for ln in tj.legends[0].get_lines()}
+        assert cr_colors and all(tj_colors[p] == c for p, c in cr_colors.items())
+        assert cr_colors == {"DWA": plots.PLANNER_COLORS["dwa"], "Fast-DWA": plots.PLANNER_COLORS["fast_dwa"]}
+    finally:
+        plots._plt().close(cr)
+        plots._plt().close(tj)
+
+
+def test_one_colour_table_for_every_planner_and_its_gazebo_trained_variant():
+    from barn_eval import plot_style
+
+    names = ["dwa", "e2e", "e2e_gz", "drl_vo", "drl_vo_gz", "drl_nsuo", "drl_nsuo_gz", "ipaprec", "ipaprec_gz"]
+    st = plot_style.planner_styles(names)
+    assert all(st[p]["color"] == plot_style.PLANNER_COLORS[p] for p in names)
+    assert len({st[p]["color"] for p in names}) == len(names)  # the gz shade is not its planner's colour
+    for p in ("e2e", "drl_vo", "drl_nsuo", "ipaprec"):
+        gz = st[p + "_gz"]
+        assert gz["marker"] == st[p]["marker"] and gz["mfc"] == "white"  # related: same marker, hollow
+        assert gz["ls"] == plot_style.GZ_TRAINED_STYLE["ls"] != st[p]["ls"]
+    assert plot_style.related_shade("#D55E00") == "#8a3d00" and plot_style.related_shade("#000000") == "#7a7a7a"
+    assert plot_style.GZ_TRAINED_STYLE["ls"] not in [s["ls"] for s in plot_style.PLANNER_STYLES.values()]
