@@ -121,6 +121,7 @@ def success_vs_difficulty_figure(results: Results, speed: float, n_bins: int = D
     handles = [Line2D([], [], color=styles[p]["color"], ls=styles[p]["ls"], lw=0.9, marker=styles[p]["marker"],
                       mfc=styles[p].get("mfc", styles[p]["color"]), ms=3.5, label=display_name(p)) for p in planners]
     handles.append(Line2D([], [], color="#999999", lw=0.5, ls=":", label="bin edges"))
+    handles.append(Line2D([], [], color="none", label=f"lines only between bins\nof >= {MIN_WORLDS_FOR_LINE} worlds"))
     legend_ax = flat[len(names)] if len(names) < len(flat) else None
     if legend_ax is not None:
         legend_ax.legend(handles=handles, loc="center", fontsize=7.5, frameon=False, handlelength=3.0)
@@ -129,9 +130,8 @@ def success_vs_difficulty_figure(results: Results, speed: float, n_bins: int = D
     per_bin = len(worlds) / max(1, n_bins)
     figure_title(fig, results,
                  f"Success rate against difficulty at max speed {speed_text(speed)} m/s, 95 % Wilson intervals",
-                 f"{len(worlds)} worlds in {n_bins} quantile bins per metric (~{per_bin:.0f} worlds each), points at "
-                 f"the bin median, lines only between bins of >= {MIN_WORLDS_FOR_LINE} worlds; "
-                 f"1 cell = {P.CELL_SIZE:g} m")
+                 f"{len(worlds)} worlds in {n_bins} quantile bins per metric (~{per_bin:.0f} worlds each; points at "
+                 f"the bin median); 1 cell = {P.CELL_SIZE:g} m")
     return fig
 
 

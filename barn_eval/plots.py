@@ -100,7 +100,7 @@ def rates_figure(results: Results):
                 if c is None:
                     continue
                 v = {"success": c.sr, "collision": c.cr, "timeout": c.to}[key]
-                if p in NOT_THE_PAPERS:
+                if (gazebo_trained_base(p) or p) in NOT_THE_PAPERS:  # drl_vo_gz: DRL-VO-style too
                     ax.plot([xi], [v], "D", ms=3.6, mfc="white", mec="black", mew=0.9, zorder=4)
                 else:
                     ax.plot([xi], [v], "_", ms=8.5, mew=2.0, color="black", zorder=4)
@@ -124,7 +124,7 @@ def rates_figure(results: Results):
     handles = [Patch(color=col, label=lab) for _k, lab, col in RATE_KEYS]
     handles.append(Line2D([], [], ls="none", marker="_", ms=8.5, mew=2.0, color="black",
                           label="paper, Table I (Gazebo)"))
-    if any(p in NOT_THE_PAPERS for p in planners):
+    if any((gazebo_trained_base(p) or p) in NOT_THE_PAPERS for p in planners):
         handles.append(Line2D([], [], ls="none", marker="D", ms=3.6, mfc="white", mec="black", mew=0.9,
                               label="paper's DRL-VO (another planner)"))
     fig.legend(handles=handles, loc="outside lower center", ncol=len(handles), fontsize=7, frameon=False,

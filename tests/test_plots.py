@@ -135,7 +135,8 @@ def test_success_vs_difficulty_points_with_intervals_lines_only_between_full_bin
     try:
         assert joined(fig) == []
         assert all(c for ax in fig.axes[:5] for c in ax.containers)  # every planner's points carry intervals
-        assert "lines only between bins of >= 10 worlds" in fig._suptitle.get_text()
+        legend = next(ax.get_legend() for ax in fig.axes if ax.get_legend())
+        assert "lines only between bins\nof >= 10 worlds" in _texts(legend)
     finally:
         plots._plt().close(fig)
     monkeypatch.setattr(difficulty_plots, "MIN_WORLDS_FOR_LINE", 2)
