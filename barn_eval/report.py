@@ -125,8 +125,9 @@ def saturation_note(t: _Table) -> str:
     lo, hi = P.SCORE_CLIP_LOW, P.SCORE_CLIP_HIGH
     sat = t.saturated()
     return (f"AT / OT: the mean, over the successes, of the episode time AT over the optimal time OT (reference "
-            f"path / maximal speed); not in the paper. The Metric saturates at SR / {lo:g}: the score clips AT to "
-            f"[{lo:g} OT, {hi:g} OT], so every success faster than {lo:g} OT scores {1 / lo:g}, and when all "
+            f"path / maximal speed); not in the paper. It can be below 1: a run succeeds on entering the "
+            f"{P.SUCCESS_RADIUS:g} m goal radius, short of the reference path's end. The Metric saturates at "
+            f"SR / {lo:g}: the score clips AT to [{lo:g} OT, {hi:g} OT], so every success faster than {lo:g} OT scores {1 / lo:g}, and when all "
             f"successes are that fast Metric = SR / {lo:g} exactly, however fast they were. "
             + (f"Saturated here (every success within {lo:g} OT): {'; '.join(sat)}." if sat
                else f"No measured row here is saturated (each has a success slower than {lo:g} OT)."))
