@@ -85,11 +85,17 @@ class Episode:
     min_moving_dist_m: float = float("nan")
     speed_at_nearest_mps: float = float("nan")
     region_change_rate: float = float("nan")
+    # the move_base columns (barn_eval.bench.files.NAV_COLUMNS): nan for the other planners
+    recoveries: float = float("nan")
+    reversal_m: float = float("nan")
+    wiped_cells: float = float("nan")
+    aborted: float = float("nan")
 
 
 _INT = {"world", "run", "seed"}
 _STR = {"planner", "world_set", "status", "error", "scenario", "contact"}
-_OPTIONAL = {"min_moving_dist_m", "speed_at_nearest_mps", "region_change_rate"}  # empty = nan
+_OPTIONAL = {"min_moving_dist_m", "speed_at_nearest_mps", "region_change_rate",
+             "recoveries", "reversal_m", "wiped_cells", "aborted"}  # empty = nan
 
 
 def _parse_row(row: dict[str, str], where: str) -> Episode:
