@@ -191,6 +191,11 @@ class SimProfile:
     gyro_drift_tau_s: float = 3600.0  # s, correlation time of the gyro bias
     imu_rate_hz: float = 50.0  # Hz, gyro sample rate (sets the per-step noise)
     gyro_weight: float = 1.0  # EKF weight of the gyro's yaw rate against the wheels', in [0, 1]
+    # the March 2022 EKF fused the IMU's absolute yaw: the estimate's yaw is the IMU's orientation (true yaw +
+    # hector's heading error), position from the wheels with vy = 0; false: the drifting gyro + wheel yaw
+    yaw_from_imu: bool = False
+    heading_noise: float = 0.0  # rad, white noise of one IMU orientation sample (hector headingGaussianNoise)
+    heading_drift: float = 0.0  # rad, stationary std of the heading error's drift (hector headingDrift)
     # timing
     scan_rate_hz: float | None = None  # Hz, LiDAR update rate: scans are this old (None: taken at the tick)
     plan_latency_s: float = 0.0  # s, from the scan's use to the command acting (move_base's planning time)
@@ -220,6 +225,8 @@ class SimProfile:
         _check_range(o, "gyro_drift_tau_s", self.gyro_drift_tau_s, 0.0, 1e7, True, False)
         _check_range(o, "imu_rate_hz", self.imu_rate_hz, 0.0, 1e4, True, False)
         _check_range(o, "gyro_weight", self.gyro_weight, 0.0, 1.0, False, False)
+        for f in ("heading_noise", "heading_drift"):
+            _check_range(o, f, getattr(self, f), 0.0, 1.0, False, False)
         if self.scan_rate_hz is not None:
             _check_range(o, "scan_rate_hz", self.scan_rate_hz, 0.0, 1e4, True, False)
         _check_range(o, "plan_latency_s", self.plan_latency_s, 0.0, 1.0, False, False)
@@ -252,7 +259,7 @@ PROFILES = {
         lag_v_s=0.15,  # fitted (results/calibration)
         lag_w_s=0.15,  # fitted, tied to lag_v_s
         turn_slip=0.2,  # fitted
-        odometry=True,  # robot_localization EKF in the odom frame, no absolute correction
+        odometry=True,  # robot_localization EKF in the odom frame
         wheel_slip=0.0,  # fitted (0.04 and 0.1 made the drift time DWA out: worse fit)
         gyro_noise=0.005,  # hector IMU rateGaussianNoise (jackal.gazebo)
         gyro_drift=0.005,  # hector IMU rateDrift (jackal.gazebo)
@@ -261,6 +268,10 @@ PROFILES = {
         # EKF: wheel yaw-rate variance 0.03 (control.yaml twist_covariance_diagonal) against the gyro's
         # 0.005^2: the filter's gain on the gyro is 0.03 / (0.03 + 0.005^2)
         gyro_weight=0.03 / (0.03 + 0.005**2),
+        # the EKF of March 2022 (the log's) fused the IMU's absolute yaw (gazebo_dwa_calibration, "Corrections")
+        yaw_from_imu=True,
+        heading_noise=0.005,  # hector IMU headingGaussianNoise (jackal.gazebo)
+        heading_drift=0.005,  # hector IMU headingDrift (jackal.gazebo)
         scan_rate_hz=50.0,  # UST-10 update_rate (hokuyo_ust10.urdf.xacro)
         plan_latency_s=0.08,  # fitted
         period_jitter_s=0.0,  # not fitted (no source; left off within the calibration budget)

@@ -283,3 +283,33 @@ def test_cli_refuses_an_unknown_rule_set(capsys):
                  "--rules", "nope"]) == 2
     err = capsys.readouterr().err
     assert "unknown rule set 'nope'" in err and "challenge2022" in err and len(err.strip().splitlines()) == 1
+
+
+def test_2022_odometry_anchors_yaw_to_the_imu_and_keeps_position_from_the_wheels():
+    from barn_eval.sim.odometry import OdomEstimate
+    from barn_eval.specs import profile_preset
+
+    g = profile_preset("gazebo")
+    assert g.yaw_from_imu and g.heading_noise == 0.005 and g.heading_drift == 0.005  # jackal.gazebo's hector IMU
+    # a gyro with a large bias spins for 60 s: the IMU-anchored yaw stays within a few of its noise sigmas
+    # of the truth, while the fused-gyro yaw (the drifting variant) walks away by bias x time
+    for anchored in (True, False):
+        prof = g.replace(yaw_from_imu=anchored, gyro_drift=0.0, gyro_noise=0.0)
+        est = OdomEstimate(prof, 0.01, np.random.default_rng(0))
+        est.reset(0.0, 0.0, 0.0)
+        yaw = 0.0
+        for _ in range(6000):
+            yaw = math.remainder(yaw + 0.5 * 0.01, 2 * math.pi)
+            est.bias = 0.01  # rad/s of gyro bias
+            est.step(0.2, 0.5, 0.5, yaw)
+        err = abs(math.remainder(est.yaw - yaw, 2 * math.pi))
+        if anchored:
+            assert err < 5 * 0.005 + 0.02
+        else:
+            assert err > 0.3
+    # position from the wheels along the yaw, vy = 0: driving straight along +x moves x only
+    est = OdomEstimate(g.replace(heading_noise=0.0, heading_drift=0.0), 0.01, np.random.default_rng(0))
+    est.reset(0.0, 0.0, 0.0)
+    for _ in range(100):
+        est.step(1.0, 0.0, 0.0, 0.0)
+    assert est.x == pytest.approx(1.0, abs=1e-12) and est.y == 0.0

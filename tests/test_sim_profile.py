@@ -19,7 +19,7 @@ GAZEBO = profile_preset("gazebo")
 # every effect of `gazebo` turned off
 ALL_OFF = dict(body=None, lidar=None, lag_v_s=None, lag_w_s=None, turn_slip=0.0, odometry=False, wheel_slip=0.0,
                gyro_noise=0.0, gyro_drift=0.0, scan_rate_hz=None, plan_latency_s=0.0, period_jitter_s=0.0,
-               icr_offset_m=0.0, drive_noise=0.0)
+               icr_offset_m=0.0, drive_noise=0.0, heading_noise=0.0, heading_drift=0.0)
 FAST = RobotSpec(max_acc=1e6, max_alpha=1e6)  # the limiter passes any command at once
 
 
@@ -237,9 +237,11 @@ def test_gazebo_with_every_effect_off_is_ideal_step_by_step():
     _same(_run(IDEAL), _run(GAZEBO.replace(**ALL_OFF)))
 
 
-def test_odometry_path_with_a_perfect_gyro_is_ideal_step_by_step():
-    # the estimator runs, but with no noise and full gyro weight it integrates the true motion
-    prof = GAZEBO.replace(**{**ALL_OFF, "odometry": True, "gyro_weight": 1.0})
+@pytest.mark.parametrize("imu_yaw", [False, True])
+def test_odometry_path_with_a_perfect_gyro_is_ideal_step_by_step(imu_yaw):
+    # the estimator runs, but with no noise and full gyro weight (or an exact IMU heading) it integrates
+    # the true motion
+    prof = GAZEBO.replace(**{**ALL_OFF, "odometry": True, "gyro_weight": 1.0, "yaw_from_imu": imu_yaw})
     _same(_run(IDEAL), _run(prof))
 
 

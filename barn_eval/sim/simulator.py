@@ -271,9 +271,9 @@ class Simulator:
         self._k += 1
         if self._odom is not None:
             if self._skid:
-                self._odom.step(b.wheel_v, b.wheel_w, b.body_w)
+                self._odom.step(b.wheel_v, b.wheel_w, b.body_w, b.yaw)
             else:
-                self._odom.step(b.v, b.w, b.w)
+                self._odom.step(b.v, b.w, b.w, b.yaw)
         if self._moving:
             t = self._k * self.dt
             for m in self._moving:
