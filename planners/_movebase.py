@@ -173,6 +173,8 @@ class MoveBase:
         self._next_global_t = -math.inf
         self._last_blocked_t = -math.inf  # E-Band: when its band last forced a replan
         self.wiped_cells = 0  # obstacle cells footprint clearing removed from the local map
+        self._plan_key: tuple | None = None  # (global cost version, start cell) of the last navfn search
+        self._plan_cells: np.ndarray | None = None  # and its path (None: no path)
 
     def _init_maps(self, pose: np.ndarray) -> None:
         cfg = self.cfg
@@ -209,12 +211,21 @@ class MoveBase:
     def replan(self, pose: np.ndarray) -> bool:
         """navfn on the (re-inflated) global map from ``pose`` to the goal; False, keeping the last plan,
         when it finds none (the controller keeps following its last plan, as in move_base)."""
-        self.global_.inflate()
-        path = None
-        if self.cfg.plan_margin > 0:
-            path = self.navfn.plan(self.global_, pose[:2], self.goal, margin=self.cfg.plan_margin)
-        if path is None:
-            path = self.navfn.plan(self.global_, pose[:2], self.goal)
+        g = self.global_
+        g.inflate_changed()
+        si, sj = (int(v) for v in g.world_to_map(pose[0], pose[1]))
+        key = (g.version, si, sj)
+        if key == self._plan_key:  # the same costs and start cell: navfn would find the same cells
+            path = None if self._plan_cells is None else self._plan_cells.copy()
+            if path is not None:
+                path[0] = pose[:2]
+        else:
+            path = None
+            if self.cfg.plan_margin > 0:
+                path = self.navfn.plan(g, pose[:2], self.goal, margin=self.cfg.plan_margin)
+            if path is None:
+                path = self.navfn.plan(g, pose[:2], self.goal)
+            self._plan_key, self._plan_cells = key, path
         self.n_plans += 1
         if path is None:
             self.n_plan_failures += 1

@@ -149,3 +149,29 @@ def test_bad_params():
         CostmapParams(resolution=0.0)
     with pytest.raises(ValueError, match="inflation_radius"):
         CostmapParams(inflation_radius=-1.0)
+
+
+def test_inflating_only_what_changed_equals_inflating_everything():
+    # real scans of a real BARN world folded into a global map from a drive along its path: after each
+    # update, the costs of inflate_changed() equal those of a full inflation of the same obstacles
+    from barn_eval.nav.costmap import Costmap, CostmapParams
+    from barn_eval.sim import Simulator
+    from barn_eval.specs import RobotSpec, lidar_preset
+    from barn_eval.world import resolve_world_set
+
+    w = resolve_world_set("barn_real_sample").load(1)
+    sim = Simulator(w, RobotSpec(), lidar_preset("paper"), seed=0)
+    sim.reset()
+    cm = Costmap(40.0, 40.0, (-2.25, 8.0), CostmapParams(inscribed_radius=0.265))
+    full = Costmap(40.0, 40.0, (-2.25, 8.0), CostmapParams(inscribed_radius=0.265))
+    corners = np.array([[0.31, 0.265], [-0.31, 0.265], [-0.31, -0.265], [0.31, -0.265]])
+    ang = sim.lidar.angles
+    for k, (x, y) in enumerate(w.path[::3]):
+        pose = (float(x), float(y), 1.57 + 0.3 * np.sin(k))
+        sim._base.x, sim._base.y, sim._base.yaw = pose
+        scan, _, _ = sim.observe()
+        for m in (cm, full):
+            m.update_scan(pose[:2], scan, pose[2] + ang, 0.0, 30.0)
+            m.clear_footprint(pose, corners)
+        assert np.array_equal(cm.inflate_changed(), full.inflate().copy())
+    assert (cm.cost >= 253).sum() > 50  # the map saw obstacles

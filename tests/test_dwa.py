@@ -146,14 +146,15 @@ def test_dwa_stops_or_turns_before_a_wall():
     assert np.ptp(r.trajectory.pose[:, 0]) > 1.0  # and turned to drive along it
 
 
-def test_boxed_in_dwa_waits_instead_of_reversing_blind():
-    # sealed box: every rollout is unreachable; base_local_planner would back up blindly into the back wall
-    opts = EpisodeOptions(timeout_s=8.0)
-    r = run_episode(_closed_box(2.0), registry.make("dwa"), max_speed=0.5, seed=0, options=opts)
+def test_boxed_in_dwa_stops_and_move_base_recovers():
+    # sealed box: once the walls are seen navfn finds no path and every rollout (the escape's too) has
+    # an impossible goal distance: the controller fails, move_base stops the robot and, after its
+    # planner patience, runs the recovery behaviours; nothing backs into the unseen back wall
+    p = registry.make("dwa")
+    r = run_episode(_closed_box(2.0), p, max_speed=0.5, seed=0, options=EpisodeOptions(timeout_s=12.0))
     assert r.status == Status.TIMEOUT and r.min_clearance_m > 0.05
-    blind = run_episode(_closed_box(2.0), registry.make("dwa", {"blind_backup": True}), max_speed=0.5, seed=0,
-                        options=opts)
-    assert blind.status == Status.COLLISION
+    assert p.fsm.recoveries >= 2 and p.fsm.events[0][1] == "conservative_reset"
+    assert np.min(r.trajectory.cmd[:, 0]) >= 0.0  # never reversed
 
 
 def test_dwa_episode_is_deterministic():

@@ -313,3 +313,18 @@ def test_2022_odometry_anchors_yaw_to_the_imu_and_keeps_position_from_the_wheels
     for _ in range(100):
         est.step(1.0, 0.0, 0.0, 0.0)
     assert est.x == pytest.approx(1.0, abs=1e-12) and est.y == 0.0
+
+
+def test_a_replan_on_unchanged_costs_from_the_same_cell_equals_a_fresh_navfn_search():
+    from barn_eval.world import resolve_world_set
+
+    w = resolve_world_set("barn_real_sample").load(1)
+    p = registry.make("dwa")
+    run_episode(w, p, max_speed=0.5, seed=0, options=EpisodeOptions(timeout_s=3.0, record_trajectory=False))
+    mb = p.mb
+    pose = np.array([mb.plan[0, 0] + 0.004, mb.plan[0, 1] - 0.003, 1.0])
+    mb.replan(pose)
+    cached = mb.plan.copy()
+    mb._plan_key = None  # forget the search: navfn runs again on the same costs
+    mb.replan(pose)
+    assert np.array_equal(cached, mb.plan) and np.array_equal(mb.plan[0], pose[:2])

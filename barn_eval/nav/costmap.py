@@ -259,6 +259,8 @@ class Costmap:
         self.obs = np.zeros((self.nx, self.ny), dtype=np.uint8)
         self.cost = np.zeros((self.nx, self.ny), dtype=np.uint8)
         self._mask = None  # scratch of clear_footprint
+        self._dirty: list[int] | None = None  # [x0, x1, y0, y1] cells whose obstacles changed since inflate()
+        self.version = 0  # counts the inflations: equal versions, equal costs
         self.kernel = inflation_kernel(res, params.inscribed_radius, params.cost_scaling, params.inflation_radius)
 
     # -- frames ---------------------------------------------------------------
@@ -311,6 +313,27 @@ class Costmap:
                      np.ascontiguousarray(ranges, dtype=np.float64),
                      np.ascontiguousarray(world_angles, dtype=np.float64),
                      float(range_min), float(range_max), p.obstacle_range, p.raytrace_range)
+        reach = max(p.raytrace_range, p.obstacle_range) + 2 * p.resolution  # every cell the scan may change
+        self._touch(float(sensor_xy[0]) - reach, float(sensor_xy[1]) - reach,
+                    float(sensor_xy[0]) + reach, float(sensor_xy[1]) + reach)
+
+    def _touch(self, x0: float, y0: float, x1: float, y1: float) -> None:
+        """Mark the world box [x0, x1] x [y0, y1] as changed (costmap_2d's updateBounds)."""
+        (i0, i1), (j0, j1) = self.world_to_map(np.array([x0, x1]), np.array([y0, y1]))
+        i0, j0, i1, j1 = int(i0), int(j0), int(i1) + 1, int(j1) + 1
+        d = self._dirty
+        self._dirty = [i0, i1, j0, j1] if d is None else [min(d[0], i0), max(d[1], i1), min(d[2], j0), max(d[3], j1)]
+
+    def inflate_changed(self) -> np.ndarray:
+        """Recompute ``cost`` where obstacles may have changed since the last inflation (the touched boxes
+        grown by the inflation reach): the same costs as :meth:`inflate` of the whole map, since a cell's
+        cost depends only on the lethal cells within that reach (tested)."""
+        if self._dirty is not None:
+            k = self.kernel.shape[0] // 2
+            x0, x1, y0, y1 = self._dirty
+            self.inflate((x0 - k, x1 + k, y0 - k, y1 + k))
+            self._dirty = None
+        return self.cost
 
     def clear_footprint(self, pose, corners: np.ndarray) -> int:
         """ObstacleLayer's footprint clearing (footprint_clearing_enabled, true by default): the cells of
@@ -326,6 +349,8 @@ class Costmap:
                          float(pose[0]), float(pose[1]), float(pose[2]))
         if n <= 0:
             return 0
+        r = float(np.max(np.hypot(corners[:, 0], corners[:, 1]))) + self.params.resolution
+        self._touch(float(pose[0]) - r, float(pose[1]) - r, float(pose[0]) + r, float(pose[1]) + r)
         c, sn = math.cos(float(pose[2])), math.sin(float(pose[2]))
         wx = float(pose[0]) + c * corners[:, 0] - sn * corners[:, 1]
         wy = float(pose[1]) + sn * corners[:, 0] + c * corners[:, 1]
@@ -337,9 +362,12 @@ class Costmap:
     def inflate(self, window: tuple[int, int, int, int] | None = None) -> np.ndarray:
         """Recompute ``cost`` (all cells, or cells [x0:x1, y0:y1] of ``window``) and return it."""
         x0, x1, y0, y1 = window if window is not None else (0, self.nx, 0, self.ny)
+        if window is None:
+            self._dirty = None
         x0, y0 = max(0, x0), max(0, y0)
         x1, y1 = min(self.nx, x1), min(self.ny, y1)
         _inflate(self.obs, self.kernel, self.cost, x0, x1, y0, y1)
+        self.version += 1
         return self.cost
 
     def cost_at(self, x: float, y: float) -> int:
