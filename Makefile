@@ -128,7 +128,8 @@ safety-report: $(STAMP)
 CALIB_DATA ?= ../shared/gazebo_dwa_calibration
 calibrate: $(STAMP)
 	$(BIN)/python scripts/calibrate.py --data $(CALIB_DATA) --out results/calibration --force \
-	  --fixed lag_s=0.15 --param wheel_slip=0,0.04 --param turn_slip=0,0.2 --param plan_latency_s=0,0.08
+	  --param icr_offset_m=0.1,0,0.05,0.15 --param lag_s=0.15,0.08,0.25 --param turn_slip=0.2,0,0.1 \
+	  --fixed plan_latency_s=0 --search-runs 2 --runs 10
 
 train: $(STAMP)
 	$(BIN)/barn-eval train drl_nsuo --force

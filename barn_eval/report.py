@@ -146,7 +146,8 @@ def _provenance(results: Results) -> list[str]:
         line = (
             f"- `{Path(d).name}`: protocol `{c['protocol']}`, {len(c['worlds'])} worlds of `{ws['name']}` "
             f"(set hash `{ws['hash'][:12]}`), {c['runs']} run(s), speeds {', '.join(map(str, c['speeds']))} m/s, "
-            f"simulator profile `{profile_text(c)}`, LiDAR `{c['lidar']}`, clock `{c['clock_start']}`, seed {c['seed']}; "
+            f"simulator profile `{profile_text(c)}`, rules `{c.get('rules') or 'paper'}`, LiDAR `{c['lidar']}`, "
+            f"clock `{c['clock_start']}`, seed {c['seed']}; "
             f"how and when it ran: `{Path(d).name}/sessions.json`."
         )
         if want and have < want:  # which planners and speeds, against run.json's planners x speeds x worlds x runs

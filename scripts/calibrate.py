@@ -221,7 +221,7 @@ def main(argv=None) -> int:
     sim = to_runs(rows)
     result = {"values": expand(best), "search": [p[0] + "=" + ",".join(f"{v:g}" for v in p[1]) for p in params],
               "fixed": fixed, "fit_worlds": fit, "check_worlds": check, "planner": args.planner,
-              "speed": args.speed, "runs": args.runs, "search_runs": args.search_runs, "clock": "moved", "set_name": args.set_name,
+              "speed": args.speed, "runs": args.runs, "search_runs": args.search_runs, "rules": CALIBRATION_RULES, "set_name": args.set_name,
               "wall_s": round(time.time() - t_start, 1)}
     for label, ws in (("fit", fit), ("check", check), ("all", logged)):
         c = C.compare(sim, ref, ws)
