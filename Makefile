@@ -128,8 +128,8 @@ safety-report: $(STAMP)
 CALIB_DATA ?= ../shared/gazebo_dwa_calibration
 calibrate: $(STAMP)
 	$(BIN)/python scripts/calibrate.py --data $(CALIB_DATA) --out results/calibration --force \
-	  --param icr_offset_m=0.1,0,0.05,0.15 --param lag_s=0.15,0.08,0.25 --param turn_slip=0.2,0,0.1 \
-	  --fixed plan_latency_s=0 --search-runs 2 --runs 10
+	  --param icr_offset_m=0.15,0,0.05,0.1 --fixed lag_s=0.15 --fixed turn_slip=0.2 --fixed plan_latency_s=0 \
+	  --search-runs 2 --runs 10 | tee results/calibration/search.log
 
 train: $(STAMP)
 	$(BIN)/barn-eval train drl_nsuo --force

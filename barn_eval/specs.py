@@ -258,7 +258,8 @@ PROFILES = {
         lidar="ust10",  # Hokuyo UST-10 on the front mount (hokuyo_ust10.urdf.xacro)
         lag_v_s=0.15,  # fitted (results/calibration)
         lag_w_s=0.15,  # fitted, tied to lag_v_s
-        turn_slip=0.2,  # fitted
+        turn_slip=0.2,  # fitted (issue 9's search; kept in issue 18's)
+        icr_offset_m=0.15,  # fitted (issue 18: 0, 0.05, 0.1, 0.15 searched under challenge2022)
         odometry=True,  # robot_localization EKF in the odom frame
         wheel_slip=0.0,  # fitted (0.04 and 0.1 made the drift time DWA out: worse fit)
         gyro_noise=0.005,  # hector IMU rateGaussianNoise (jackal.gazebo)
@@ -273,7 +274,7 @@ PROFILES = {
         heading_noise=0.005,  # hector IMU headingGaussianNoise (jackal.gazebo)
         heading_drift=0.005,  # hector IMU headingDrift (jackal.gazebo)
         scan_rate_hz=50.0,  # UST-10 update_rate (hokuyo_ust10.urdf.xacro)
-        plan_latency_s=0.08,  # fitted
+        plan_latency_s=0.0,  # no source gives one: off (issue 9 fitted 0.08 to the old planners)
         period_jitter_s=0.0,  # not fitted (no source; left off within the calibration budget)
     ),
 }

@@ -101,3 +101,19 @@ def test_profiles_table_side_by_side(tmp_path):
     assert md.count("| fake_") == 2
     with pytest.raises(BenchmarkError, match="at least two profiles"):
         write_profiles([tmp_path / "ideal"], tmp_path / "out2")
+
+
+@pytest.mark.slow
+def test_move_base_dwa_under_challenge2022_is_identical_with_1_and_2_workers(tmp_path):
+    # the move_base state machine, footprint clearing and the 2022 rules in real episodes: worker count
+    # changes nothing; run.json and the rows name the rule set and carry the move_base columns
+    cfg = _cfg(planners=("dwa",), speeds=(0.5,), runs=1, rules="challenge2022", timeout_s=0.0, worlds=(0, 12))
+    run_benchmark(cfg, tmp_path / "one", workers=1, progress=False, timing=False)
+    run_benchmark(cfg, tmp_path / "two", workers=2, progress=False, timing=False)
+    assert (tmp_path / "one" / "episodes.csv").read_bytes() == (tmp_path / "two" / "episodes.csv").read_bytes()
+    meta = json.loads((tmp_path / "one" / "run.json").read_text())
+    assert meta["config"]["rules"] == "challenge2022" and meta["config"]["clock_start"] == "moved"
+    assert meta["rules"]["success_radius"] == 0.5 and meta["rules"]["start"] == [-2.0, 3.0, 1.57]
+    rows = read_episode_file(tmp_path / "one" / "episodes.csv")
+    assert all(r["recoveries"] != "" and r["aborted"] in ("0", "1") for r in rows)
+    assert float(rows[0]["ref_path_m"]) != float(rows[1]["ref_path_m"])
