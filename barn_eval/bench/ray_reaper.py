@@ -1,14 +1,16 @@
-"""The keeper of a private Ray cluster: ``python -m barn_eval.bench.ray_reaper RUNNER_PID TAG -- CMD...``.
+"""The keeper of a private Ray cluster: ``python -m barn_eval.bench.ray_reaper RUNNER_PID TAG [DIR] -- CMD...``.
 
 Started by the runner in a session of its own, it starts ``CMD`` (``ray start --head --block ...``)
 with ``BARN_EVAL_RAY_SESSION=TAG`` in its environment, and ends the cluster (SIGTERM, then SIGKILL
 of every process carrying the tag, whatever session it moved to) when the runner exits or dies
-(even ``kill -9``), when it is sent SIGTERM, or when the cluster exits by itself.
+(even ``kill -9``), when it is sent SIGTERM, or when the cluster exits by itself. Then it removes
+``DIR`` (the cluster's temp folder, which holds its authentication token), if given.
 """
 
 from __future__ import annotations
 
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -54,7 +56,9 @@ def _kill_all(tag: str, child: subprocess.Popen) -> None:
 
 
 def main(argv: list[str]) -> int:
-    runner, tag, cmd = int(argv[0]), argv[1], argv[3:]
+    sep = argv.index("--")
+    runner, tag, cmd = int(argv[0]), argv[1], argv[sep + 1:]
+    folder = argv[2] if sep == 3 else None
     stop = []
     signal.signal(signal.SIGTERM, lambda *a: stop.append(1))
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the runner, which then stops us
@@ -65,6 +69,8 @@ def main(argv: list[str]) -> int:
             time.sleep(0.25)
     finally:
         _kill_all(tag, child)
+        if folder:
+            shutil.rmtree(folder, ignore_errors=True)
     return 0
 
 

@@ -4,6 +4,7 @@ With ``--ray-address`` (or ``$RAY_ADDRESS``) the runner joins that cluster and o
 the end. Otherwise it starts a private single-node cluster with ``ray start --head`` under
 :mod:`barn_eval.bench.ray_reaper`, in a session of its own, so that every Ray process ends with the
 runner: on a normal exit, on SIGTERM / SIGHUP / Ctrl-C, and within seconds of a ``kill -9``.
+Token authentication (Ray releases that have it): :mod:`barn_eval.bench.ray_auth`.
 """
 
 from __future__ import annotations
@@ -19,8 +20,10 @@ import tempfile
 import threading
 import time
 from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
 
+from barn_eval.bench import ray_auth
 from barn_eval.bench.config import BenchmarkError
 from barn_eval.bench.worker import died_row, run_one
 
@@ -55,31 +58,44 @@ def _signals_raise():
             signal.signal(s, h)
 
 
-def _keeper_env() -> dict:
+def _keeper_env(token_file: Path | None) -> dict:
     env = dict(os.environ, RAY_USAGE_STATS_ENABLED="0")
     here = str(Path(__file__).resolve().parents[2])  # the folder holding barn_eval/
     env["PYTHONPATH"] = os.pathsep.join([here, *filter(None, [env.get("PYTHONPATH")])])
-    return env
+    return ray_auth.cluster_env(env, token_file)
+
+
+@dataclass(frozen=True)
+class Head:
+    """A running private Ray head: its address and (Ray with token authentication) its token's file."""
+
+    address: str
+    token_file: Path | None
 
 
 @contextmanager
-def private_cluster(ray, workers: int):
-    """A local Ray head of ``workers`` CPUs that lives exactly as long as this runner."""
-    tmp = Path(tempfile.mkdtemp(prefix="barn-eval-ray-"))
+def start_head(workers: int):
+    """A local Ray head of ``workers`` CPUs (a :class:`Head`) that lives exactly as long as this runner.
+
+    With token authentication (Ray that has it), the cluster's token is made for it, lives in its
+    private temp folder, and goes with it."""
+    tmp = Path(tempfile.mkdtemp(prefix="barn-eval-ray-"))  # 0700
+    token_file = ray_auth.new_token_file(tmp) if ray_auth.supported() else None
     port = _free_port()
     tag = f"{os.getpid()}-{time.time_ns()}"
     cmd = [sys.executable, "-c", "import sys; from ray.scripts.scripts import main; sys.argv[0] = 'ray'; main()",
            "start", "--head", "--block", f"--port={port}", f"--num-cpus={workers}", "--num-gpus=0",
            "--include-dashboard=false", "--disable-usage-stats", f"--temp-dir={tmp}"]
-    log = open(tmp / "ray_start.log", "wb")
-    keeper = subprocess.Popen([sys.executable, "-m", "barn_eval.bench.ray_reaper", str(os.getpid()), tag, "--", *cmd],
-                              start_new_session=True, stdin=subprocess.DEVNULL, stdout=log, stderr=log,
-                              env=_keeper_env())
+    log = tempfile.TemporaryFile()  # not in tmp, which the keeper removes when the cluster ends
+    keeper = subprocess.Popen([sys.executable, "-m", "barn_eval.bench.ray_reaper", str(os.getpid()), tag, str(tmp),
+                               "--", *cmd], start_new_session=True, stdin=subprocess.DEVNULL, stdout=log, stderr=log,
+                              env=_keeper_env(token_file))
     try:
         deadline = time.monotonic() + HEAD_START_S
         while True:
             if keeper.poll() is not None:
-                tail = (tmp / "ray_start.log").read_text(errors="replace").strip().splitlines()[-1:]
+                log.seek(0)
+                tail = log.read().decode(errors="replace").strip().splitlines()[-1:]
                 raise BenchmarkError(f"the private Ray cluster did not start ({' '.join(tail)[:200]})")
             try:
                 with socket.create_connection(("127.0.0.1", port), timeout=1.0):
@@ -88,21 +104,28 @@ def private_cluster(ray, workers: int):
                 if time.monotonic() > deadline:
                     raise BenchmarkError(f"the private Ray cluster did not come up in {HEAD_START_S:g} s") from None
                 time.sleep(0.5)
-        ray.init(address=f"127.0.0.1:{port}", log_to_driver=False, logging_level=logging.WARNING)
-        yield
+        yield Head(f"127.0.0.1:{port}", token_file)
     finally:
+        if keeper.poll() is None:
+            keeper.terminate()
+            try:
+                keeper.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                keeper.kill()
+        log.close()
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+@contextmanager
+def private_cluster(ray, workers: int):
+    """:func:`start_head`, with this process connected to it for the block."""
+    with start_head(workers) as head, ray_auth.driver_env(head.token_file):  # ray.init with the cluster's token
         try:
+            ray.init(address=head.address, log_to_driver=False, logging_level=logging.WARNING)
+            yield
+        finally:
             if ray.is_initialized():
                 ray.shutdown()
-        finally:
-            if keeper.poll() is None:
-                keeper.terminate()
-                try:
-                    keeper.wait(timeout=20)
-                except subprocess.TimeoutExpired:
-                    keeper.kill()
-            log.close()
-            shutil.rmtree(tmp, ignore_errors=True)
 
 
 def run_ray(payload: dict, tasks: list[tuple], workers: int, episode_wall_s: float, address: str | None):
@@ -115,7 +138,7 @@ def run_ray(payload: dict, tasks: list[tuple], workers: int, episode_wall_s: flo
     if ray.is_initialized():
         yield from _run(ray, payload, tasks, workers, episode_wall_s)
     elif address:
-        ray.init(address=address, log_to_driver=False, logging_level=logging.WARNING)
+        _connect(ray, address)
         try:
             yield from _run(ray, payload, tasks, workers, episode_wall_s)
         finally:
@@ -123,6 +146,17 @@ def run_ray(payload: dict, tasks: list[tuple], workers: int, episode_wall_s: flo
     else:
         with private_cluster(ray, workers):
             yield from _run(ray, payload, tasks, workers, episode_wall_s)
+
+
+def _connect(ray, address: str) -> None:
+    """Join the cluster at ``address`` with the user's own token (RAY_AUTH_TOKEN / RAY_AUTH_TOKEN_PATH)."""
+    ray_auth.reset_token_cache()  # the token of this environment, not one loaded earlier in this process
+    try:
+        ray.init(address=address, log_to_driver=False, logging_level=logging.WARNING)
+    except (ConnectionError, RuntimeError, ValueError) as e:
+        if ray.is_initialized():
+            ray.shutdown()
+        raise BenchmarkError(ray_auth.connect_error(address, e)) from None
 
 
 def _run(ray, payload: dict, tasks: list[tuple], workers: int, episode_wall_s: float):
