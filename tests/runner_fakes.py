@@ -147,6 +147,8 @@ def tiny_world_set(root, n: int = 4):
 def fake_episode(world, planner, *, max_speed, seed, options=None):
     """A seeded stand-in for run_episode: calls reset/act once, draws a verdict from the seed."""
     time.sleep(float(os.environ.get("FAKE_EPISODE_SLEEP", "0")))
+    if os.environ.get("FAKE_AUTH_PROBE"):
+        write_auth_probe(os.environ["FAKE_AUTH_PROBE"])
     planner.reset(EpisodeContext(seed, max_speed, RobotSpec(), lidar_preset("paper"), world.goal))
     lid = lidar_preset("paper")
     obs = Observation(ranges=np.full(lid.n_beams, 5.0), angles=lid.angles, pose=np.array(world.start),
@@ -163,6 +165,28 @@ def fake_episode(world, planner, *, max_speed, seed, options=None):
     if u < skill + (1 - skill) / 2:
         return _result("collision", ot * rng.random())
     return _result("timeout", 100.0)
+
+
+def write_auth_probe(folder: str) -> None:
+    """What this worker process knows of Ray's token authentication, as FOLDER/probe-PID.json."""
+    import hashlib
+    import json
+
+    info = {var: os.environ.get(var) for var in ("RAY_AUTH_MODE", "RAY_AUTH_TOKEN", "RAY_AUTH_TOKEN_PATH")}
+    path = info["RAY_AUTH_TOKEN_PATH"]
+    if path and os.path.isfile(path):
+        info["token_file_mode"] = os.stat(path).st_mode & 0o777
+        info["token_folder_mode"] = os.stat(os.path.dirname(path)).st_mode & 0o777
+        with open(path, "rb") as f:
+            info["token_sha256"] = hashlib.sha256(f.read()).hexdigest()
+    try:
+        from ray._raylet import AuthenticationMode, get_authentication_mode
+
+        info["mode_in_worker"] = "token" if get_authentication_mode() == AuthenticationMode.TOKEN else "other"
+    except ImportError:
+        info["mode_in_worker"] = None
+    with open(os.path.join(folder, f"probe-{os.getpid()}.json"), "w") as f:
+        json.dump(info, f)
 
 
 def _result(status, t, error=""):

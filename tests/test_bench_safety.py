@@ -263,7 +263,11 @@ def test_no_ray_process_outlives_a_killed_runner(tmp_path, tiny):
         assert proc.poll() is None
         time.sleep(0.2)
     prefix = f"{TAG_VAR}={proc.pid}-".encode()
-    assert _ray_processes(prefix), "no Ray process found while the run was going"
+    assert (pids := _ray_processes(prefix)), "no Ray process found while the run was going"
+    token = _env_of(pids[0]).get("RAY_AUTH_TOKEN_PATH")  # Ray with token authentication: the cluster's own
+    from barn_eval.bench import ray_auth
+
+    assert Path(token).is_file() if ray_auth.supported() else token is None
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
     deadline = time.monotonic() + 10
@@ -275,6 +279,18 @@ def test_no_ray_process_outlives_a_killed_runner(tmp_path, tiny):
         except OSError:
             pass
     assert not left, f"Ray processes outlived their runner by 10 s: {left}"
+    deadline = time.monotonic() + 5
+    while token and Path(token).parent.exists() and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert not (token and Path(token).parent.exists()), "the cluster's token outlived it"
+
+
+def _env_of(pid: int) -> dict:
+    try:
+        raw = Path(f"/proc/{pid}/environ").read_bytes()
+    except OSError:
+        return {}
+    return dict(kv.split("=", 1) for kv in raw.decode(errors="replace").split("\0") if "=" in kv)
 
 
 def _ray_processes(prefix: bytes) -> list[int]:

@@ -6,9 +6,10 @@ on by default) read three environment variables: ``RAY_AUTH_MODE`` (``token`` or
 order before ``~/.ray/auth_token``.
 
 - The private cluster of ``--executor ray`` gets a token of its own: a random one, written to a
-  0600 file in the cluster's private temp folder (0700), given to ``ray start`` and to this
-  process's ``ray.init`` through ``RAY_AUTH_MODE=token`` and ``RAY_AUTH_TOKEN_PATH``, and removed
-  with the folder when the cluster ends. Authentication stays on; no token is written elsewhere.
+  0600 file in the cluster's private folder (0700; Ray's own temp folder, which Ray opens to all,
+  is a sub-folder of it), given to ``ray start`` and to this process's ``ray.init`` through
+  ``RAY_AUTH_MODE=token`` and ``RAY_AUTH_TOKEN_PATH``, and removed with the folder when the cluster
+  ends. Authentication stays on; no token is written anywhere else.
 - ``--ray-address`` joins a cluster with the user's own token, from the user's environment; a
   connection refused for want of a token names the variables to set.
 
@@ -62,7 +63,9 @@ def reset_token_cache() -> None:
     except ImportError:
         return
     Config.initialize("")  # RAY_AUTH_MODE is read into Ray's config: read it again
-    AuthenticationTokenLoader.instance().reset_cache()
+    loader = AuthenticationTokenLoader.instance()
+    if hasattr(loader, "reset_cache"):
+        loader.reset_cache()
 
 
 @contextmanager

@@ -79,13 +79,14 @@ def start_head(workers: int):
 
     With token authentication (Ray that has it), the cluster's token is made for it, lives in its
     private temp folder, and goes with it."""
-    tmp = Path(tempfile.mkdtemp(prefix="barn-eval-ray-"))  # 0700
+    tmp = Path(tempfile.mkdtemp(prefix="barn-eval-ray-"))  # 0700, and stays so
     token_file = ray_auth.new_token_file(tmp) if ray_auth.supported() else None
+    (tmp / "ray").mkdir()  # Ray's temp folder, which Ray opens to everyone (0777): not the token's
     port = _free_port()
     tag = f"{os.getpid()}-{time.time_ns()}"
     cmd = [sys.executable, "-c", "import sys; from ray.scripts.scripts import main; sys.argv[0] = 'ray'; main()",
            "start", "--head", "--block", f"--port={port}", f"--num-cpus={workers}", "--num-gpus=0",
-           "--include-dashboard=false", "--disable-usage-stats", f"--temp-dir={tmp}"]
+           "--include-dashboard=false", "--disable-usage-stats", f"--temp-dir={tmp / 'ray'}"]
     log = tempfile.TemporaryFile()  # not in tmp, which the keeper removes when the cluster ends
     keeper = subprocess.Popen([sys.executable, "-m", "barn_eval.bench.ray_reaper", str(os.getpid()), tag, str(tmp),
                                "--", *cmd], start_new_session=True, stdin=subprocess.DEVNULL, stdout=log, stderr=log,

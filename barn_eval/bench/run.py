@@ -7,6 +7,10 @@ or config files whose content changed (unless ``allow_changed_weights``). Finish
 appended one by one to ``DIR/episodes.csv``; when the matrix is complete the file is rewritten
 sorted, byte for byte the same whatever the workers or the executor, apart from
 ``planner_ms_mean`` (measured wall time; ``timing=False`` writes it as nan).
+
+A run that ends before its first episode is saved (say, the Ray cluster did not start) takes back
+the files it wrote, and the folder if it made it; a folder left holding a benchmark of no episodes
+(a run killed in its start-up) is started afresh by a plain rerun.
 """
 
 from __future__ import annotations
@@ -153,8 +157,10 @@ def run_benchmark(cfg: BenchmarkConfig, out: str | os.PathLike, *, resume: bool 
     with FolderLock(out):  # one run per folder, from here to the end
         if not resume and ((out / EPISODES_NAME).exists() or (out / RUN_JSON_NAME).exists()):
             n_old = len(read_episode_file(out / EPISODES_NAME)) if (out / EPISODES_NAME).exists() else 0
-            raise BenchmarkError(f"{out} already holds a benchmark ({n_old} episodes); pass --resume to "
-                                 f"continue it or choose another --out")
+            if n_old:
+                raise BenchmarkError(f"{out} already holds a benchmark ({n_old} episodes); pass --resume to "
+                                     f"continue it or choose another --out")
+            _discard_files(out, (EPISODES_NAME, RUN_JSON_NAME, SESSIONS_NAME))  # a run killed before its first episode
         meta = {
             "config": cfg.to_dict(),
             "planners": planner_metadata(cfg.planners, cfg, world=ws.load(cfg.worlds[0]), options=options),
@@ -244,9 +250,7 @@ def _run_locked(cfg: BenchmarkConfig, ws: WorldSet, out: Path, meta: dict, sessi
                 workers: int, executor: str, ray_address, episode_wall_s: float, episode_fn: str, progress: bool,
                 stream, retry_errors: bool, timing: bool, allow_changed_weights: bool, path_lengths: dict,
                 worlds_csv: str) -> RunSummary:
-    from barn_eval import registry
-
-    ep_path, run_path = out / EPISODES_NAME, out / RUN_JSON_NAME
+    ep_path = out / EPISODES_NAME
     existing, history, changed_files = _resume_rows(out, meta, session, resume=resume, retry_errors=retry_errors,
                                                     allow_changed_weights=allow_changed_weights,
                                                     progress=progress, stream=stream)
@@ -261,7 +265,39 @@ def _run_locked(cfg: BenchmarkConfig, ws: WorldSet, out: Path, meta: dict, sessi
             raise BenchmarkError(f"{ep_path}: episode {k.as_tuple()} appears twice; the file was edited by hand")
         done.add(k)
     todo = [k for k in keys if k not in done]
+    # what this session writes into a folder without a benchmark goes again if no episode is saved
+    written = [] if existing or history else [n for n in (EPISODES_NAME, RUN_JSON_NAME, SESSIONS_NAME, WORLDS_NAME,
+                                                           TRACES_DIR) if not (out / n).exists()]
+    try:
+        return _run_episodes(cfg, ws, out, meta, session, existing, history, changed_files, keys, todo, t0=t0,
+                             workers=workers, executor=executor, ray_address=ray_address,
+                             episode_wall_s=episode_wall_s, episode_fn=episode_fn, progress=progress, stream=stream,
+                             timing=timing, path_lengths=path_lengths, worlds_csv=worlds_csv)
+    except BaseException:
+        if written and not (ep_path.exists() and read_episode_file(ep_path)):
+            _discard_files(out, written)
+        raise
 
+
+def _discard_files(out: Path, names) -> None:
+    import shutil
+
+    for n in names:
+        p = out / n
+        if p.is_dir():
+            shutil.rmtree(p, ignore_errors=True)
+        else:
+            p.unlink(missing_ok=True)
+
+
+def _run_episodes(cfg: BenchmarkConfig, ws: WorldSet, out: Path, meta: dict, session: dict, existing: list,
+                  history: list, changed_files: dict, keys: list, todo: list, *, t0: float, workers: int,
+                  executor: str, ray_address, episode_wall_s: float, episode_fn: str, progress: bool, stream,
+                  timing: bool, path_lengths: dict, worlds_csv: str) -> RunSummary:
+    from barn_eval import registry
+
+    ep_path, run_path = out / EPISODES_NAME, out / RUN_JSON_NAME
+    key_set = set(keys)
     atomic_write_text(out / WORLDS_NAME, worlds_csv)
     (out / TRACES_DIR).mkdir(exist_ok=True)
     for tw in cfg.trace_worlds:  # the traced worlds themselves, so plots never depend on worlds/ staying put
