@@ -248,13 +248,32 @@ def test_real_episode_loop_records_raising_and_hanging_planners(tmp_path):
 
 
 def test_stuck_and_dying_workers_are_recorded_and_the_run_goes_on(tmp_path, tiny):
+    _stuck_and_dying_run(tmp_path / "w", tiny)
+
+
+@pytest.mark.slow
+def test_stuck_and_dying_workers_are_recorded_the_same_on_a_busy_machine(tmp_path, tiny):
+    """The same run while spinning processes keep every core busy: no verdict depends on the load
+    (the wall clock of an episode starts when a ready worker gets it, not when a worker is started)."""
+    busy = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(os.cpu_count() or 2)]
+    try:
+        _stuck_and_dying_run(tmp_path / "w", tiny)
+        assert all(p.poll() is None for p in busy), "the busy processes ended before the run did"
+    finally:
+        for p in busy:
+            p.kill()
+            p.wait()
+
+
+def _stuck_and_dying_run(out, tiny):
     cfg = _cfg(tiny, planners=("fake_good", "fake_stuck", "fake_dying"), worlds=(0, 1), runs=1, speeds=(0.5,))
-    s = run_benchmark(cfg, tmp_path / "w", workers=2, episode_wall_s=2.0, episode_fn=FAKE, progress=False)
-    rows = _rows(tmp_path / "w")
+    s = run_benchmark(cfg, out, workers=2, episode_wall_s=2.0, episode_fn=FAKE, progress=False)
+    rows = _rows(out)
     assert s.total == len(rows) == 6
     by = {(r["planner"], r["world"]): r for r in rows}
     for w in ("0", "1"):
-        assert by[("fake_good", w)]["status"] != "error"
+        assert by[("fake_good", w)]["status"] != "error", by[("fake_good", w)]["error"]
+        assert by[("fake_stuck", w)]["status"] == "error" and by[("fake_dying", w)]["status"] == "error"
         assert "wall-clock limit of 2 s" in by[("fake_stuck", w)]["error"]
         assert "worker process died (exit code 3)" in by[("fake_dying", w)]["error"]
 

@@ -1,15 +1,27 @@
 """The local executor: a pool of spawned worker processes, one episode at a time each, with a watchdog.
 
 A worker process that dies, or hangs past ``episode_wall_s`` on one episode, is killed; the episode
-is recorded as ``error`` and a new worker started. Workers exit by themselves within a second when
-the runner is killed (``kill -9``).
+is recorded as ``error`` and a new worker started. The wall clock of an episode starts when a worker
+that has said it is ready (its imports done: :func:`barn_eval.bench.worker.prepare`) is handed the
+episode, so the start of a worker process, slow on a loaded machine, is not charged to any episode.
+Workers exit by themselves within a second when the runner is killed (``kill -9``).
 """
 
 from __future__ import annotations
 
 import time
 
-from barn_eval.bench.worker import died_row, worker_main
+from barn_eval.bench.config import BenchmarkError
+from barn_eval.bench.worker import READY, died_row, worker_main
+
+WORKER_START_S = 300.0  # s, how long a worker process may take to get ready (imports on a loaded machine)
+
+
+def _has_data(conn) -> bool:
+    try:
+        return conn.poll()
+    except (EOFError, OSError):
+        return True  # recv() then says what happened
 
 
 def run_local(payload: dict, tasks: list[tuple], workers: int, episode_wall_s: float):
@@ -27,7 +39,7 @@ def run_local(payload: dict, tasks: list[tuple], workers: int, episode_wall_s: f
         proc = ctx.Process(target=worker_main, args=(child, payload), daemon=True)
         proc.start()
         child.close()
-        return {"proc": proc, "conn": parent, "task": None, "since": 0.0}
+        return {"proc": proc, "conn": parent, "task": None, "since": time.monotonic(), "ready": False}
 
     def stop(slot, kill=False):
         try:
@@ -44,25 +56,45 @@ def run_local(payload: dict, tasks: list[tuple], workers: int, episode_wall_s: f
         slot["conn"].close()
 
     def feed(slot):
-        if pending and slot["task"] is None:
+        if pending and slot["ready"] and slot["task"] is None:
             slot["task"] = pending.pop()
-            slot["since"] = time.monotonic()
+            slot["since"] = time.monotonic()  # the episode's wall clock starts here
             slot["conn"].send(slot["task"])
+
+    def starting(slot, ready: set, now: float) -> None:
+        """A worker not ready yet: ready now (then fed), still starting, or failed to start (the run stops)."""
+        if slot["conn"] in ready:
+            try:
+                msg = slot["conn"].recv()
+            except (EOFError, OSError):
+                msg = None
+            if msg == READY:
+                slot["ready"] = True
+                feed(slot)
+                return
+        if slot["proc"].sentinel in ready or not slot["proc"].is_alive():
+            slot["proc"].join(timeout=5)
+            raise BenchmarkError(f"a worker process exited (exit code {slot['proc'].exitcode}) before it was ready; "
+                                 f"run `barn-eval run` on one episode to see why")
+        if now - slot["since"] > WORKER_START_S:
+            raise BenchmarkError(f"a worker process was not ready after {WORKER_START_S:g} s (a hanging import?); "
+                                 f"run `barn-eval run` on one episode to see why")
 
     try:
         slots = [start() for _ in range(max(1, min(workers, len(tasks))))]
-        for s in slots:
-            feed(s)
-        while any(s["task"] is not None for s in slots):
-            objs = [s["conn"] for s in slots if s["task"] is not None]
-            objs += [s["proc"].sentinel for s in slots if s["task"] is not None]
+        while pending or any(s["task"] is not None for s in slots):
+            objs = [s["conn"] for s in slots if s["task"] is not None or not s["ready"]]
+            objs += [s["proc"].sentinel for s in slots if s["task"] is not None or not s["ready"]]
             ready = set(wait(objs, timeout=1.0))
             now = time.monotonic()
             for i, s in enumerate(slots):
+                if not s["ready"]:
+                    starting(s, ready, now)
+                    continue
                 if s["task"] is None:
                     continue
                 result = None
-                if s["conn"] in ready:
+                if s["conn"] in ready or _has_data(s["conn"]):  # a result that came in since wait() counts too
                     try:
                         result = s["conn"].recv()
                     except (EOFError, OSError):
@@ -83,9 +115,8 @@ def run_local(payload: dict, tasks: list[tuple], workers: int, episode_wall_s: f
                         why = f"episode exceeded the runner's wall-clock limit of {episode_wall_s:g} s; worker killed"
                     elapsed = now - s["since"]
                     stop(s, kill=True)
-                    slots[i] = start()
+                    slots[i] = start()  # fed once it is ready
                     yield task, died_row(payload, task, why), None, elapsed
-                    feed(slots[i])
     finally:
         for s in slots:
-            stop(s, kill=s["task"] is not None)
+            stop(s, kill=s["task"] is not None or not s["ready"])

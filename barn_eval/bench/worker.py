@@ -234,13 +234,37 @@ def run_one(payload: dict, key_tuple: tuple) -> tuple[tuple, dict[str, str], dic
     return key_tuple, row, trace
 
 
+READY = "ready"  # what a local pool worker sends once prepared, before it is given any episode
+
+
+def prepare(payload: dict) -> None:
+    """Import what every episode of ``payload`` needs (the episode loop and simulator, numba, the
+    planner loader, the episode function), so that none of it is charged to an episode's wall clock.
+    A failure here is left to the episodes, which record it."""
+    try:
+        st = _worker_state(payload)
+        _episode_options(payload, False)
+        from barn_eval.bench import provenance  # noqa: F401
+
+        if st.episode_fn is None:
+            st.episode_fn = _resolve(payload["episode_fn"])
+    except Exception:
+        pass
+
+
 def worker_main(conn, payload: dict) -> None:
-    """A local pool worker: receive episode keys, send back results, until None."""
+    """A local pool worker: get ready (:func:`prepare`, then READY), then receive episode keys and send
+    back results, until None."""
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and stops us
     os.environ.setdefault("OMP_NUM_THREADS", "1")  # before any planner imports torch
     exit_with_parent()
+    prepare(payload)
+    try:
+        conn.send(READY)
+    except (BrokenPipeError, OSError):
+        return
     while True:
         try:
             task = conn.recv()
