@@ -160,3 +160,13 @@ def test_ray_address_uses_the_users_token_and_names_the_variables_without_it(tmp
         s = _run(tiny, tmp_path / "theirs", executor="ray", ray_address=head.address)
         assert s.ran == 2
     assert not head.token_file.exists()
+
+
+def test_workers_that_cannot_start_stop_the_run_and_leave_no_folder(tmp_path, tiny, monkeypatch):
+    """A worker process that dies before it is ready (here: importing the episode function kills it)."""
+    (tmp_path / "mods").mkdir()
+    (tmp_path / "mods" / "dies_on_import.py").write_text("import os\nos._exit(5)\n")
+    monkeypatch.syspath_prepend(str(tmp_path / "mods"))
+    with pytest.raises(BenchmarkError, match=r"a worker process exited \(exit code 5\) before it was ready"):
+        run_benchmark(_cfg(tiny), tmp_path / "out", workers=2, episode_fn="dies_on_import:episode", progress=False)
+    assert not (tmp_path / "out").exists()
