@@ -74,6 +74,7 @@ def test_licence_and_provenance_are_committed():
 
 
 @needs_raw
+@pytest.mark.slow
 def test_reimport_reproduces_the_committed_set(tmp_path, capsys):
     out = tmp_path / "barn_real"
     assert main(["worlds", "import", str(SHARED), "--out", str(out), "--full"]) == 0

@@ -50,6 +50,7 @@ def _script(cfg_py: str, out: Path, extra: str = "") -> str:
 
 
 # --------------------------------------------------------------------------- the folder lock
+@pytest.mark.slow
 def test_a_second_run_on_a_locked_folder_is_refused_naming_the_pid(tmp_path, tiny):
     out = tmp_path / "race"
     holder = FolderLock(out).acquire()
@@ -65,6 +66,7 @@ def test_a_second_run_on_a_locked_folder_is_refused_naming_the_pid(tmp_path, tin
     assert not (out / LOCK_NAME).exists() and len(read_episode_file(out / "episodes.csv")) == 2
 
 
+@pytest.mark.slow
 def test_two_runs_started_together_one_runs_the_other_exits_2(tmp_path, tiny):
     """The issue's probe: one run, then a --resume of the same folder while it runs."""
     cfg_py = f"BenchmarkConfig(world_set={str(tiny.root)!r}, worlds=(0, 1, 2, 3), planners=('fake_good', 'fake_bad'), runs=4)"
@@ -89,6 +91,7 @@ def test_two_runs_started_together_one_runs_the_other_exits_2(tmp_path, tiny):
 
 
 # --------------------------------------------------------------------------- loaded files' hashes
+@pytest.mark.slow
 def test_resume_with_changed_weights_is_refused_unless_allowed(tmp_path, tiny):
     weights = tmp_path / "w.bin"
     weights.write_bytes(b"network one")
@@ -111,6 +114,7 @@ def test_resume_with_changed_weights_is_refused_unless_allowed(tmp_path, tiny):
 
 
 # --------------------------------------------------------------------------- bounded planner calls
+@pytest.mark.slow
 def test_hangs_in_constructor_and_reset_are_bounded_and_strings_are_no_command(tmp_path):
     cfg = BenchmarkConfig(world_set="barn300", worlds=(0,), planners=("fake_hanging_init", "fake_hanging_reset",
                           "fake_strings", "fake_seeker"), speeds=(1.0,), runs=1, act_budget_s=0.2)
@@ -185,6 +189,7 @@ def test_trace_worlds_not_run_leave_no_files(tmp_path, tiny):
 
 
 # --------------------------------------------------------------------------- kill at 5 random moments
+@pytest.mark.slow
 def test_runner_killed_at_five_random_points_of_100_episodes_loses_and_doubles_nothing(tmp_path, tiny):
     cfg_py = (f"BenchmarkConfig(world_set={str(tiny.root)!r}, worlds=(0, 1, 2, 3, 4), "
               f"planners=('fake_good', 'fake_bad'), speeds=(0.5,), runs=10)")

@@ -69,6 +69,7 @@ def test_calibrate_bad_log_exits_2_and_writes_nothing(tmp_path, capsys):
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.slow
 def test_calibrate_end_to_end_on_two_worlds(tmp_path):
     import calibrate
 
@@ -95,6 +96,7 @@ def test_calibrate_end_to_end_on_two_worlds(tmp_path):
     assert calibrate.main(["--data", str(d), "--out", str(out)]) == 2
 
 
+@pytest.mark.slow
 def test_calibration_trial_on_two_worlds_and_its_bad_input(tmp_path, capsys):
     import calibration_trial
 

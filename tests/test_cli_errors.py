@@ -102,6 +102,7 @@ def test_bad_output_folders_are_one_line_errors(tmp_path, capsys):
     assert (tmp_path / "file").read_text() == "x"
 
 
+@pytest.mark.slow
 def test_bad_config_files_and_run_json_are_one_line_errors(tmp_path, capsys):
     cfg = tmp_path / "c.toml"
     cfg.write_bytes(b"vx_samples = \xff\xfe\n")
@@ -137,6 +138,7 @@ def test_trace_worlds_not_run_leave_no_files(tmp_path, capsys):
 
 
 # --------------------------------------------------------------------------- planners and weights
+@pytest.mark.slow
 def test_unusable_weights_exit_2_in_run_and_fail_to_load_in_benchmark(tmp_path, capsys):
     bad = tmp_path / "e2e.pt"
     bad.write_bytes((ROOT / "planners" / "e2e" / "weights" / "e2e.pt").read_bytes()[:300])  # truncated

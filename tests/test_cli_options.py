@@ -121,6 +121,7 @@ def test_worlds_stats_prints_a_legend_with_units(capsys):
     assert "columns:" not in capsys.readouterr().out  # CSV stays machine-readable
 
 
+@pytest.mark.slow
 def test_run_json_has_the_scores_of_episodes_csv_and_the_applied_overrides(capsys):
     from barn_eval.bench.config import EpisodeKey
     from barn_eval.bench.worker import make_row

@@ -152,6 +152,7 @@ def test_compare_of_a_set_with_itself_is_identical():
         assert r.a.mean() == r.b.mean()
 
 
+@pytest.mark.slow
 def test_committed_report_reproduces(tmp_path, capsys):
     out = tmp_path / "worlds_compare.md"
     assert main(["worlds", "compare", "barn_real", "barn300", "--out", str(out)]) == 0
@@ -168,6 +169,7 @@ def test_committed_report_reproduces(tmp_path, capsys):
     assert len(c.rows) == 8
 
 
+@pytest.mark.slow
 def test_compare_refuses_an_existing_output_and_bad_sets(tmp_path, capsys):
     out = tmp_path / "c.md"
     out.write_text("mine")

@@ -119,6 +119,7 @@ def test_shipped_weights_give_the_same_actions(path):
     assert torch.equal(old.mean_action(obs[0]), new.mean_action(obs[0]))  # the planner's batch of one
 
 
+@pytest.mark.slow
 def test_flat_adam_is_torch_adam():
     g = torch.Generator().manual_seed(0)
     p1 = torch.randn(1000, generator=g)
@@ -226,6 +227,7 @@ def _run(tmp_path, name, **kw):
     return out, actor, rows
 
 
+@pytest.mark.slow
 def test_seeded_short_trainings_are_identical(tmp_path):
     """Two seeded runs of 600 steps (learning from 200): byte-identical networks, log (but for its
     wall-clock columns), config and curriculum events."""
@@ -240,6 +242,7 @@ def test_seeded_short_trainings_are_identical(tmp_path):
     assert ea["events"] == eb["events"] and ea["updates"] == eb["updates"]
 
 
+@pytest.mark.slow
 def test_legacy_training_still_runs_and_saves_the_same_format(tmp_path):
     _, wl, ll = _run(tmp_path, "legacy", legacy=True)
     _, wn, ln = _run(tmp_path, "new")

@@ -59,6 +59,7 @@ def test_env_rollout_is_seeded():
     assert np.array_equal(o1, o2) and np.array_equal(r1, r2)
 
 
+@pytest.mark.slow
 def test_seeded_short_run_is_deterministic(tmp_path):
     from planners.drl_nsuo.train import train
 
@@ -120,6 +121,7 @@ def test_train_cli_registered():
     assert args.agent == "ipaprec" and args.steps == 10 and args.seed == 1
 
 
+@pytest.mark.slow
 def test_progress_lines_say_warming_up_before_learning_not_q_nan(tmp_path, capsys):
     from planners.drl_nsuo.train import train
 

@@ -110,6 +110,7 @@ def _tiny(steps: int, seed: int = 0, epochs: int = 4) -> TrainConfig:
                        worlds=WorldsConfig(speeds=(1.0,)), hidden=64, seed=seed, save_every=0)
 
 
+@pytest.mark.slow
 def test_seeded_short_training_is_deterministic():
     w = [open_world(0.0)]
     a = train(_tiny(256, epochs=2), None, worlds=w, log=lambda s: None)
@@ -120,6 +121,7 @@ def test_seeded_short_training_is_deterministic():
     assert a["rows"][-1]["return_mean"] == b["rows"][-1]["return_mean"]
 
 
+@pytest.mark.slow
 def test_smoke_training_improves_return():
     s = train(_tiny(2560), None, worlds=[open_world(math.pi / 2)], log=lambda s: None)
     rows = s["rows"]

@@ -119,6 +119,7 @@ def _closed_box(front: float = 2.0) -> World:
 
 
 @pytest.mark.parametrize("name", ["dwa", "fast_dwa"])
+@pytest.mark.slow
 def test_empty_corridor_is_solved(name):
     r = run_episode(corridor_world(), registry.make(name), max_speed=0.5, seed=0)
     assert r.status == Status.SUCCESS
@@ -127,12 +128,14 @@ def test_empty_corridor_is_solved(name):
 
 
 @pytest.mark.parametrize("name", ["dwa", "fast_dwa"])
+@pytest.mark.slow
 def test_real_barn_world_is_solved(name):
     w = resolve_world_set("barn_real_sample").load(1)
     r = run_episode(w, registry.make(name), max_speed=0.5, seed=0)
     assert r.status == Status.SUCCESS, r
 
 
+@pytest.mark.slow
 def test_dwa_stops_or_turns_before_a_wall():
     # a 12 m wall 2 m ahead of the start: the robot drives up to it and turns along it, never into it
     wall = World(name="test/long_wall", cylinders=np.zeros((0, 3)), boxes=[_wall(-8.25, 5.0, 3.75, 5.0)])
@@ -146,6 +149,7 @@ def test_dwa_stops_or_turns_before_a_wall():
     assert np.ptp(r.trajectory.pose[:, 0]) > 1.0  # and turned to drive along it
 
 
+@pytest.mark.slow
 def test_boxed_in_dwa_waits_instead_of_reversing_blind():
     # sealed box: every rollout is unreachable; base_local_planner would back up blindly into the back wall
     opts = EpisodeOptions(timeout_s=8.0)
@@ -156,6 +160,7 @@ def test_boxed_in_dwa_waits_instead_of_reversing_blind():
     assert blind.status == Status.COLLISION
 
 
+@pytest.mark.slow
 def test_dwa_episode_is_deterministic():
     a = run_episode(corridor_world(), registry.make("dwa"), max_speed=1.0, seed=3)
     b = run_episode(corridor_world(), registry.make("dwa"), max_speed=1.0, seed=3)

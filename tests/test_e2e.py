@@ -72,6 +72,7 @@ def test_seeded_short_training_is_deterministic():
     assert [e["ret"] for e in a["episodes"]] == [e["ret"] for e in b["episodes"]]
 
 
+@pytest.mark.slow
 def test_smoke_training_improves_return():
     s = train(_tiny(3200, learning_starts=400), None, worlds=[open_world()], log=lambda s: None)
     eps = s["episodes"]

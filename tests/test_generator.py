@@ -359,6 +359,7 @@ def test_same_seed_same_world_different_seed_different_world():
     assert a.content_hash != c.content_hash
 
 
+@pytest.mark.slow
 def test_default_set_regenerates_byte_identically(tmp_path):
     from barn_eval.world import write_world_set
 

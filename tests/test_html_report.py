@@ -69,6 +69,7 @@ def _parse(path: Path) -> _Page:
     return page
 
 
+@pytest.mark.slow
 def test_report_writes_an_index_that_links_tables_plots_and_trajectories(tmp_path):
     written = write_report([FIXTURE], tmp_path, plots=True)
     index = tmp_path / "index.html"
@@ -114,6 +115,7 @@ def test_markdown_subset():
     assert "<tr><th>a</th><th>b</th></tr>\n<tr><td>1</td><td>2</td></tr>" in html
 
 
+@pytest.mark.slow
 def test_make_results_reproduces_the_committed_index(tmp_path):
     src, committed = ROOT / "results" / "paper", ROOT / "results" / "index.html"
     if not (src / "episodes.csv").is_file() or not committed.is_file():

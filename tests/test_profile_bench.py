@@ -28,6 +28,7 @@ def _cfg(**kw):
     return BenchmarkConfig(**base)
 
 
+@pytest.mark.slow
 def test_gazebo_runs_are_identical_with_1_and_2_workers_and_differ_between_runs(tmp_path):
     run_benchmark(_cfg(), tmp_path / "one", workers=1, progress=False, timing=False)
     run_benchmark(_cfg(), tmp_path / "two", workers=2, progress=False, timing=False)
@@ -90,6 +91,7 @@ def test_cli_profile_errors_exit_2(args, needle, tmp_path):
     assert needle in p.stderr and "Traceback" not in p.stderr
 
 
+@pytest.mark.slow
 def test_profiles_table_side_by_side(tmp_path):
     from barn_eval.profile_table import write_profiles
 

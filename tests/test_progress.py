@@ -44,6 +44,7 @@ def test_time_left_weights_remaining_episodes_by_each_planners_cost():
     assert plain.seconds_left(now=5.0) == pytest.approx(45.0)
 
 
+@pytest.mark.slow
 def test_ctrl_c_says_how_many_episodes_are_saved_and_that_resume_continues(tmp_path, monkeypatch, capsys):
     import barn_eval.bench.local_pool as pool
 

@@ -84,14 +84,14 @@ def test_a_run_that_fails_before_its_first_episode_leaves_no_folder(tmp_path, ti
 
 def test_a_plain_rerun_accepts_a_folder_left_without_episodes(tmp_path, tiny):
     """A run killed (kill -9) in its start-up leaves run.json and an empty episode file: nothing to lose."""
-    _run(tiny, tmp_path / "ref", workers=1)
     out = tmp_path / "killed"
     _run(tiny, out, workers=1)
+    ref = (out / EPISODES_NAME).read_bytes()
     write_episode_file(out / EPISODES_NAME, [])  # as if killed before its first episode
     assert (out / RUN_JSON_NAME).exists()
     s = _run(tiny, out, workers=1)
     assert s.ran == 2 and s.resumed_from == 0
-    assert (out / EPISODES_NAME).read_bytes() == (tmp_path / "ref" / EPISODES_NAME).read_bytes()
+    assert (out / EPISODES_NAME).read_bytes() == ref
     with pytest.raises(BenchmarkError, match=r"already holds a benchmark \(2 episodes\); pass --resume"):
         _run(tiny, out, workers=1)  # one with episodes is still refused
 

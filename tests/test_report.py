@@ -103,6 +103,7 @@ def _png_size(p: Path) -> tuple[int, int]:
     return struct.unpack(">II", data[16:24])
 
 
+@pytest.mark.slow
 def test_plots_from_the_fixture(tmp_path):
     written = write_report([FIXTURE], tmp_path, plots=True)
     names = {p.name for p in written}
@@ -117,6 +118,7 @@ def test_plots_from_the_fixture(tmp_path):
 @pytest.mark.parametrize("src,out", [("results/paper", "results"), ("results/gazebo/paper", "results/gazebo"),
                                      ("results/generated/paper", "results/generated"),
                                      ("results/generated/all300", "results/generated/all300/report")])
+@pytest.mark.slow
 def test_make_results_reproduces_the_committed_tables(tmp_path, src, out):
     """`make results` (barn-eval report SRC --out OUT for each committed run): the committed tables follow
     from the committed episode files."""

@@ -28,6 +28,7 @@ def test_planners_json(capsys):
     assert fields["sim_time"] == 2.0 and fields["occdist_scale"] == 0.1 and fields["pdist_scale"] == 0.75
 
 
+@pytest.mark.slow
 def test_run_prints_the_verdict_and_draws_the_png(tmp_path, capsys):
     png = tmp_path / "run.png"
     code = cli.main(["run", "--planner", "dwa", "--world", "barn_real_sample:1", "--speed", "0.5",

@@ -69,6 +69,7 @@ def test_paper_world_draw_is_fixed_and_valid():
 
 
 # --------------------------------------------------------------------------- determinism
+@pytest.mark.slow
 def test_rerun_is_byte_identical_and_worker_count_changes_nothing(tmp_path, tiny):
     cfg = _cfg(tiny)
     a = run_benchmark(cfg, tmp_path / "a", workers=1, episode_fn=FAKE, progress=False)
@@ -88,6 +89,7 @@ def test_rerun_is_byte_identical_and_worker_count_changes_nothing(tmp_path, tiny
     assert (tmp_path / "a" / "episodes.csv").read_text().splitlines()[0] == ",".join(COLUMNS)
 
 
+@pytest.mark.slow
 def test_real_episodes_are_byte_identical_with_1_and_2_workers(tmp_path):
     cfg = BenchmarkConfig(world_set="barn300", worlds=(0, 75, 207), planners=("fake_seeker", "fake_cautious"),
                           speeds=(1.0,), runs=1)
@@ -117,6 +119,7 @@ def test_run_json_records_provenance(tmp_path, tiny):
     assert sessions["history"][-1]["ran"] == 32
 
 
+@pytest.mark.slow
 def test_reruns_write_the_same_run_json_and_tables(tmp_path, tiny):
     """Committed results come out byte-identical: a fresh run of the same configuration, and a resume of a
     complete one, leave run.json and the report's tables as they were."""
@@ -153,6 +156,7 @@ def test_refuses_existing_results_without_resume_and_other_configs_with(tmp_path
     assert s.ran == 0 and (tmp_path / "a" / "episodes.csv").read_bytes() == before
 
 
+@pytest.mark.slow
 def test_resume_drops_a_partial_last_line_and_runs_only_missing(tmp_path, tiny):
     cfg = _cfg(tiny)
     run_benchmark(cfg, tmp_path / "ref", workers=2, episode_fn=FAKE, progress=False)
@@ -166,6 +170,7 @@ def test_resume_drops_a_partial_last_line_and_runs_only_missing(tmp_path, tiny):
     assert (d / "episodes.csv").read_bytes() == ref
 
 
+@pytest.mark.slow
 def test_kill_9_mid_run_then_resume_loses_and_doubles_nothing(tmp_path, tiny):
     cfg_py = (f"BenchmarkConfig(world_set={str(tiny.root)!r}, worlds=(0, 1, 2, 3), "
               f"planners=('fake_good', 'fake_bad'), runs=6)")
@@ -232,6 +237,7 @@ def test_raising_nan_and_unloadable_planners_become_errors(tmp_path, tiny):
     assert all(r["score"] == "0.0" for r in rows if r["status"] == "error")
 
 
+@pytest.mark.slow
 def test_real_episode_loop_records_raising_and_hanging_planners(tmp_path):
     """With barn_eval.episode.run_episode: act() raising, and act() sleeping past its budget."""
     cfg = BenchmarkConfig(world_set="barn300", worlds=(0,), planners=("fake_raising", "fake_sleepy", "fake_seeker"),
@@ -279,6 +285,7 @@ def _stuck_and_dying_run(out, tiny):
 
 
 # --------------------------------------------------------------------------- CLI
+@pytest.mark.slow
 def test_cli_benchmark_then_report(tmp_path, capsys):
     from barn_eval.cli import main
 
@@ -318,6 +325,7 @@ def test_a_world_without_reference_path_is_refused(tmp_path):
         run_benchmark(cfg, tmp_path / "o", episode_fn=FAKE, progress=False)
 
 
+@pytest.mark.slow
 def test_retry_errors_reruns_a_planner_that_loads_now(tmp_path, tiny, monkeypatch):
     cfg = _cfg(tiny, planners=("fake_good", "fake_weights"), runs=1)
     monkeypatch.delenv("FAKE_WEIGHTS", raising=False)

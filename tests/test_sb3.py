@@ -36,6 +36,7 @@ def test_sb3_env_checker_passes(observation):
 
 
 @pytest.mark.parametrize("observation", sorted(POLICY))
+@pytest.mark.slow
 def test_sac_trains_a_few_hundred_steps(observation):
     threads = torch.get_num_threads()  # ~2-3 s each: not marked slow
     torch.set_num_threads(1)  # small nets: threads only contend on a shared machine

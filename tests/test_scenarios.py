@@ -160,6 +160,7 @@ def test_region_change_rate_of_a_real_corner_run():
 
 # --------------------------------------------------------------------------- the corner sweep
 @pytest.mark.parametrize("speed", [0.5, 1.0])
+@pytest.mark.slow
 def test_stopper_never_meets_srob1_and_a_full_speed_driver_does_in_some(speed):
     cs = CornerSet()
     env2 = [i for i, (n, lane, _) in enumerate(CORNER_INSTANCES) if n.startswith("env2/") and lane is not None]
@@ -270,6 +271,7 @@ def test_dynamic_benchmark_rows_carry_the_static_path_and_ot(tmp_path):
 
 
 # --------------------------------------------------------------------------- the benchmark
+@pytest.mark.slow
 def test_corner_benchmark_is_byte_identical_for_1_and_2_workers(tmp_path):
     cfg = BenchmarkConfig(world_set="corner", worlds=(0, 6, 13), planners=("test_route", "test_stopper"),
                           speeds=(1.0,), protocol="corner", timeout_s=25.0)

@@ -158,6 +158,7 @@ def _sac_lines(capsys, out):
     return [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("[")]
 
 
+@pytest.mark.slow
 def test_all_trainers_write_the_same_format(capsys, tmp_path):
     """e2e (TD3), drl_vo (PPO) and ipaprec (SAC, as drl_nsuo) off a terminal: one line format."""
     for name, lines in (("e2e", _e2e_lines()), ("drl_vo", _drl_vo_lines()), ("ipaprec", _sac_lines(capsys, tmp_path))):
