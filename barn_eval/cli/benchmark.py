@@ -57,7 +57,9 @@ def add_commands(sub) -> None:
     b.add_argument("--executor", choices=("local", "ray"), default="local",
                    help="local process pool (default) or Ray tasks (pip install 'barn-eval[ray]')")
     b.add_argument("--ray-address", default=None,
-                   help="Ray cluster to join (default: $RAY_ADDRESS, else a local Ray with --workers CPUs)")
+                   help="Ray cluster to join, with the token in $RAY_AUTH_TOKEN or $RAY_AUTH_TOKEN_PATH if it "
+                   "has token authentication (default: $RAY_ADDRESS, else a private local Ray with --workers "
+                   "CPUs and a token of its own)")
     b.add_argument("--resume", action="store_true", help="continue the benchmark in DIR, running only missing episodes")
     b.add_argument("--retry-errors", action="store_true",
                    help="with --resume: run again the episodes that ended in status error (e.g. a planner "
