@@ -38,9 +38,9 @@ def alarm_usable() -> bool:
 class CallGuard:
     """``with CallGuard(budget) as g: out, wall_s = g.call("act()", planner.act, obs)``."""
 
-    def __init__(self, budget_s: float, hang_factor: float = HANG_FACTOR, *, warm_up: bool = False):
+    def __init__(self, budget_s: float, hang_factor: float | None = None, *, warm_up: bool = False):
         self.budget = float(budget_s)
-        self.wall_limit = self.budget * hang_factor
+        self.wall_limit = self.budget * (HANG_FACTOR if hang_factor is None else hang_factor)
         if warm_up:  # first calls may import and compile: only a real hang is cut short
             self.wall_limit = max(self.wall_limit, WARMUP_WALL_S)
         self.factor = self.wall_limit / self.budget

@@ -140,13 +140,14 @@ def test_the_act_budget_counts_cpu_time_not_wall_time():
             pass
         return "done"
 
-    with CallGuard(0.1) as g:
+    with CallGuard(0.1, hang_factor=600.0) as g:  # CPU verdicts: a backstop no busy machine reaches
         assert g.call("act()", time.sleep, 0.3)[1] >= 0.3  # 0.3 s of wall time, ~0 of CPU: within budget
         with pytest.raises(BudgetExceeded, match=r"act\(\) used 0\.[12]\d\d s of CPU time, over its budget of 0\.1 s"):
             g.call("act()", spin, 0.15)
+        assert g.call("act() (warm-up)", spin, 0.15, timed=False)[0] == "done"  # the warm-up is untimed
+    with CallGuard(0.1) as g:  # the default backstop, 5 x the budget, ends a call that waits
         with pytest.raises(BudgetExceeded, match=r"did not return within 0\.5 s of wall time"):
             g.call("act()", time.sleep, 5)
-        assert g.call("act() (warm-up)", spin, 0.15, timed=False)[0] == "done"  # the warm-up is untimed
 
 
 def test_warm_up_is_untimed_and_unusable_weights_fail_at_load(tmp_path):
@@ -324,7 +325,7 @@ def test_a_hang_in_the_warm_up_is_bounded_too(monkeypatch):
     t0 = time.monotonic()
     with pytest.raises(budget.BudgetExceeded, match=r"reset\(\) \(warm-up\) did not return within 0\.5 s"):
         warm_up(Hang(), corridor_world(), max_speed=1.0, options=EpisodeOptions(act_budget_s=0.05))
-    assert time.monotonic() - t0 < 2
+    assert time.monotonic() - t0 < 15  # interrupted: the hang is 30 s
 
 
 def test_a_file_changed_during_the_run_fails_the_planner_in_the_worker(tmp_path, tiny):
@@ -342,7 +343,8 @@ def test_a_file_changed_during_the_run_fails_the_planner_in_the_worker(tmp_path,
     assert other["status"] != "error"
 
 
-def test_reset_is_cpu_timed_after_the_planners_first_reset():
+def test_reset_is_cpu_timed_after_the_planners_first_reset(monkeypatch):
+    from barn_eval import budget
     from barn_eval.episode import EpisodeOptions, run_episode
     from barn_eval.sim.testworlds import corridor_world
 
@@ -353,6 +355,9 @@ def test_reset_is_cpu_timed_after_the_planners_first_reset():
             while time.thread_time() - t0 < 0.3:
                 pass
 
+    # the verdict under test is the CPU time's: a wall-clock backstop far beyond what a busy machine makes
+    # of 0.3 s of CPU (at 5 x, 0.5 s of wall time, a loaded machine interrupted the spin instead)
+    monkeypatch.setattr(budget, "HANG_FACTOR", 600.0)
     p, opt = SlowReset(), EpisodeOptions(act_budget_s=0.1)
     first = run_episode(corridor_world(), p, max_speed=1.0, seed=0, options=opt)  # a first call: untimed
     second = run_episode(corridor_world(), p, max_speed=1.0, seed=0, options=opt)
