@@ -50,6 +50,7 @@ def _script(cfg_py: str, out: Path, extra: str = "") -> str:
 
 
 # --------------------------------------------------------------------------- the folder lock
+@pytest.mark.slow
 def test_a_second_run_on_a_locked_folder_is_refused_naming_the_pid(tmp_path, tiny):
     out = tmp_path / "race"
     holder = FolderLock(out).acquire()
@@ -65,6 +66,7 @@ def test_a_second_run_on_a_locked_folder_is_refused_naming_the_pid(tmp_path, tin
     assert not (out / LOCK_NAME).exists() and len(read_episode_file(out / "episodes.csv")) == 2
 
 
+@pytest.mark.slow
 def test_two_runs_started_together_one_runs_the_other_exits_2(tmp_path, tiny):
     """The issue's probe: one run, then a --resume of the same folder while it runs."""
     cfg_py = f"BenchmarkConfig(world_set={str(tiny.root)!r}, worlds=(0, 1, 2, 3), planners=('fake_good', 'fake_bad'), runs=4)"
@@ -89,6 +91,7 @@ def test_two_runs_started_together_one_runs_the_other_exits_2(tmp_path, tiny):
 
 
 # --------------------------------------------------------------------------- loaded files' hashes
+@pytest.mark.slow
 def test_resume_with_changed_weights_is_refused_unless_allowed(tmp_path, tiny):
     weights = tmp_path / "w.bin"
     weights.write_bytes(b"network one")
@@ -111,6 +114,7 @@ def test_resume_with_changed_weights_is_refused_unless_allowed(tmp_path, tiny):
 
 
 # --------------------------------------------------------------------------- bounded planner calls
+@pytest.mark.slow
 def test_hangs_in_constructor_and_reset_are_bounded_and_strings_are_no_command(tmp_path):
     cfg = BenchmarkConfig(world_set="barn300", worlds=(0,), planners=("fake_hanging_init", "fake_hanging_reset",
                           "fake_strings", "fake_seeker"), speeds=(1.0,), runs=1, act_budget_s=0.2)
@@ -136,13 +140,14 @@ def test_the_act_budget_counts_cpu_time_not_wall_time():
             pass
         return "done"
 
-    with CallGuard(0.1) as g:
+    with CallGuard(0.1, hang_factor=600.0) as g:  # CPU verdicts: a backstop no busy machine reaches
         assert g.call("act()", time.sleep, 0.3)[1] >= 0.3  # 0.3 s of wall time, ~0 of CPU: within budget
         with pytest.raises(BudgetExceeded, match=r"act\(\) used 0\.[12]\d\d s of CPU time, over its budget of 0\.1 s"):
             g.call("act()", spin, 0.15)
+        assert g.call("act() (warm-up)", spin, 0.15, timed=False)[0] == "done"  # the warm-up is untimed
+    with CallGuard(0.1) as g:  # the default backstop, 5 x the budget, ends a call that waits
         with pytest.raises(BudgetExceeded, match=r"did not return within 0\.5 s of wall time"):
             g.call("act()", time.sleep, 5)
-        assert g.call("act() (warm-up)", spin, 0.15, timed=False)[0] == "done"  # the warm-up is untimed
 
 
 def test_warm_up_is_untimed_and_unusable_weights_fail_at_load(tmp_path):
@@ -185,6 +190,7 @@ def test_trace_worlds_not_run_leave_no_files(tmp_path, tiny):
 
 
 # --------------------------------------------------------------------------- kill at 5 random moments
+@pytest.mark.slow
 def test_runner_killed_at_five_random_points_of_100_episodes_loses_and_doubles_nothing(tmp_path, tiny):
     cfg_py = (f"BenchmarkConfig(world_set={str(tiny.root)!r}, worlds=(0, 1, 2, 3, 4), "
               f"planners=('fake_good', 'fake_bad'), speeds=(0.5,), runs=10)")
@@ -263,7 +269,11 @@ def test_no_ray_process_outlives_a_killed_runner(tmp_path, tiny):
         assert proc.poll() is None
         time.sleep(0.2)
     prefix = f"{TAG_VAR}={proc.pid}-".encode()
-    assert _ray_processes(prefix), "no Ray process found while the run was going"
+    assert (pids := _ray_processes(prefix)), "no Ray process found while the run was going"
+    token = _env_of(pids[0]).get("RAY_AUTH_TOKEN_PATH")  # Ray with token authentication: the cluster's own
+    from barn_eval.bench import ray_auth
+
+    assert Path(token).is_file() if ray_auth.supported() else token is None
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
     deadline = time.monotonic() + 10
@@ -275,6 +285,18 @@ def test_no_ray_process_outlives_a_killed_runner(tmp_path, tiny):
         except OSError:
             pass
     assert not left, f"Ray processes outlived their runner by 10 s: {left}"
+    deadline = time.monotonic() + 5
+    while token and Path(token).parent.exists() and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert not (token and Path(token).parent.exists()), "the cluster's token outlived it"
+
+
+def _env_of(pid: int) -> dict:
+    try:
+        raw = Path(f"/proc/{pid}/environ").read_bytes()
+    except OSError:
+        return {}
+    return dict(kv.split("=", 1) for kv in raw.decode(errors="replace").split("\0") if "=" in kv)
 
 
 def _ray_processes(prefix: bytes) -> list[int]:
@@ -303,7 +325,7 @@ def test_a_hang_in_the_warm_up_is_bounded_too(monkeypatch):
     t0 = time.monotonic()
     with pytest.raises(budget.BudgetExceeded, match=r"reset\(\) \(warm-up\) did not return within 0\.5 s"):
         warm_up(Hang(), corridor_world(), max_speed=1.0, options=EpisodeOptions(act_budget_s=0.05))
-    assert time.monotonic() - t0 < 2
+    assert time.monotonic() - t0 < 15  # interrupted: the hang is 30 s
 
 
 def test_a_file_changed_during_the_run_fails_the_planner_in_the_worker(tmp_path, tiny):
@@ -321,7 +343,8 @@ def test_a_file_changed_during_the_run_fails_the_planner_in_the_worker(tmp_path,
     assert other["status"] != "error"
 
 
-def test_reset_is_cpu_timed_after_the_planners_first_reset():
+def test_reset_is_cpu_timed_after_the_planners_first_reset(monkeypatch):
+    from barn_eval import budget
     from barn_eval.episode import EpisodeOptions, run_episode
     from barn_eval.sim.testworlds import corridor_world
 
@@ -332,6 +355,9 @@ def test_reset_is_cpu_timed_after_the_planners_first_reset():
             while time.thread_time() - t0 < 0.3:
                 pass
 
+    # the verdict under test is the CPU time's: a wall-clock backstop far beyond what a busy machine makes
+    # of 0.3 s of CPU (at 5 x, 0.5 s of wall time, a loaded machine interrupted the spin instead)
+    monkeypatch.setattr(budget, "HANG_FACTOR", 600.0)
     p, opt = SlowReset(), EpisodeOptions(act_budget_s=0.1)
     first = run_episode(corridor_world(), p, max_speed=1.0, seed=0, options=opt)  # a first call: untimed
     second = run_episode(corridor_world(), p, max_speed=1.0, seed=0, options=opt)
