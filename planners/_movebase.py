@@ -49,6 +49,8 @@ class MoveBaseConfig(PlannerConfig):
     plan_horizon: float = F(5.0, "m, the local planner keeps the plan within this distance")
     footprint_clearing: bool = F(True, "costmap_2d's footprint_clearing_enabled: every map update frees the cells "
                                        "of the padded footprint (the default, in both maps)")
+    legacy_raytrace: bool = F(False, "ray-trace with a textbook Bresenham to the return clipped at raytrace_range "
+                                     "(barn-eval before issue 18) instead of costmap_2d's")
     global_update_rate: float = F(10.0, "Hz, global costmap update_frequency (the challenge's; the local map "
                                         "updates at every control step, 20 Hz)")
     # move_base (move_base.cpp 1.16.7 defaults; the challenge sets none of them)
@@ -160,7 +162,7 @@ class MoveBase:
         self.params = CostmapParams(
             resolution=cfg.resolution, obstacle_range=cfg.obstacle_range, raytrace_range=cfg.raytrace_range,
             inflation_radius=cfg.inflation_radius, cost_scaling=cfg.cost_scaling,
-            inscribed_radius=self.inscribed_radius,
+            inscribed_radius=self.inscribed_radius, legacy_raytrace=cfg.legacy_raytrace,
         )
         self.goal = np.asarray(ctx.goal, dtype=np.float64)[:2].copy()
         self.local: Costmap | None = None
@@ -171,7 +173,8 @@ class MoveBase:
         self.n_plans = 0
         self.n_plan_failures = 0
         self._next_global_t = -math.inf
-        self._last_blocked_t = -math.inf  # E-Band: when its band last forced a replan
+        self._next_plan_t = -math.inf  # update(): when navfn is next due
+        self._last_blocked_t = -math.inf  # update() and E-Band: when the plan last forced a replan
         self.wiped_cells = 0  # obstacle cells footprint clearing removed from the local map
         self._plan_key: tuple | None = None  # (global cost version, start cell) of the last navfn search
         self._plan_cells: np.ndarray | None = None  # and its path (None: no path)
@@ -207,6 +210,27 @@ class MoveBase:
             if self.cfg.footprint_clearing:
                 self.global_.clear_footprint(pose, self.corners)
             self._next_global_t = t + 1.0 / self.cfg.global_update_rate
+
+    def update(self, obs: Observation) -> None:
+        """The maps and plan of a learned planner's sub-goal (DRL-VO-style), outside move_base's state
+        machine: both maps at every call (footprint clearing as configured), navfn at ``planner_rate``
+        and early when the plan crosses an inscribed or lethal local cell (at most every
+        ``blocked_replan_period``)."""
+        pose = np.asarray(obs.pose, dtype=np.float64)
+        self._next_global_t = -math.inf  # the global map too, at every call
+        self.update_maps(obs)
+        t = float(obs.time)
+        due = t >= self._next_plan_t
+        # a blocked plan replans early, unless the last replan failed already (then only at planner_rate:
+        # a failed search floods the whole map)
+        if (not due and self.plan_ok and t - self._last_blocked_t >= self.cfg.blocked_replan_period):
+            if self.plan_blocked(pose):
+                self._last_blocked_t = t
+                due = True
+        if due:
+            self.replan(pose)
+            rate = self.cfg.planner_rate
+            self._next_plan_t = t + (1.0 / rate if rate > 0 else math.inf)
 
     def replan(self, pose: np.ndarray) -> bool:
         """navfn on the (re-inflated) global map from ``pose`` to the goal; False, keeping the last plan,

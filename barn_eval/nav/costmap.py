@@ -35,6 +35,8 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from barn_eval.nav.raytrace import _scan_update
+
 FREE = 0
 INSCRIBED = 253
 LETHAL = 254
@@ -49,6 +51,10 @@ class CostmapParams:
     inflation_radius: float = 0.30  # m, cells farther than this from an obstacle cost 0
     cost_scaling: float = 10.0  # 1/m, exponential decay of the inflated cost
     inscribed_radius: float = 0.265  # m, of the (padded) footprint
+    # False: costmap_2d's ray tracing (its Bresenham tie rule, the end clipped to the map, the length cap
+    # scaled along the dominant axis); True: the textbook Bresenham to the return clipped at raytrace_range,
+    # barn-eval's before issue 18 (DRL-VO-style's sub-goal planner keeps it: its weights were trained on it)
+    legacy_raytrace: bool = False
 
     def __post_init__(self):
         for name in ("resolution", "obstacle_range", "raytrace_range", "cost_scaling"):
@@ -76,101 +82,6 @@ def inflation_kernel(res: float, inscribed: float, scaling: float, radius: float
     k = int(math.ceil(radius / res - 1e-9))
     ii, jj = np.mgrid[-k : k + 1, -k : k + 1]
     return inflation_cost(np.hypot(ii, jj) * res, inscribed, scaling, radius)
-
-
-@njit(cache=True)
-def _raytrace_clear(obs, x0, y0, x1, y1, max_length):
-    """costmap_2d's raytraceLine(MarkCell(FREE), x0, y0 -> x1, y1, max_length): Bresenham over the
-    dominant axis, at most (unsigned)(scale * |d_major|) steps with scale = min(1, max_length /
-    hypot(dx, dy)), the last cell reached cleared too. Both ends lie on the map."""
-    dx = x1 - x0
-    dy = y1 - y0
-    adx = abs(dx)
-    ady = abs(dy)
-    sx = 1 if dx > 0 else -1
-    sy = 1 if dy > 0 else -1
-    dist = math.hypot(dx, dy)
-    scale = 1.0 if dist == 0.0 else min(1.0, max_length / dist)
-    x, y = x0, y0
-    if adx >= ady:
-        err = adx // 2
-        end = min(int(scale * adx), adx)
-        for _ in range(end):
-            obs[x, y] = 0
-            x += sx
-            err += ady
-            if err >= adx:
-                y += sy
-                err -= adx
-    else:
-        err = ady // 2
-        end = min(int(scale * ady), ady)
-        for _ in range(end):
-            obs[x, y] = 0
-            y += sy
-            err += adx
-            if err >= ady:
-                x += sx
-                err -= ady
-    obs[x, y] = 0
-
-
-@njit(cache=True)
-def _scan_update(obs, ci, cj, res, sx, sy, ranges, world_angles, range_min, range_max, mark_range, clear_range):
-    """ObstacleLayer::updateBounds for one scan: raytraceFreespace (every valid return's ray, its end
-    clipped to the map as the source clips it, at most ceil(clear_range / res) cells), then marking
-    (returns nearer than mark_range whose cell is on the map)."""
-    # cell of a world point = floor(x / res) - ci: the same rounding in every map sharing the world grid
-    nx, ny = obs.shape
-    ox = ci * res
-    oy = cj * res
-    ex_max = ox + nx * res
-    ey_max = oy + ny * res
-    cx0 = int(math.floor(sx / res)) - ci
-    cy0 = int(math.floor(sy / res)) - cj
-    max_cells = int(math.ceil(clear_range / res))
-    inside = 0 <= cx0 < nx and 0 <= cy0 < ny
-    n = ranges.shape[0]
-    if inside:  # costmap_2d cannot raytrace from a sensor outside its map
-        for k in range(n):
-            r = ranges[k]
-            if not (r >= range_min and r < range_max):
-                continue
-            wx = sx + r * math.cos(world_angles[k])
-            wy = sy + r * math.sin(world_angles[k])
-            a = wx - sx
-            b = wy - sy
-            if wx < ox:
-                t = (ox - sx) / a
-                wx = ox
-                wy = sy + b * t
-            if wy < oy:
-                t = (oy - sy) / b
-                wx = sx + a * t
-                wy = oy
-            if wx > ex_max:
-                t = (ex_max - sx) / a
-                wx = ex_max - 0.001
-                wy = sy + b * t
-            if wy > ey_max:
-                t = (ey_max - sy) / b
-                wx = sx + a * t
-                wy = ey_max - 0.001
-            cx1 = int(math.floor(wx / res)) - ci
-            cy1 = int(math.floor(wy / res)) - cj
-            if not (0 <= cx1 < nx and 0 <= cy1 < ny):
-                continue
-            _raytrace_clear(obs, cx0, cy0, cx1, cy1, max_cells)
-    for k in range(n):
-        r = ranges[k]
-        if not (r >= range_min and r < range_max and r < mark_range):
-            continue
-        ex = sx + r * math.cos(world_angles[k])
-        ey = sy + r * math.sin(world_angles[k])
-        cx1 = int(math.floor(ex / res)) - ci
-        cy1 = int(math.floor(ey / res)) - cj
-        if 0 <= cx1 < nx and 0 <= cy1 < ny:
-            obs[cx1, cy1] = 254
 
 
 @njit(cache=True)
@@ -312,7 +223,7 @@ class Costmap:
         _scan_update(self.obs, self._ci, self._cj, p.resolution, float(sensor_xy[0]), float(sensor_xy[1]),
                      np.ascontiguousarray(ranges, dtype=np.float64),
                      np.ascontiguousarray(world_angles, dtype=np.float64),
-                     float(range_min), float(range_max), p.obstacle_range, p.raytrace_range)
+                     float(range_min), float(range_max), p.obstacle_range, p.raytrace_range, p.legacy_raytrace)
         reach = max(p.raytrace_range, p.obstacle_range) + 2 * p.resolution  # every cell the scan may change
         self._touch(float(sensor_xy[0]) - reach, float(sensor_xy[1]) - reach,
                     float(sensor_xy[0]) + reach, float(sensor_xy[1]) + reach)

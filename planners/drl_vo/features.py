@@ -36,8 +36,11 @@ PLAN_MARGIN = 2.0  # m, navfn searches the start-goal box grown by this (the who
 def movebase_config(control_rate: float) -> MoveBaseConfig:
     """The costmaps of the BARN move_base (scan-built, 0.05 m, inflation 0.30 m); navfn at the rates above
     (chosen so that training at 5 Hz spends less time in navfn than in the simulator)."""
+    # the maps as they were when the weights were trained (before issue 18): no footprint clearing, the
+    # textbook ray tracing; DRL-VO-style is not a move_base planner, only its sub-goal uses navfn
     return MoveBaseConfig(control_rate=control_rate, planner_rate=PLANNER_RATE,
-                          blocked_replan_period=BLOCKED_REPLAN_PERIOD, plan_margin=PLAN_MARGIN)
+                          blocked_replan_period=BLOCKED_REPLAN_PERIOD, plan_margin=PLAN_MARGIN,
+                          footprint_clearing=False, legacy_raytrace=True)
 
 
 @dataclass
