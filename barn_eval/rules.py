@@ -4,8 +4,8 @@ The harness rules of the BARN challenge changed over its history (../shared/gaze
 "Corrections"); a run names the rule set it ran under (run.json, the table header), as it names its
 simulator profile:
 
-- ``paper``: the DRL-NSUO paper's protocol as barn-eval has always run it: start (-2.25, 3, pi/2),
-  goal (-2.25, 13), success within 1 m, 100 s, the clock from t = 0.
+- ``paper``: the DRL-NSUO paper's protocol as barn-eval has always run it: each world's own start and
+  goal (a BARN world's: (-2.25, 3, pi/2) and (-2.25, 13)), success within 1 m, 100 s, the clock from t = 0.
 - ``challenge``: today's challenge run.py: the same start, goal and radius, the clock from 0.1 m of
   motion.
 - ``challenge2022``: run.py of March 2022 (commit 9eb0fa1), the rules the Gazebo DWA log was written
@@ -35,17 +35,19 @@ class RulesError(ValueError):
 @dataclass(frozen=True)
 class RuleSet:
     name: str
-    start: tuple[float, float, float]  # x, y, yaw of the robot at t = 0
-    goal: tuple[float, float]
+    start: tuple[float, float, float] | None  # x, y, yaw of the robot at t = 0; None: the world's own
+    goal: tuple[float, float] | None  # None: the world's own
     success_radius: float  # m, success = robot centre within this of the goal
     timeout_s: float  # s on the episode clock
     clock: P.ClockStart  # when the episode clock starts
 
     def __post_init__(self):
         o = f"rule set {self.name!r}"
-        if len(self.start) != 3 or not all(math.isfinite(float(v)) for v in self.start):
+        if (self.start is None) != (self.goal is None):
+            raise RulesError(f"{o}: give both start and goal, or neither (the world's own)")
+        if self.start is not None and (len(self.start) != 3 or not all(math.isfinite(float(v)) for v in self.start)):
             raise RulesError(f"{o}: start must be three finite numbers (x, y, yaw), got {self.start!r}")
-        if len(self.goal) != 2 or not all(math.isfinite(float(v)) for v in self.goal):
+        if self.goal is not None and (len(self.goal) != 2 or not all(math.isfinite(float(v)) for v in self.goal)):
             raise RulesError(f"{o}: goal must be two finite numbers (x, y), got {self.goal!r}")
         if not (math.isfinite(self.success_radius) and self.success_radius > 0):
             raise RulesError(f"{o}: success_radius must be > 0 m, got {self.success_radius!r}")
@@ -56,8 +58,10 @@ class RuleSet:
     def apply(self, world):
         """``world`` with this rule set's start and goal, and its reference path rebuilt from them (the
         challenge's mapping of the path cells, this start prepended and this goal appended). The world
-        itself is returned when nothing changes. RulesError when the start lies in an obstacle or
-        outside the world."""
+        itself is returned when nothing changes (always for a rule set that keeps the world's own start
+        and goal). RulesError when the start lies in an obstacle or outside the world."""
+        if self.start is None:
+            return world
         start = np.array(self.start, dtype=np.float64)
         goal = np.array(self.goal, dtype=np.float64)
         if np.array_equal(world.start, start) and np.array_equal(world.goal, goal):
@@ -115,9 +119,11 @@ def _obstacle_bounds(world):
     return float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])
 
 
+# paper and challenge keep each world's own start and goal: a BARN world's are protocol.START_POSE and
+# GOAL_XY (today's run.py), a scenario's are its own
 RULES: dict[str, RuleSet] = {
-    "paper": RuleSet("paper", P.START_POSE, P.GOAL_XY, P.SUCCESS_RADIUS, P.TIMEOUT_S, P.ClockStart.ZERO),
-    "challenge": RuleSet("challenge", P.START_POSE, P.GOAL_XY, P.SUCCESS_RADIUS, P.TIMEOUT_S, P.ClockStart.MOVED),
+    "paper": RuleSet("paper", None, None, P.SUCCESS_RADIUS, P.TIMEOUT_S, P.ClockStart.ZERO),
+    "challenge": RuleSet("challenge", None, None, P.SUCCESS_RADIUS, P.TIMEOUT_S, P.ClockStart.MOVED),
     "challenge2022": RuleSet("challenge2022", P.START_POSE_2022, P.GOAL_XY_2022, P.SUCCESS_RADIUS_2022,
                              P.TIMEOUT_S, P.ClockStart.MOVED),
 }

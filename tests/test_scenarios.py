@@ -347,7 +347,7 @@ def test_a_scenario_start_inside_a_static_obstacle_is_an_error_in_the_library_to
 
 
 @pytest.mark.parametrize("protocol, worlds, supported", [
-    ("corner", "barn_real", "paper, challenge, all300, dynamic"),
+    ("corner", "barn_real", "paper, challenge, challenge2022, all300, dynamic"),
     ("crowd", "corner", "corner"),
     ("dynamic", "crowd", "crowd"),
     ("paper", "corner", "corner"),
