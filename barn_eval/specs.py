@@ -256,7 +256,7 @@ PROFILES = {
         "gazebo",
         body=_gazebo_body(),  # chassis box + 4 wheels (jackal.urdf.xacro)
         lidar="ust10",  # Hokuyo UST-10 on the front mount (hokuyo_ust10.urdf.xacro)
-        lag_v_s=0.15,  # fitted (results/calibration)
+        lag_v_s=0.15,  # fitted (issue 9: results/calibration/issue9; kept in issue 18)
         lag_w_s=0.15,  # fitted, tied to lag_v_s
         turn_slip=0.2,  # fitted (issue 9's search; kept in issue 18's)
         icr_offset_m=0.15,  # fitted (issue 18: 0, 0.05, 0.1, 0.15 searched under challenge2022)
