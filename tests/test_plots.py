@@ -255,7 +255,8 @@ def test_every_safety_figure_names_profile_rules_and_world_set():
     if not (SAFETY_CORNER / "episodes.csv").is_file():
         pytest.skip("no committed results/safety/runs/corner")
     res = load_results([SAFETY_CORNER])
-    _check_titles(_safety_figures(res), "simulator profile ideal", "rules corner", "worlds corner")
+    # the committed corner suite ran under the rule set paper (its own start and goal, 1 m, clock from 0)
+    _check_titles(_safety_figures(res), "simulator profile ideal", "rules paper", "worlds corner")
     _check_titles(_safety_figures(_with_rules(res, rules="challenge")), "rules challenge")
 
 
