@@ -59,24 +59,33 @@ def line_cost(cost, x0, y0, x1, y1):
 
 
 @njit(cache=True)
+def _corner_cells(nx, ny, ox, oy, res, corners, x, y, th, mx, my):
+    """The map cells (mx, my) of the polygon's corners at pose (x, y, th) by Costmap2D::worldToMap
+    (truncation from the origin); False as soon as one lies off the map."""
+    c = math.cos(th)
+    s = math.sin(th)
+    for k in range(corners.shape[0]):
+        wx = x + c * corners[k, 0] - s * corners[k, 1]
+        wy = y + s * corners[k, 0] + c * corners[k, 1]
+        if wx < ox or wy < oy:
+            return False
+        mx[k] = int((wx - ox) / res)
+        my[k] = int((wy - oy) / res)
+        if mx[k] >= nx or my[k] >= ny:
+            return False
+    return True
+
+
+@njit(cache=True)
 def footprint_cost(cost, ox, oy, res, corners, x, y, th):
     """CostmapModel::footprintCost of the polygon ``corners`` (robot frame) at pose (x, y, th) on the
     map of origin (ox, oy): -1 when an edge touches a lethal / unknown cell or a corner is off the map."""
     nx, ny = cost.shape
-    c = math.cos(th)
-    s = math.sin(th)
     n = corners.shape[0]
     mx = np.empty(n, dtype=np.int64)
     my = np.empty(n, dtype=np.int64)
-    for k in range(n):
-        wx = x + c * corners[k, 0] - s * corners[k, 1]
-        wy = y + s * corners[k, 0] + c * corners[k, 1]
-        if wx < ox or wy < oy:
-            return -1
-        mx[k] = int((wx - ox) / res)
-        my[k] = int((wy - oy) / res)
-        if mx[k] >= nx or my[k] >= ny:
-            return -1
+    if not _corner_cells(nx, ny, ox, oy, res, corners, x, y, th, mx, my):
+        return -1
     best = 0
     for k in range(n):
         j = k + 1 if k + 1 < n else 0
@@ -132,20 +141,11 @@ def fill_polygon(mask, ox, oy, res, corners, x, y, th):
     number of cells marked, or -1 (nothing marked) when a corner lies off the map, as the source
     then fills nothing."""
     nx, ny = mask.shape
-    c = math.cos(th)
-    s = math.sin(th)
     n = corners.shape[0]
     mx = np.empty(n, dtype=np.int64)
     my = np.empty(n, dtype=np.int64)
-    for k in range(n):
-        wx = x + c * corners[k, 0] - s * corners[k, 1]
-        wy = y + s * corners[k, 0] + c * corners[k, 1]
-        if wx < ox or wy < oy:
-            return -1
-        mx[k] = int((wx - ox) / res)
-        my[k] = int((wy - oy) / res)
-        if mx[k] >= nx or my[k] >= ny:
-            return -1
+    if not _corner_cells(nx, ny, ox, oy, res, corners, x, y, th, mx, my):
+        return -1
     if n < 3:
         return 0
     cap = 0
