@@ -20,6 +20,10 @@ import math
 import numpy as np
 from numba import njit
 
+from barn_eval.nav.raytrace import raytrace_cells
+
+_UNBOUNDED = 1e18  # raytraceLine's default max_length (UINT_MAX): the whole segment
+
 
 @njit(cache=True)
 def line_cost(cost, x0, y0, x1, y1):
@@ -98,43 +102,6 @@ def footprint_cost(cost, ox, oy, res, corners, x, y, th):
 
 
 @njit(cache=True)
-def _outline(x0, y0, x1, y1, xs, ys, m):
-    """costmap_2d raytraceLine(x0, y0 -> x1, y1), both ends, appended to (xs, ys) from index m."""
-    dx = x1 - x0
-    dy = y1 - y0
-    adx = abs(dx)
-    ady = abs(dy)
-    sx = 1 if dx > 0 else -1  # costmap_2d's sign(): -1 for 0 (never used then: no step along it)
-    sy = 1 if dy > 0 else -1
-    x, y = x0, y0
-    if adx >= ady:
-        err = adx // 2
-        for _ in range(adx):
-            xs[m] = x
-            ys[m] = y
-            m += 1
-            x += sx
-            err += ady
-            if err >= adx:
-                y += sy
-                err -= adx
-    else:
-        err = ady // 2
-        for _ in range(ady):
-            xs[m] = x
-            ys[m] = y
-            m += 1
-            y += sy
-            err += adx
-            if err >= ady:
-                x += sx
-                err -= ady
-    xs[m] = x
-    ys[m] = y
-    return m + 1
-
-
-@njit(cache=True)
 def fill_polygon(mask, ox, oy, res, corners, x, y, th):
     """Costmap2D::setConvexPolygonCost(polygon, FREE) on a 0/1 mask: mask = 1 on the cells that
     convexFillCells yields for the polygon ``corners`` (robot frame) at pose (x, y, th). Returns the
@@ -157,7 +124,7 @@ def fill_polygon(mask, ox, oy, res, corners, x, y, th):
     m = 0
     for k in range(n):
         j = k + 1 if k + 1 < n else 0
-        m = _outline(mx[k], my[k], mx[j], my[j], xs, ys, m)
+        m = raytrace_cells(mx[k], my[k], mx[j], my[j], _UNBOUNDED, xs, ys, m)
     # the source's sort: swap neighbours out of x order, step back after a swap (stable)
     i = 0
     while i < m - 1:

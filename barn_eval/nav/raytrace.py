@@ -1,8 +1,8 @@
 """costmap_2d's ObstacleLayer scan update as numba kernels: ray-traced clearing, then marking.
 
 :func:`_scan_update` is ``ObstacleLayer::updateBounds`` for one scan (``raytraceFreespace``, then the
-marking loop); :func:`_raytrace_clear` is costmap_2d's ``raytraceLine`` with a ``MarkCell(FREE)``
-action; :func:`_raytrace_clear_legacy` the textbook Bresenham barn-eval used before issue 18
+marking loop); :func:`raytrace_cells` is costmap_2d's ``raytraceLine`` (its cells), :func:`_raytrace_clear`
+the same with a ``MarkCell(FREE)`` action; :func:`_raytrace_clear_legacy` the textbook Bresenham barn-eval used before issue 18
 (``CostmapParams.legacy_raytrace``).
 """
 
@@ -10,44 +10,55 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
 
 @njit(cache=True)
-def _raytrace_clear(obs, x0, y0, x1, y1, max_length):
-    """costmap_2d's raytraceLine(MarkCell(FREE), x0, y0 -> x1, y1, max_length): Bresenham over the
-    dominant axis, at most (unsigned)(scale * |d_major|) steps with scale = min(1, max_length /
-    hypot(dx, dy)), the last cell reached cleared too. Both ends lie on the map."""
+def raytrace_cells(x0, y0, x1, y1, max_length, xs, ys, m):
+    """The cells of costmap_2d's ``raytraceLine(at, x0, y0 -> x1, y1, max_length)`` (bresenham2D: both
+    ends, the minor axis stepping when the error reaches the major delta, at most (unsigned)(scale *
+    |d_major|) steps with scale = min(1, max_length / hypot(dx, dy))), written to (xs, ys) from index m;
+    returns the index after the last cell. The one Bresenham of costmap_2d's, for the ray tracing and
+    the footprint outline of convexFillCells alike."""
     dx = x1 - x0
     dy = y1 - y0
     adx = abs(dx)
     ady = abs(dy)
-    sx = 1 if dx > 0 else -1
+    sx = 1 if dx > 0 else -1  # costmap_2d's sign(): -1 for 0 (never used then: no step along it)
     sy = 1 if dy > 0 else -1
+    if adx >= ady:  # (major delta, minor delta, the major step, the minor step)
+        da, db, ax, ay, bx, by = adx, ady, sx, 0, 0, sy
+    else:
+        da, db, ax, ay, bx, by = ady, adx, 0, sy, sx, 0
     dist = math.hypot(dx, dy)
     scale = 1.0 if dist == 0.0 else min(1.0, max_length / dist)
+    end = min(int(scale * da), da)
+    err = da // 2
     x, y = x0, y0
-    if adx >= ady:
-        err = adx // 2
-        end = min(int(scale * adx), adx)
-        for _ in range(end):
-            obs[x, y] = 0
-            x += sx
-            err += ady
-            if err >= adx:
-                y += sy
-                err -= adx
-    else:
-        err = ady // 2
-        end = min(int(scale * ady), ady)
-        for _ in range(end):
-            obs[x, y] = 0
-            y += sy
-            err += adx
-            if err >= ady:
-                x += sx
-                err -= ady
-    obs[x, y] = 0
+    for _ in range(end):
+        xs[m] = x
+        ys[m] = y
+        m += 1
+        x += ax
+        y += ay
+        err += db
+        if err >= da:
+            x += bx
+            y += by
+            err -= da
+    xs[m] = x
+    ys[m] = y
+    return m + 1
+
+
+@njit(cache=True)
+def _raytrace_clear(obs, x0, y0, x1, y1, max_length, xs, ys):
+    """costmap_2d's raytraceLine(MarkCell(FREE), x0, y0 -> x1, y1, max_length); both ends lie on the map;
+    (xs, ys) are scratch of at least max_length + 1 cells."""
+    n = raytrace_cells(x0, y0, x1, y1, max_length, xs, ys, 0)
+    for k in range(n):
+        obs[xs[k], ys[k]] = 0
 
 
 @njit(cache=True)
@@ -103,6 +114,8 @@ def _scan_update(obs, ci, cj, res, sx, sy, ranges, world_angles, range_min, rang
     cx0 = int(math.floor(sx / res)) - ci
     cy0 = int(math.floor(sy / res)) - cj
     max_cells = int(math.ceil(clear_range / res))
+    xs = np.empty(max_cells + 1, dtype=np.int64)  # the cells of one ray
+    ys = np.empty(max_cells + 1, dtype=np.int64)
     inside = 0 <= cx0 < nx and 0 <= cy0 < ny
     n = ranges.shape[0]
     if inside:  # costmap_2d cannot raytrace from a sensor outside its map
@@ -140,7 +153,7 @@ def _scan_update(obs, ci, cj, res, sx, sy, ranges, world_angles, range_min, rang
             cy1 = int(math.floor(wy / res)) - cj
             if not (0 <= cx1 < nx and 0 <= cy1 < ny):
                 continue
-            _raytrace_clear(obs, cx0, cy0, cx1, cy1, max_cells)
+            _raytrace_clear(obs, cx0, cy0, cx1, cy1, max_cells, xs, ys)
     for k in range(n):
         r = ranges[k]
         if not (r >= range_min and r < range_max and r < mark_range):
