@@ -20,10 +20,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-COST_NEUTRAL = 50
-COST_FACTOR = 0.8
-COST_OBS = 254  # forbidden in the navfn cost array
-POT_HIGH = 1.0e10
+from barn_eval.nav import wavefront as W
+from barn_eval.nav.wavefront import COST_FACTOR, COST_NEUTRAL, COST_OBS, POT_HIGH, _heap_pop, _heap_push
 
 
 def navfn_costs(cost: np.ndarray, allow_unknown: bool = True) -> np.ndarray:
@@ -59,44 +57,6 @@ def _wave_update(pot, costs, i, j):
     d = dc / hf
     v = -0.2301 * d * d + 0.5307 * d + 0.7040
     return ta + hf * v
-
-
-@njit(cache=True)
-def _heap_push(hk, hv, n, key, val):
-    i = n
-    hk[i] = key
-    hv[i] = val
-    while i > 0:
-        p = (i - 1) >> 1
-        if hk[p] <= hk[i]:
-            break
-        hk[p], hk[i] = hk[i], hk[p]
-        hv[p], hv[i] = hv[i], hv[p]
-        i = p
-    return n + 1
-
-
-@njit(cache=True)
-def _heap_pop(hk, hv, n):
-    key = hk[0]
-    val = hv[0]
-    n -= 1
-    hk[0] = hk[n]
-    hv[0] = hv[n]
-    i = 0
-    while True:
-        lft = 2 * i + 1
-        if lft >= n:
-            break
-        m = lft
-        if lft + 1 < n and hk[lft + 1] < hk[lft]:
-            m = lft + 1
-        if hk[i] <= hk[m]:
-            break
-        hk[m], hk[i] = hk[i], hk[m]
-        hv[m], hv[i] = hv[i], hv[m]
-        i = m
-    return key, val, n
 
 
 @njit(cache=True)
@@ -164,49 +124,66 @@ def _descend(pot, si, sj, gi, gj, max_len):
 
 
 class NavFn:
-    """Plans on costmap grids of up to ``nx`` x ``ny`` cells; buffers are reused between calls."""
+    """Plans on costmap grids of up to ``nx`` x ``ny`` cells. The search is navfn.py's (`_potential`,
+    `_descend`), run by :class:`barn_eval.nav.wavefront.Search`, which takes over from the previous
+    search whatever it did not change: the same plans (tested against the plain search)."""
 
     def __init__(self, nx: int, ny: int, allow_unknown: bool = True):
         self.nx, self.ny = nx, ny
         self.allow_unknown = allow_unknown
-        n = nx * ny
-        self._pot = np.empty(n, dtype=np.float64)
-        self._done = np.empty(n, dtype=np.bool_)
-        self._hk = np.empty(4 * n + 8, dtype=np.float64)
-        self._hv = np.empty(4 * n + 8, dtype=np.int64)
-        self.pot = self._pot.reshape(nx, ny)  # potential of the last call
+        self.table = W.cost_table(allow_unknown)
+        self.search = W.Search(nx, ny)
+        self._window = (0, 0, nx, ny)
+
+    @property
+    def pot(self) -> np.ndarray:
+        """The potentials of the last search's window (cells it did not settle: POT_HIGH or tentative)."""
+        x0, y0, x1, y1 = self._window
+        return self.search.pot[x0:x1, y0:y1]
+
+    def _plan(self, costs: np.ndarray, x0: int, y0: int, start, goal, goal_cost: int) -> np.ndarray | None:
+        """Window-local cells from ``start`` to ``goal`` (map-frame cells) on window costs ``costs`` (robot
+        cell cleared; ``goal_cost`` the goal's cost before that), or None."""
+        w, h = costs.shape
+        si, sj = start
+        gi, gj = goal
+        for name, (a, b) in (("start", (si, sj)), ("goal", (gi, gj))):
+            if not (0 <= a - x0 < w and 0 <= b - y0 < h):
+                raise ValueError(f"navfn: {name} cell {(a - x0, b - y0)} is off the map {(w, h)}")
+        if goal_cost >= COST_OBS:
+            return None
+        # the start gets a potential only through a 4-neighbour: all forbidden -> no path (known without the flood)
+        if all(not (0 <= a - x0 < w and 0 <= b - y0 < h) or costs[a - x0, b - y0] >= COST_OBS
+               for a, b in ((si - 1, sj), (si + 1, sj), (si, sj - 1), (si, sj + 1))):
+            return None
+        self._window = (x0, y0, x0 + w, y0 + h)
+        limit = self.search.run(costs, x0, y0, (si, sj), (gi, gj))
+        if limit is None:
+            return None
+        cells = W.descend(self.search.pot, self.search.order, limit, x0, y0, x0 + w, y0 + h, si, sj, gi, gj, w * h)
+        return cells if len(cells) else None
 
     def plan_cells(self, costs: np.ndarray, start: tuple[int, int], goal: tuple[int, int]) -> np.ndarray | None:
         """Cells (k, 2) from ``start`` to ``goal`` on a navfn cost array, or None if there is no path."""
         nx, ny = costs.shape
-        if nx * ny > self.nx * self.ny:
+        if nx > self.nx or ny > self.ny:
             raise ValueError(f"navfn: cost array {costs.shape} is larger than the planner grid {(self.nx, self.ny)}")
         si, sj = int(start[0]), int(start[1])
         gi, gj = int(goal[0]), int(goal[1])
-        for name, (a, b) in (("start", (si, sj)), ("goal", (gi, gj))):
-            if not (0 <= a < nx and 0 <= b < ny):
-                raise ValueError(f"navfn: {name} cell {(a, b)} is off the map {(nx, ny)}")
-        if costs[gi, gj] >= COST_OBS:
-            return None
-        # the start gets a potential only through a 4-neighbour: all forbidden -> no path (known without the flood)
-        if all(not (0 <= a < nx and 0 <= b < ny) or costs[a, b] >= COST_OBS
-               for a, b in ((si - 1, sj), (si + 1, sj), (si, sj - 1), (si, sj + 1))):
-            return None
-        costs = costs.copy()
-        costs[si, sj] = COST_NEUTRAL  # navfn_ros clears the robot's cell
-        pot = self._pot[: nx * ny].reshape(nx, ny)
-        done = self._done[: nx * ny].reshape(nx, ny)
-        self.pot = pot
-        if not _potential(costs, gi, gj, si, sj, pot, done, self._hk, self._hv):
-            return None
-        cells = _descend(pot, si, sj, gi, gj, nx * ny)
-        return cells if len(cells) else None
+        c = np.array(costs, dtype=np.int16)
+        goal_cost = int(c[gi, gj]) if (0 <= gi < nx and 0 <= gj < ny) else COST_OBS
+        if 0 <= si < nx and 0 <= sj < ny:
+            c[si, sj] = COST_NEUTRAL  # navfn_ros clears the robot's cell
+        return self._plan(c, 0, 0, (si, sj), (gi, gj), goal_cost)
 
     def plan(self, costmap, start_xy, goal_xy, margin: float = 0.0) -> np.ndarray | None:
         """World path (k, 2) on a :class:`~barn_eval.nav.costmap.Costmap` (its current ``cost``), or None.
 
         ``margin`` > 0 plans only inside the bounding box of start and goal grown by ``margin`` metres
         (a speed-up; 0 = the whole map, as navfn does)."""
+        if costmap.nx > self.nx or costmap.ny > self.ny:
+            raise ValueError(f"navfn: costmap {(costmap.nx, costmap.ny)} is larger than the planner grid "
+                             f"{(self.nx, self.ny)}")
         si, sj = (int(v) for v in costmap.world_to_map(start_xy[0], start_xy[1]))
         gi, gj = (int(v) for v in costmap.world_to_map(goal_xy[0], goal_xy[1]))
         x0, y0, x1, y1 = 0, 0, costmap.nx, costmap.ny
@@ -214,11 +191,38 @@ class NavFn:
             m = int(np.ceil(margin / costmap.resolution))
             x0, x1 = max(0, min(si, gi) - m), min(costmap.nx, max(si, gi) + m + 1)
             y0, y1 = max(0, min(sj, gj) - m), min(costmap.ny, max(sj, gj) + m + 1)
-        costs = navfn_costs(costmap.cost[x0:x1, y0:y1], self.allow_unknown)
-        cells = self.plan_cells(costs, (si - x0, sj - y0), (gi - x0, gj - y0))
+        for name, (a, b) in (("start", (si, sj)), ("goal", (gi, gj))):
+            if not (x0 <= a < x1 and y0 <= b < y1):
+                raise ValueError(f"navfn: {name} cell {(a - x0, b - y0)} is off the map {(x1 - x0, y1 - y0)}")
+        costs = W.window_costs(costmap.cost, x0, x1, y0, y1, self.table, si, sj)
+        on_border = gi in (x0, x1 - 1) or gj in (y0, y1 - 1)
+        goal_cost = COST_OBS if on_border else int(self.table[costmap.cost[gi, gj]])
+        cells = self._plan(costs, x0, y0, (si, sj), (gi, gj), goal_cost)
         if cells is None:
             return None
         x, y = costmap.map_to_world(cells[:, 0] + x0, cells[:, 1] + y0)
         path = np.column_stack([x, y])
         path[0] = start_xy[:2]
         return np.vstack([path, np.asarray(goal_xy[:2], dtype=np.float64)[None, :]])
+
+
+def plan_cells_reference(costs: np.ndarray, start: tuple[int, int], goal: tuple[int, int]) -> np.ndarray | None:
+    """The plain search from scratch (navfn.py's kernels, no log): the oracle of :class:`NavFn`."""
+    nx, ny = costs.shape
+    si, sj = int(start[0]), int(start[1])
+    gi, gj = int(goal[0]), int(goal[1])
+    if costs[gi, gj] >= COST_OBS:
+        return None
+    if all(not (0 <= a < nx and 0 <= b < ny) or costs[a, b] >= COST_OBS
+           for a, b in ((si - 1, sj), (si + 1, sj), (si, sj - 1), (si, sj + 1))):
+        return None
+    costs = costs.copy()
+    costs[si, sj] = COST_NEUTRAL
+    pot = np.empty((nx, ny))
+    done = np.empty((nx, ny), dtype=np.bool_)
+    hk = np.empty(4 * nx * ny + 8)
+    hv = np.empty(4 * nx * ny + 8, dtype=np.int64)
+    if not _potential(costs, gi, gj, si, sj, pot, done, hk, hv):
+        return None
+    cells = _descend(pot, si, sj, gi, gj, nx * ny)
+    return cells if len(cells) else None
