@@ -50,7 +50,7 @@ import numpy as np
 from numba import njit
 
 from barn_eval.api import EpisodeContext, Observation, Planner
-from barn_eval.nav.footprint import footprint_cost
+from barn_eval.nav.footprint import corner_cells, edges_cost, footprint_cost
 from planners._movebase import F, MoveBase, MoveBaseConfig, padded_corners
 from planners._movebase_fsm import MoveBaseFSM
 
@@ -238,7 +238,9 @@ def score_rollouts(cost, ox, oy, res, pdist, gdist, corners, x, y, th, vx, vth, 
     -2 a point whose path or goal distance is impossible (each checked at every step, in that order).
 
     A pose whose whole circumscribing square holds only zero-cost cells (a summed-area-table query)
-    scores footprint cost 0 without rasterising the footprint (the same value, found faster)."""
+    scores footprint cost 0 without rasterising the footprint, and a pose whose corner cells are the last
+    costed pose's reuses its cost (footprintCost is a function of the corner cells): the same values,
+    found faster."""
     nx, ny = cost.shape
     impossible = float(nx * ny)
     sat = nonzero_table(cost)
@@ -246,6 +248,12 @@ def score_rollouts(cost, ox, oy, res, pdist, gdist, corners, x, y, th, vx, vth, 
     for k in range(corners.shape[0]):
         rc = max(rc, math.hypot(corners[k, 0], corners[k, 1]))
     rc += res
+    nc = corners.shape[0]
+    mx = np.empty(nc, dtype=np.int64)
+    my = np.empty(nc, dtype=np.int64)
+    pmx = np.full(nc, -1, dtype=np.int64)  # the corner cells of the last footprint costed, and its cost
+    pmy = np.full(nc, -1, dtype=np.int64)
+    pfc = 0
     for s in range(samp_v.shape[0]):
         vs = samp_v[s]
         ws = samp_w[s]
@@ -267,8 +275,18 @@ def score_rollouts(cost, ox, oy, res, pdist, gdist, corners, x, y, th, vx, vth, 
                 break
             if _all_free(sat, ox, oy, res, nx, ny, xi, yi, rc):
                 fc = 0
-            else:
-                fc = footprint_cost(cost, ox, oy, res, corners, xi, yi, ti)
+            elif not corner_cells(nx, ny, ox, oy, res, corners, xi, yi, ti, mx, my):
+                fc = -1
+            else:  # the cost is a function of the corner cells: consecutive poses often share them
+                same = True
+                for k in range(nc):
+                    if mx[k] != pmx[k] or my[k] != pmy[k]:
+                        same = False
+                if not same:
+                    pfc = edges_cost(cost, mx, my)
+                    pmx[:] = mx
+                    pmy[:] = my
+                fc = pfc
             if fc < 0:
                 result = -1.0
                 break

@@ -63,7 +63,7 @@ def line_cost(cost, x0, y0, x1, y1):
 
 
 @njit(cache=True)
-def _corner_cells(nx, ny, ox, oy, res, corners, x, y, th, mx, my):
+def corner_cells(nx, ny, ox, oy, res, corners, x, y, th, mx, my):
     """The map cells (mx, my) of the polygon's corners at pose (x, y, th) by Costmap2D::worldToMap
     (truncation from the origin); False as soon as one lies off the map."""
     c = math.cos(th)
@@ -81,15 +81,9 @@ def _corner_cells(nx, ny, ox, oy, res, corners, x, y, th, mx, my):
 
 
 @njit(cache=True)
-def footprint_cost(cost, ox, oy, res, corners, x, y, th):
-    """CostmapModel::footprintCost of the polygon ``corners`` (robot frame) at pose (x, y, th) on the
-    map of origin (ox, oy): -1 when an edge touches a lethal / unknown cell or a corner is off the map."""
-    nx, ny = cost.shape
-    n = corners.shape[0]
-    mx = np.empty(n, dtype=np.int64)
-    my = np.empty(n, dtype=np.int64)
-    if not _corner_cells(nx, ny, ox, oy, res, corners, x, y, th, mx, my):
-        return -1
+def edges_cost(cost, mx, my):
+    """The highest lineCost over the polygon's edges between corner cells (mx, my); -1 on a lethal cell."""
+    n = mx.shape[0]
     best = 0
     for k in range(n):
         j = k + 1 if k + 1 < n else 0
@@ -102,6 +96,19 @@ def footprint_cost(cost, ox, oy, res, corners, x, y, th):
 
 
 @njit(cache=True)
+def footprint_cost(cost, ox, oy, res, corners, x, y, th):
+    """CostmapModel::footprintCost of the polygon ``corners`` (robot frame) at pose (x, y, th) on the
+    map of origin (ox, oy): -1 when an edge touches a lethal / unknown cell or a corner is off the map."""
+    nx, ny = cost.shape
+    n = corners.shape[0]
+    mx = np.empty(n, dtype=np.int64)
+    my = np.empty(n, dtype=np.int64)
+    if not corner_cells(nx, ny, ox, oy, res, corners, x, y, th, mx, my):
+        return -1
+    return edges_cost(cost, mx, my)
+
+
+@njit(cache=True)
 def fill_polygon(mask, ox, oy, res, corners, x, y, th):
     """Costmap2D::setConvexPolygonCost(polygon, FREE) on a 0/1 mask: mask = 1 on the cells that
     convexFillCells yields for the polygon ``corners`` (robot frame) at pose (x, y, th). Returns the
@@ -111,7 +118,7 @@ def fill_polygon(mask, ox, oy, res, corners, x, y, th):
     n = corners.shape[0]
     mx = np.empty(n, dtype=np.int64)
     my = np.empty(n, dtype=np.int64)
-    if not _corner_cells(nx, ny, ox, oy, res, corners, x, y, th, mx, my):
+    if not corner_cells(nx, ny, ox, oy, res, corners, x, y, th, mx, my):
         return -1
     if n < 3:
         return 0
