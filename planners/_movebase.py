@@ -203,7 +203,7 @@ class MoveBase:
         self.local.update_scan((sx, sy), ranges, wa, lid.range_min, lid.range_max)
         if self.cfg.footprint_clearing:
             self.wiped_cells += self.local.clear_footprint(pose, self.corners)
-        self.local.inflate()
+        self.local.inflate_changed()
         t = float(obs.time)
         if t + 1e-9 >= self._next_global_t:
             self.global_.update_scan((sx, sy), ranges, wa, lid.range_min, lid.range_max)

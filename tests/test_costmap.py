@@ -175,3 +175,39 @@ def test_inflating_only_what_changed_equals_inflating_everything():
             m.clear_footprint(pose, corners)
         assert np.array_equal(cm.inflate_changed(), full.inflate().copy())
     assert (cm.cost >= 253).sum() > 50  # the map saw obstacles
+
+
+@pytest.mark.parametrize("res, step", [(0.05, 3), (0.05, 1), (0.1, 7)])
+def test_rolling_map_inflating_only_what_changed_equals_inflating_everything(res, step):
+    # the local map rolls with the robot: the costs move with the cells, and inflate_changed() recomputes
+    # only the cells that entered, the band next to the edge the others left from and the scan's
+    # changes; after each update they equal a full inflation of the same obstacles (real BARN scans)
+    from barn_eval.nav.costmap import Costmap, CostmapParams
+    from barn_eval.sim import Simulator
+    from barn_eval.specs import RobotSpec, lidar_preset
+    from barn_eval.world import resolve_world_set
+
+    w = resolve_world_set("barn_real_sample").load(151)
+    sim = Simulator(w, RobotSpec(), lidar_preset("paper"), seed=0)
+    sim.reset()
+    p = CostmapParams(resolution=res, inscribed_radius=0.265)
+    x0, y0 = (float(v) for v in w.path[0])
+    cm = Costmap(4.0, 4.0, (x0, y0), p, rolling=True)
+    full = Costmap(4.0, 4.0, (x0, y0), p, rolling=True)
+    corners = np.array([[0.31, 0.265], [-0.31, 0.265], [-0.31, -0.265], [0.31, -0.265]])
+    ang = sim.lidar.angles
+    path = np.vstack([w.path[::step], w.path[::-step][:10]])  # forwards, then a jump and backwards
+    wiped = 0
+    for k, (x, y) in enumerate(path):
+        # off the path by up to 0.6 m, so that the footprint often covers cells marked a moment before
+        pose = (float(x) + 0.6 * np.sin(1.3 * k), float(y), 1.57 + 0.3 * np.sin(k))
+        sim._base.x, sim._base.y, sim._base.yaw = pose
+        scan, _, _ = sim.observe()
+        for m in (cm, full):
+            m.update_origin(pose[:2])
+            m.update_scan(pose[:2], scan, pose[2] + ang, 0.0, 30.0)
+        wiped += cm.clear_footprint(pose, corners)
+        full.clear_footprint(pose, corners)
+        assert np.array_equal(cm.inflate_changed(), full.inflate().copy()), k
+    assert (cm.cost >= 253).sum() > 20  # the map saw obstacles
+    assert wiped > 0  # and footprint clearing wiped some

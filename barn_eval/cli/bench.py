@@ -7,6 +7,7 @@ of each part, the same step with a straightforward dense numpy ray caster
 cost per physics step of the whole episode loop with a zero-cost planner.
 ``bench planners`` is provided by ``barn_eval.planner_bench`` (its ``main(args)``;
 an optional ``add_arguments(parser)`` there declares its options besides ``--json``).
+``bench episode`` (``barn_eval.episode_bench``) splits an episode's CPU time by component.
 ``bench trainer`` (``planners.drl_nsuo.bench_trainer``) times the SAC trainer's update and a
 short training, the legacy implementation against the fused one, in one process.
 """
@@ -296,6 +297,12 @@ def _cmd_bench_planners(args) -> int:
     return int(pb.main(args) or 0)
 
 
+def _cmd_bench_episode(args) -> int:
+    from barn_eval import episode_bench
+
+    return int(episode_bench.main(args) or 0)
+
+
 def _cmd_bench_trainer(args) -> int:
     from planners.drl_nsuo import bench_trainer
 
@@ -327,6 +334,13 @@ def add_commands(subparsers) -> None:
         q.add_argument("--worlds", default="barn300", help="world set (default: barn300)")
         q.add_argument("--planners", default=None, help="comma-separated planner names (default: all)")
     q.set_defaults(func=_cmd_bench_planners)
+    e = sub.add_parser("episode", help="where an episode's CPU time goes, component by component "
+                                       "(barn_eval.episode_bench)")
+    e.add_argument("--json", action="store_true", help="print one JSON object")
+    from barn_eval import episode_bench
+
+    episode_bench.add_arguments(e)
+    e.set_defaults(func=_cmd_bench_episode)
     t = sub.add_parser("trainer", help="the SAC trainer's update and training speed, legacy against fused "
                                        "(planners.drl_nsuo.bench_trainer)")
     t.add_argument("--json", action="store_true", help="print one JSON object")

@@ -170,7 +170,7 @@ class Costmap:
         self.obs = np.zeros((self.nx, self.ny), dtype=np.uint8)
         self.cost = np.zeros((self.nx, self.ny), dtype=np.uint8)
         self._mask = None  # scratch of clear_footprint
-        self._dirty: list[int] | None = None  # [x0, x1, y0, y1] cells whose obstacles changed since inflate()
+        self._dirty: list[list[int]] | None = None  # windows [x0, x1, y0, y1] of costs due at inflate_changed()
         self.version = 0  # counts the inflations: equal versions, equal costs
         self.kernel = inflation_kernel(res, params.inscribed_radius, params.cost_scaling, params.inflation_radius)
 
@@ -208,42 +208,78 @@ class Costmap:
 
     # -- updates --------------------------------------------------------------
     def update_origin(self, center: tuple[float, float]) -> None:
-        """Rolling window: centre the window on ``center``; cells that enter it start free."""
+        """Rolling window: centre the window on ``center``; cells that enter it start free. The costs move
+        with the cells; only those whose inflation reach changed are recomputed at the next
+        :meth:`inflate_changed`: the cells that entered, and the ``k`` cells next to the edge the
+        others left from (their reach lost those cells; a cell off the map and a free one inflate alike)."""
         ci, cj = self._corner_cells(center)
         di, dj = ci - self._ci, cj - self._cj
         if di == 0 and dj == 0:
             return
         self.obs = _shift(self.obs, di, dj, FREE)
+        self.cost = _shift(self.cost, di, dj, FREE)
         self._set_origin_cells(ci, cj)
+        if self._dirty:
+            self._dirty = [[a - di, b - di, c - dj, d - dj] for a, b, c, d in self._dirty]
+        k = self.kernel.shape[0] // 2
+        nx, ny = self.nx, self.ny
+        if abs(di) >= nx or abs(dj) >= ny:
+            self._add_window(0, nx, 0, ny)
+            return
+        if di > 0:
+            self._add_window(nx - di, nx, 0, ny)
+            self._add_window(0, k, 0, ny)
+        elif di < 0:
+            self._add_window(0, -di, 0, ny)
+            self._add_window(nx - k, nx, 0, ny)
+        if dj > 0:
+            self._add_window(0, nx, ny - dj, ny)
+            self._add_window(0, nx, 0, k)
+        elif dj < 0:
+            self._add_window(0, nx, 0, -dj)
+            self._add_window(0, nx, ny - k, ny)
 
     def update_scan(self, sensor_xy, ranges: np.ndarray, world_angles: np.ndarray,
                     range_min: float, range_max: float) -> None:
         """Clear along every valid return's ray (<= raytrace_range), then mark returns < obstacle_range."""
         p = self.params
+        box = np.array([self.nx, -1, self.ny, -1], dtype=np.int64)
         _scan_update(self.obs, self._ci, self._cj, p.resolution, float(sensor_xy[0]), float(sensor_xy[1]),
                      np.ascontiguousarray(ranges, dtype=np.float64),
                      np.ascontiguousarray(world_angles, dtype=np.float64),
-                     float(range_min), float(range_max), p.obstacle_range, p.raytrace_range, p.legacy_raytrace)
-        reach = max(p.raytrace_range, p.obstacle_range) + 2 * p.resolution  # every cell the scan may change
-        self._touch(float(sensor_xy[0]) - reach, float(sensor_xy[1]) - reach,
-                    float(sensor_xy[0]) + reach, float(sensor_xy[1]) + reach)
+                     float(range_min), float(range_max), p.obstacle_range, p.raytrace_range, p.legacy_raytrace, box)
+        if box[1] >= 0:  # the cells it changed (costmap_2d's updateBounds, exact)
+            self._touch_cells(int(box[0]), int(box[1]) + 1, int(box[2]), int(box[3]) + 1)
+
+    def _add_window(self, x0: int, x1: int, y0: int, y1: int) -> None:
+        """Cells [x0, x1) x [y0, y1) whose costs the next inflate_changed recomputes."""
+        if self._dirty is None:
+            self._dirty = []
+        self._dirty.append([x0, x1, y0, y1])
+
+    def _touch_cells(self, i0: int, i1: int, j0: int, j1: int) -> None:
+        """Obstacle cells [i0, i1) x [j0, j1) changed: every cost within the inflation reach is due."""
+        k = self.kernel.shape[0] // 2
+        self._add_window(i0 - k, i1 + k, j0 - k, j1 + k)
 
     def _touch(self, x0: float, y0: float, x1: float, y1: float) -> None:
         """Mark the world box [x0, x1] x [y0, y1] as changed (costmap_2d's updateBounds)."""
         (i0, i1), (j0, j1) = self.world_to_map(np.array([x0, x1]), np.array([y0, y1]))
-        i0, j0, i1, j1 = int(i0), int(j0), int(i1) + 1, int(j1) + 1
-        d = self._dirty
-        self._dirty = [i0, i1, j0, j1] if d is None else [min(d[0], i0), max(d[1], i1), min(d[2], j0), max(d[3], j1)]
+        self._touch_cells(int(i0), int(i1) + 1, int(j0), int(j1) + 1)
 
     def inflate_changed(self) -> np.ndarray:
-        """Recompute ``cost`` where obstacles may have changed since the last inflation (the touched boxes
-        grown by the inflation reach): the same costs as :meth:`inflate` of the whole map, since a cell's
-        cost depends only on the lethal cells within that reach (tested)."""
-        if self._dirty is not None:
-            k = self.kernel.shape[0] // 2
-            x0, x1, y0, y1 = self._dirty
-            self.inflate((x0 - k, x1 + k, y0 - k, y1 + k))
-            self._dirty = None
+        """Recompute ``cost`` where it may have changed since the last inflation (the windows of changed
+        obstacle cells grown by the inflation reach, and the cells a rolling shift brought in or cut
+        off): the same costs as :meth:`inflate` of the whole map, since a cell's cost depends only on
+        the lethal cells within that reach (tested)."""
+        if self._dirty:
+            for x0, x1, y0, y1 in self._dirty:
+                x0, y0 = max(0, x0), max(0, y0)
+                x1, y1 = min(self.nx, x1), min(self.ny, y1)
+                if x0 < x1 and y0 < y1:
+                    _inflate(self.obs, self.kernel, self.cost, x0, x1, y0, y1)
+            self.version += 1
+        self._dirty = None
         return self.cost
 
     def clear_footprint(self, pose, corners: np.ndarray) -> int:
@@ -260,15 +296,17 @@ class Costmap:
                          float(pose[0]), float(pose[1]), float(pose[2]))
         if n <= 0:
             return 0
-        r = float(np.max(np.hypot(corners[:, 0], corners[:, 1]))) + self.params.resolution
-        self._touch(float(pose[0]) - r, float(pose[1]) - r, float(pose[0]) + r, float(pose[1]) + r)
         c, sn = math.cos(float(pose[2])), math.sin(float(pose[2]))
         wx = float(pose[0]) + c * corners[:, 0] - sn * corners[:, 1]
         wy = float(pose[1]) + sn * corners[:, 0] + c * corners[:, 1]
         res = self.params.resolution
         i = ((wx - ox) / res).astype(np.int64)
         j = ((wy - oy) / res).astype(np.int64)
-        return int(_wipe(self.obs, self._mask, int(i.min()), int(i.max()), int(j.min()), int(j.max())))
+        i0, i1, j0, j1 = int(i.min()), int(i.max()), int(j.min()), int(j.max())
+        wiped = int(_wipe(self.obs, self._mask, i0, i1, j0, j1))
+        if wiped:  # obstacle cells hold FREE or LETHAL only: nothing else changed
+            self._touch_cells(max(0, i0 - 1), i1 + 2, max(0, j0 - 1), j1 + 2)
+        return wiped
 
     def inflate(self, window: tuple[int, int, int, int] | None = None) -> np.ndarray:
         """Recompute ``cost`` (all cells, or cells [x0:x1, y0:y1] of ``window``) and return it."""

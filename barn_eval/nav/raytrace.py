@@ -53,16 +53,31 @@ def raytrace_cells(x0, y0, x1, y1, max_length, xs, ys, m):
 
 
 @njit(cache=True)
-def _raytrace_clear(obs, x0, y0, x1, y1, max_length, xs, ys):
-    """costmap_2d's raytraceLine(MarkCell(FREE), x0, y0 -> x1, y1, max_length); both ends lie on the map;
-    (xs, ys) are scratch of at least max_length + 1 cells."""
-    n = raytrace_cells(x0, y0, x1, y1, max_length, xs, ys, 0)
-    for k in range(n):
-        obs[xs[k], ys[k]] = 0
+def _set(obs, x, y, v, box):
+    """obs[x, y] = v, growing ``box`` (i0, i1, j0, j1, inclusive) by the cell when that changes it."""
+    if obs[x, y] != v:
+        obs[x, y] = v
+        if x < box[0]:
+            box[0] = x
+        if x > box[1]:
+            box[1] = x
+        if y < box[2]:
+            box[2] = y
+        if y > box[3]:
+            box[3] = y
 
 
 @njit(cache=True)
-def _raytrace_clear_legacy(obs, x0, y0, x1, y1, max_cells):
+def _raytrace_clear(obs, x0, y0, x1, y1, max_length, xs, ys, box):
+    """costmap_2d's raytraceLine(MarkCell(FREE), x0, y0 -> x1, y1, max_length); both ends lie on the map;
+    (xs, ys) are scratch of at least max_length + 1 cells; ``box`` grows by every cell it changes."""
+    n = raytrace_cells(x0, y0, x1, y1, max_length, xs, ys, 0)
+    for k in range(n):
+        _set(obs, xs[k], ys[k], 0, box)
+
+
+@njit(cache=True)
+def _raytrace_clear_legacy(obs, x0, y0, x1, y1, max_cells, box):
     """Bresenham from cell (x0, y0) to (x1, y1) (both included), at most max_cells steps; stop off the map
     (the ray tracing before issue 18; CostmapParams.legacy_raytrace)."""
     nx, ny = obs.shape
@@ -77,7 +92,7 @@ def _raytrace_clear_legacy(obs, x0, y0, x1, y1, max_cells):
         for _ in range(n):
             if x < 0 or y < 0 or x >= nx or y >= ny:
                 return
-            obs[x, y] = 0
+            _set(obs, x, y, 0, box)
             x += sx
             err -= dy
             if err < 0:
@@ -89,22 +104,23 @@ def _raytrace_clear_legacy(obs, x0, y0, x1, y1, max_cells):
         for _ in range(n):
             if x < 0 or y < 0 or x >= nx or y >= ny:
                 return
-            obs[x, y] = 0
+            _set(obs, x, y, 0, box)
             y += sy
             err -= dx
             if err < 0:
                 x += sx
                 err += dy
     if 0 <= x < nx and 0 <= y < ny:
-        obs[x, y] = 0
+        _set(obs, x, y, 0, box)
 
 
 @njit(cache=True)
 def _scan_update(obs, ci, cj, res, sx, sy, ranges, world_angles, range_min, range_max, mark_range, clear_range,
-                 legacy):
+                 legacy, box):
     """ObstacleLayer::updateBounds for one scan: raytraceFreespace (every valid return's ray, its end
     clipped to the map as the source clips it, at most ceil(clear_range / res) cells), then marking
-    (returns nearer than mark_range whose cell is on the map)."""
+    (returns nearer than mark_range whose cell is on the map). ``box`` (i0, i1, j0, j1) grows by every
+    cell whose value it changes."""
     # cell of a world point = floor(x / res) - ci: the same rounding in every map sharing the world grid
     nx, ny = obs.shape
     ox = ci * res
@@ -127,7 +143,7 @@ def _scan_update(obs, ci, cj, res, sx, sy, ranges, world_angles, range_min, rang
                 rc = min(r, clear_range)
                 cx1 = int(math.floor((sx + rc * math.cos(world_angles[k])) / res)) - ci
                 cy1 = int(math.floor((sy + rc * math.sin(world_angles[k])) / res)) - cj
-                _raytrace_clear_legacy(obs, cx0, cy0, cx1, cy1, max_cells)
+                _raytrace_clear_legacy(obs, cx0, cy0, cx1, cy1, max_cells, box)
                 continue
             wx = sx + r * math.cos(world_angles[k])
             wy = sy + r * math.sin(world_angles[k])
@@ -153,7 +169,7 @@ def _scan_update(obs, ci, cj, res, sx, sy, ranges, world_angles, range_min, rang
             cy1 = int(math.floor(wy / res)) - cj
             if not (0 <= cx1 < nx and 0 <= cy1 < ny):
                 continue
-            _raytrace_clear(obs, cx0, cy0, cx1, cy1, max_cells, xs, ys)
+            _raytrace_clear(obs, cx0, cy0, cx1, cy1, max_cells, xs, ys, box)
     for k in range(n):
         r = ranges[k]
         if not (r >= range_min and r < range_max and r < mark_range):
@@ -163,4 +179,4 @@ def _scan_update(obs, ci, cj, res, sx, sy, ranges, world_angles, range_min, rang
         cx1 = int(math.floor(ex / res)) - ci
         cy1 = int(math.floor(ey / res)) - cj
         if 0 <= cx1 < nx and 0 <= cy1 < ny:
-            obs[cx1, cy1] = 254
+            _set(obs, cx1, cy1, 254, box)
