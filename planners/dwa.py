@@ -50,7 +50,7 @@ import numpy as np
 from numba import njit
 
 from barn_eval.api import EpisodeContext, Observation, Planner
-from barn_eval.nav.footprint import corner_cells, edges_cost, footprint_cost
+from barn_eval.nav.footprint import corner_cells_cs, edges_cost, footprint_cost
 from planners._movebase import F, MoveBase, MoveBaseConfig, padded_corners
 from planners._movebase_fsm import MoveBaseFSM
 
@@ -273,9 +273,11 @@ def score_rollouts(cost, ox, oy, res, pdist, gdist, corners, x, y, th, vx, vth, 
             if ci < 0 or cj < 0 or ci >= nx or cj >= ny:
                 result = -1.0
                 break
+            ct = math.cos(ti)  # one cosine and sine a pose, for the footprint and the motion alike
+            st = math.sin(ti)
             if _all_free(sat, ox, oy, res, nx, ny, xi, yi, rc):
                 fc = 0
-            elif not corner_cells(nx, ny, ox, oy, res, corners, xi, yi, ti, mx, my):
+            elif not corner_cells_cs(nx, ny, ox, oy, res, corners, xi, yi, ct, st, mx, my):
                 fc = -1
             else:  # the cost is a function of the corner cells: consecutive poses often share them
                 same = True
@@ -301,8 +303,8 @@ def score_rollouts(cost, ox, oy, res, pdist, gdist, corners, x, y, th, vx, vth, 
             out_end[s, 2] = ti
             vi = _new_vel(vs, vi, acc_x, dt)
             wi = _new_vel(ws, wi, acc_th, dt)
-            xi += vi * math.cos(ti) * dt
-            yi += vi * math.sin(ti) * dt
+            xi += vi * ct * dt
+            yi += vi * st * dt
             ti += wi * dt
         if result < 0:
             out_cost[s] = result
@@ -391,27 +393,23 @@ class DWAPlanner(Planner):
         nvx, nth = cfg.vx_samples, cfg.vtheta_samples
         dvx = (max_vx - min_vx) / (nvx - 1) if nvx > 1 else 0.0
         dth = (max_vth - min_vth) / (nth - 1)
-        sv, sw = [], []
+        # per vx (min_vx + i dvx): w = 0 first, then min_vth + j dth for j < nth - 1; then the in-place
+        # rotations min_vth + i dth raised to min_in_place_vel_theta; then the backup
+        parts_v, parts_w = [], []
         if not self.escaping:
-            for i in range(nvx):
-                vx = min_vx + i * dvx
-                sv.append(vx)
-                sw.append(0.0)
-                for j in range(nth - 1):
-                    sv.append(vx)
-                    sw.append(min_vth + j * dth)
-        n_fwd = len(sv)
-        rot_raw = []
-        for i in range(nth):
-            th = min_vth + i * dth
-            lim = max(th, cfg.min_in_place_vel_theta) if th > 0 else min(th, -cfg.min_in_place_vel_theta)
-            sv.append(0.0)
-            sw.append(lim)
-            rot_raw.append(th)
-        sv.append(cfg.escape_vel)  # the backup, scored with the rest
-        sw.append(0.0)
+            vxs = min_vx + np.arange(nvx) * dvx
+            ws = np.concatenate([[0.0], min_vth + np.arange(nth - 1) * dth])
+            parts_v.append(np.repeat(vxs, nth))
+            parts_w.append(np.tile(ws, nvx))
+        n_fwd = nvx * nth if not self.escaping else 0
+        rot_raw = min_vth + np.arange(nth) * dth
+        m = cfg.min_in_place_vel_theta
+        parts_v.append(np.zeros(nth))
+        parts_w.append(np.where(rot_raw > 0, np.maximum(rot_raw, m), np.minimum(rot_raw, -m)))
+        parts_v.append(np.array([cfg.escape_vel]))  # the backup, scored with the rest
+        parts_w.append(np.zeros(1))
         self._dth = dth
-        return np.array(sv), np.array(sw), n_fwd, np.array(rot_raw)
+        return np.concatenate(parts_v), np.concatenate(parts_w), n_fwd, rot_raw
 
     def act(self, obs: Observation) -> tuple[float, float]:
         return self.fsm.step(obs, self._control)
@@ -440,29 +438,31 @@ class DWAPlanner(Planner):
                        cfg.angular_sim_granularity, cfg.pdist_scale * scale, cfg.gdist_scale * scale,
                        cfg.occdist_scale * (scale if cfg.scale_occdist else 1.0), costs, ends)
         self.last_costs, self.last_samples = costs, np.column_stack([sv, sw])
+        cl = costs.tolist()  # Python floats: the same comparisons, without numpy scalars
+        rot = rot_raw.tolist()
         best = -1
         for k in range(n_fwd):
-            if costs[k] >= 0 and (best < 0 or costs[k] < costs[best]):
+            if cl[k] >= 0 and (best < 0 or cl[k] < cl[best]):
                 best = k
         heading_dist = math.inf
-        nrot = len(rot_raw)
+        nrot = len(rot)
         for i in range(nrot):
             k = n_fwd + i
-            if costs[k] < 0 or not (best < 0 or costs[k] <= costs[best]):
+            if cl[k] < 0 or not (best < 0 or cl[k] <= cl[best]):
                 continue
-            if not (rot_raw[i] > self._dth or rot_raw[i] < -self._dth):
+            if not (rot[i] > self._dth or rot[i] < -self._dth):
                 continue  # base_local_planner skips the rotation samples next to w = 0
-            ex, ey, et = ends[k]
+            ex, ey, et = ends[k].tolist()
             ax = ex + cfg.heading_lookahead * math.cos(et)
             ay = ey + cfg.heading_lookahead * math.sin(et)
-            ci, cj = lc.world_to_map(ax, ay)
+            ci, cj = lc.cell_of(ax, ay)
             if not (0 <= ci < lc.nx and 0 <= cj < lc.ny):
                 continue
-            ahead = self._gdist[ci, cj]
+            ahead = float(self._gdist[ci, cj])
             if ahead < heading_dist:
-                if rot_raw[i] < 0 and not self.stuck_left:
+                if rot[i] < 0 and not self.stuck_left:
                     best, heading_dist = k, ahead
-                elif rot_raw[i] > 0 and not self.stuck_right:
+                elif rot[i] > 0 and not self.stuck_right:
                     best, heading_dist = k, ahead
         xy = pose[:2]
         if best >= 0:

@@ -197,6 +197,11 @@ class Costmap:
         return (np.floor(np.asarray(x) / res).astype(np.int64) - self._ci,
                 np.floor(np.asarray(y) / res).astype(np.int64) - self._cj)
 
+    def cell_of(self, x: float, y: float) -> tuple[int, int]:
+        """world_to_map of one point, in plain Python (the same cell)."""
+        res = self.params.resolution
+        return int(math.floor(x / res)) - self._ci, int(math.floor(y / res)) - self._cj
+
     def map_to_world(self, ix, iy):
         """World position of cell centres."""
         ox, oy = self.origin

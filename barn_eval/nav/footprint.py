@@ -63,11 +63,9 @@ def line_cost(cost, x0, y0, x1, y1):
 
 
 @njit(cache=True)
-def corner_cells(nx, ny, ox, oy, res, corners, x, y, th, mx, my):
-    """The map cells (mx, my) of the polygon's corners at pose (x, y, th) by Costmap2D::worldToMap
-    (truncation from the origin); False as soon as one lies off the map."""
-    c = math.cos(th)
-    s = math.sin(th)
+def corner_cells_cs(nx, ny, ox, oy, res, corners, x, y, c, s, mx, my):
+    """The map cells (mx, my) of the polygon's corners at pose (x, y) with heading cosine / sine (c, s),
+    by Costmap2D::worldToMap (truncation from the origin); False as soon as one lies off the map."""
     for k in range(corners.shape[0]):
         wx = x + c * corners[k, 0] - s * corners[k, 1]
         wy = y + s * corners[k, 0] + c * corners[k, 1]
@@ -78,6 +76,12 @@ def corner_cells(nx, ny, ox, oy, res, corners, x, y, th, mx, my):
         if mx[k] >= nx or my[k] >= ny:
             return False
     return True
+
+
+@njit(cache=True)
+def corner_cells(nx, ny, ox, oy, res, corners, x, y, th, mx, my):
+    """:func:`corner_cells_cs` at heading ``th``."""
+    return corner_cells_cs(nx, ny, ox, oy, res, corners, x, y, math.cos(th), math.sin(th), mx, my)
 
 
 @njit(cache=True)

@@ -1,0 +1,109 @@
+"""DWA's fast rollout kernel against a plain reference: generateTrajectory written out pose by pose, with
+the footprint rasterised at every pose (no summed-area shortcut, no reuse of the last pose's cost)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import planners.dwa as D
+from barn_eval.nav.footprint import footprint_cost
+
+CORNERS = np.array([[0.3375, 0.29], [-0.3375, 0.29], [-0.3375, -0.29], [0.3375, -0.29]])
+
+
+def _new_vel(vg, vi, a, dt):
+    return min(vg, vi + a * dt) if vg >= vi else max(vg, vi - a * dt)
+
+
+def rollouts_reference(cost, ox, oy, res, pdist, gdist, corners, x, y, th, vx, vth, samp_v, samp_w,
+                       acc_x, acc_th, sim_time, sim_gran, ang_gran, pscale, gscale, oscale):
+    nx, ny = cost.shape
+    impossible = float(nx * ny)
+    out_cost = np.empty(len(samp_v))
+    out_end = np.zeros((len(samp_v), 3))
+    for s, (vs, ws) in enumerate(zip(samp_v, samp_w)):
+        steps = max(int(max(abs(vs) * sim_time / sim_gran, abs(ws) / ang_gran) + 0.5), 1)
+        dt = sim_time / steps
+        xi, yi, ti, vi, wi = x, y, th, vx, vth
+        occ = pd = gd = 0.0
+        result = 0.0
+        for _ in range(steps):
+            ci, cj = int(math.floor((xi - ox) / res)), int(math.floor((yi - oy) / res))
+            if ci < 0 or cj < 0 or ci >= nx or cj >= ny:
+                result = -1.0
+                break
+            fc = footprint_cost(cost, ox, oy, res, corners, xi, yi, ti)
+            if fc < 0:
+                result = -1.0
+                break
+            occ = max(occ, float(fc), float(cost[ci, cj]))
+            pd, gd = pdist[ci, cj], gdist[ci, cj]
+            if pd >= impossible or gd >= impossible:
+                result = -2.0
+                break
+            out_end[s] = xi, yi, ti
+            vi = _new_vel(vs, vi, acc_x, dt)
+            wi = _new_vel(ws, wi, acc_th, dt)
+            xi += vi * math.cos(ti) * dt
+            yi += vi * math.sin(ti) * dt
+            ti += wi * dt
+        out_cost[s] = result if result < 0 else pscale * pd + gscale * gd + oscale * occ
+    return out_cost, out_end
+
+
+def _check(args):
+    n = len(args[12])
+    got_c, got_e = np.empty(n), np.zeros((n, 3))
+    D.score_rollouts(*args, got_c, got_e)
+    ref_c, ref_e = rollouts_reference(*args)
+    assert np.array_equal(got_c, ref_c)
+    assert np.array_equal(got_e, ref_e)
+    return got_c
+
+
+def test_rollouts_equal_the_reference_on_a_real_barn_episode(monkeypatch):
+    from barn_eval import registry
+    from barn_eval.episode import EpisodeOptions, run_episode
+    from barn_eval.world import resolve_world_set
+
+    calls = []
+    real = D.score_rollouts
+
+    def capture(*a):
+        if len(a[12]) > 10 and len(calls) < 60:
+            calls.append(tuple(np.copy(v) if isinstance(v, np.ndarray) else v for v in a[:-2]))
+        return real(*a)
+
+    monkeypatch.setattr(D, "score_rollouts", capture)
+    ws = resolve_world_set("barn_real_sample")
+    run_episode(ws.load(251), registry.make("dwa"), max_speed=1.0, seed=0,
+                options=EpisodeOptions(timeout_s=20.0, record_trajectory=False))
+    assert len(calls) == 60
+    kinds = set()
+    for args in calls[::3]:
+        c = _check(args)
+        kinds |= {"valid" if v >= 0 else str(v) for v in c}
+    assert "valid" in kinds and "-1.0" in kinds  # rollouts near walls as well as free ones
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_rollouts_equal_the_reference_on_random_maps(seed):
+    rng = np.random.default_rng(seed)
+    nx = ny = 60
+    cost = np.zeros((nx, ny), dtype=np.uint8)
+    for _ in range(25):
+        i, j = rng.integers(0, nx, size=2)
+        cost[i:i + rng.integers(1, 5), j:j + rng.integers(1, 5)] = rng.choice([254, 253, 180, 60])
+    pdist = rng.integers(0, 40, size=(nx, ny)).astype(np.float64)
+    gdist = rng.integers(0, 40, size=(nx, ny)).astype(np.float64)
+    pdist[rng.random((nx, ny)) < 0.02] = nx * ny  # impossible cells
+    sv = np.concatenate([np.repeat(np.linspace(0.05, 1.0, 5), 8), np.zeros(8), [-0.5]])
+    sw = np.concatenate([np.tile(np.linspace(-1.5, 1.5, 8), 5), np.linspace(-1.5, 1.5, 8), [0.0]])
+    for _ in range(5):
+        x, y = rng.uniform(0.8, 2.2, size=2)
+        th = rng.uniform(-math.pi, math.pi)
+        _check((cost, 0.0, 0.0, 0.05, pdist, gdist, CORNERS, x, y, th, rng.uniform(0, 0.5), rng.uniform(-1, 1),
+                sv, sw, 2.5, 3.2, 1.7, 0.025, 0.1, 0.75, 1.0, 0.01))
