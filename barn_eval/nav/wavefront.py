@@ -204,10 +204,34 @@ def _clear(pot, order, pops, nset, w_cell, nw, ny_map):
 
 
 @njit(cache=True)
-def _eff(costs, x0, y0, x1, y1, a, b):
-    if a < x0 or b < y0 or a >= x1 or b >= y1:
-        return COST_OBS
-    return costs[a - x0, b - y0]
+def _near(order, a, b, d):
+    """min(d, the settle numbers of the 4 neighbours of cell (a, b))."""
+    nxm, nym = order.shape
+    if a > 0 and order[a - 1, b] < d:
+        d = order[a - 1, b]
+    if a < nxm - 1 and order[a + 1, b] < d:
+        d = order[a + 1, b]
+    if b > 0 and order[a, b - 1] < d:
+        d = order[a, b - 1]
+    if b < nym - 1 and order[a, b + 1] < d:
+        d = order[a, b + 1]
+    return d
+
+
+@njit(cache=True)
+def _outside(costs, x0, y0, ix0, iy0, ix1, iy1, order, d):
+    """``d`` lowered by the cells of window costs ``costs`` at (x0, y0) outside the rectangle
+    [ix0, ix1) x [iy0, iy1) that are not forbidden (forbidden in the other search: changed)."""
+    w, h = costs.shape
+    for u in range(w):
+        a = x0 + u
+        inside_a = ix0 <= a < ix1
+        for v in range(h):
+            if inside_a and iy0 <= y0 + v < iy1:
+                continue
+            if costs[u, v] != COST_OBS:
+                d = _near(order, a, y0 + v, d)
+    return d
 
 
 @njit(cache=True)
@@ -216,20 +240,16 @@ def first_divergence(old, ox0, oy0, ox1, oy1, new, nx0, ny0, nx1, ny1, order):
     the logged window costs ``old`` and the new ``new`` (outside its window a cell is forbidden);
     NOT_SET when none does."""
     d = NOT_SET
-    nxm, nym = order.shape
-    for a in range(min(ox0, nx0), max(ox1, nx1)):
-        for b in range(min(oy0, ny0), max(oy1, ny1)):
-            if _eff(old, ox0, oy0, ox1, oy1, a, b) == _eff(new, nx0, ny0, nx1, ny1, a, b):
-                continue
-            if a > 0 and order[a - 1, b] < d:
-                d = order[a - 1, b]
-            if a < nxm - 1 and order[a + 1, b] < d:
-                d = order[a + 1, b]
-            if b > 0 and order[a, b - 1] < d:
-                d = order[a, b - 1]
-            if b < nym - 1 and order[a, b + 1] < d:
-                d = order[a, b + 1]
-    return d
+    ix0, iy0 = max(ox0, nx0), max(oy0, ny0)
+    ix1, iy1 = min(ox1, nx1), min(oy1, ny1)
+    for a in range(ix0, ix1):
+        for b in range(iy0, iy1):
+            if old[a - ox0, b - oy0] != new[a - nx0, b - ny0]:
+                d = _near(order, a, b, d)
+    if ix0 >= ix1 or iy0 >= iy1:  # no overlap: every cell of either window is outside the other
+        ix0 = ix1 = iy0 = iy1 = 0
+    d = _outside(old, ox0, oy0, ix0, iy0, ix1, iy1, order, d)
+    return _outside(new, nx0, ny0, ix0, iy0, ix1, iy1, order, d)
 
 
 @njit(cache=True)
