@@ -37,6 +37,7 @@ lint: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/barn-eval bench sim --json | tee results/bench_sim.json
 	$(BIN)/barn-eval bench planners --json | tee results/bench_planners.json
+	$(BIN)/barn-eval bench episode --json | tee results/bench_episode.json
 	$(BIN)/barn-eval bench trainer --out results/bench_trainer.json
 
 # The real BARN dataset (worlds/barn_real) is re-imported from BARN=DIR (a clone of the challenge
