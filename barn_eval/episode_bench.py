@@ -175,3 +175,38 @@ def main(args) -> int:
         for k, c in r["components"].items():
             print(f"    {k:<28s} {c['us_per_step']:9.1f} us/step  {100 * c['share']:5.1f} %")
     return 0
+
+
+def _rss_mb() -> float:
+    """This process's resident set size now (Linux /proc; 0 elsewhere)."""
+    try:
+        with open("/proc/self/statm") as f:
+            pages = int(f.read().split()[1])
+        import os
+
+        return pages * os.sysconf("SC_PAGE_SIZE") / 2**20
+    except (OSError, ValueError, IndexError):
+        return 0.0
+
+
+def memory(planner_names, worlds, n: int, speed: float, timeout_s: float, every: int) -> dict:
+    """``n`` episodes in this process, as one benchmark worker runs them (planners made once, worlds and
+    planners in turn), the resident set size sampled every ``every`` episodes."""
+    import resource
+
+    from barn_eval.episode import EpisodeOptions, run_episode
+
+    planners = [registry.make(p) for p in planner_names]
+    opts = EpisodeOptions(timeout_s=timeout_s, record_trajectory=True)
+    samples = []
+    t0 = time.perf_counter()
+    for k in range(n):
+        p = planners[k % len(planners)]
+        run_episode(worlds[(k // len(planners)) % len(worlds)], p, max_speed=speed, seed=k, options=opts)
+        if (k + 1) % every == 0 or k == 0:
+            samples.append((k + 1, round(_rss_mb(), 1)))
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # kB on Linux
+    first = next((mb for k, mb in samples if k >= n // 10), samples[0][1])
+    return {"episodes": n, "planners": list(planner_names), "peak_rss_mb": round(peak, 1),
+            "rss_mb": samples, "growth_mb_after_first_tenth": round(samples[-1][1] - first, 1),
+            "wall_s": round(time.perf_counter() - t0, 1)}

@@ -303,6 +303,22 @@ def _cmd_bench_episode(args) -> int:
     return int(episode_bench.main(args) or 0)
 
 
+def _cmd_bench_memory(args) -> int:
+    from barn_eval import episode_bench
+    from barn_eval.world import parse_world_ref, resolve_world_set
+
+    set_name, ids = parse_world_ref(args.worlds)
+    ws = resolve_world_set(set_name)
+    worlds = [ws.load(i) for i in (ids if ids is not None else ws.ids[:10])]
+    out = episode_bench.memory(args.planners.split(","), worlds, args.episodes, args.speed, args.max_time,
+                               args.every)
+    print(json.dumps(out, indent=1) if args.json else
+          f"{out['episodes']} episodes ({','.join(out['planners'])}) in {out['wall_s']} s: peak RSS "
+          f"{out['peak_rss_mb']} MB, growth after the first tenth {out['growth_mb_after_first_tenth']} MB; "
+          f"samples (episodes, MB): {out['rss_mb']}")
+    return 0
+
+
 def _cmd_bench_trainer(args) -> int:
     from planners.drl_nsuo import bench_trainer
 
@@ -341,6 +357,16 @@ def add_commands(subparsers) -> None:
 
     episode_bench.add_arguments(e)
     e.set_defaults(func=_cmd_bench_episode)
+    m = sub.add_parser("memory", help="resident memory of one worker over many episodes (growth, peak)")
+    m.add_argument("--json", action="store_true", help="print one JSON object")
+    m.add_argument("--worlds", default="barn_real:0-9", help="worlds as SET:IDS (default: %(default)s)")
+    m.add_argument("--planners", default="e2e,drl_nsuo,eband,dwa,drl_vo,fast_dwa,ipaprec",
+                   help="planners in turn (default: %(default)s)")
+    m.add_argument("--episodes", type=positive_int, default=1000, help="episodes (default: 1000)")
+    m.add_argument("--every", type=positive_int, default=50, help="sample the RSS every N episodes (default: 50)")
+    m.add_argument("--speed", type=float, default=1.0, help="maximal speed, m/s (default: 1.0)")
+    m.add_argument("--max-time", type=float, default=30.0, help="episode timeout, s (default: 30)")
+    m.set_defaults(func=_cmd_bench_memory)
     t = sub.add_parser("trainer", help="the SAC trainer's update and training speed, legacy against fused "
                                        "(planners.drl_nsuo.bench_trainer)")
     t.add_argument("--json", action="store_true", help="print one JSON object")
