@@ -98,7 +98,7 @@ def _wave(pot, costs, x0, y0, x1, y1, a, b):
 
 
 @njit(cache=True)
-def _expand(costs, x0, y0, x1, y1, i, j, label, pot, order, hk, hv, n, ny_map, w_cell, w_prev, w_lab, nw):
+def _expand(costs, x0, y0, x1, y1, i, j, pot, order, hk, hv, n, ny_map, w_cell, w_prev, nw):
     """The neighbour updates of settled cell (i, j): navfn.py's inner loop, each write logged.
     Returns (heap size, write count); write count -1 when a buffer is full."""
     for k in range(4):
@@ -118,7 +118,6 @@ def _expand(costs, x0, y0, x1, y1, i, j, label, pot, order, hk, hv, n, ny_map, w
                 return n, -1
             w_cell[nw] = a * ny_map + b
             w_prev[nw] = pot[a, b]
-            w_lab[nw] = label
             nw += 1
             pot[a, b] = p
             n = _heap_push(hk, hv, n, p, a * ny_map + b)
@@ -126,7 +125,7 @@ def _expand(costs, x0, y0, x1, y1, i, j, label, pot, order, hk, hv, n, ny_map, w
 
 
 @njit(cache=True)
-def _run(costs, x0, y0, x1, y1, si, sj, pot, order, hk, hv, n, nset, ny_map, pops, w_cell, w_prev, w_lab, nw,
+def _run(costs, x0, y0, x1, y1, si, sj, pot, order, hk, hv, n, nset, ny_map, pops, wstart, w_cell, w_prev, nw,
          snap_k, snap_v, snap_off, snap_n, nsnap, expand_i, expand_j):
     """Run the search on from its state (heap of size n, nset cells settled, nw writes, nsnap heap
     copies) until (si, sj) is settled or the heap is empty. ``expand_i >= 0``: first do the neighbour
@@ -134,11 +133,12 @@ def _run(costs, x0, y0, x1, y1, si, sj, pot, order, hk, hv, n, nset, ny_map, pop
 
     Returns (status, n, nset, nw, nsnap)."""
     if expand_i >= 0:
-        n, nw = _expand(costs, x0, y0, x1, y1, expand_i, expand_j, nset - 1, pot, order, hk, hv, n, ny_map,
-                        w_cell, w_prev, w_lab, nw)
+        n, nw = _expand(costs, x0, y0, x1, y1, expand_i, expand_j, pot, order, hk, hv, n, ny_map,
+                        w_cell, w_prev, nw)
         if nw < 0:
             return FULL, n, nset, nw, nsnap
-        nsnap = _snapshot(nset, hk, hv, n, snap_k, snap_v, snap_off, snap_n, nsnap)
+        if nset % CHECKPOINT == 0:
+            nsnap = _snapshot(nset, hk, hv, n, snap_k, snap_v, snap_off, snap_n, nsnap)
     while n > 0:
         key, idx, n = _heap_pop(hk, hv, n)
         i = idx // ny_map
@@ -147,14 +147,15 @@ def _run(costs, x0, y0, x1, y1, si, sj, pot, order, hk, hv, n, nset, ny_map, pop
             continue
         order[i, j] = nset
         pops[nset] = idx
+        wstart[nset] = nw  # the writes of this settle's expansion start here
         nset += 1
         if i == si and j == sj:
             return REACHED, n, nset, nw, nsnap
-        n, nw = _expand(costs, x0, y0, x1, y1, i, j, nset - 1, pot, order, hk, hv, n, ny_map,
-                        w_cell, w_prev, w_lab, nw)
+        n, nw = _expand(costs, x0, y0, x1, y1, i, j, pot, order, hk, hv, n, ny_map, w_cell, w_prev, nw)
         if nw < 0:
             return FULL, n, nset, nw, nsnap
-        nsnap = _snapshot(nset, hk, hv, n, snap_k, snap_v, snap_off, snap_n, nsnap)
+        if nset % CHECKPOINT == 0:
+            nsnap = _snapshot(nset, hk, hv, n, snap_k, snap_v, snap_off, snap_n, nsnap)
     return EXHAUSTED, n, nset, nw, nsnap
 
 
@@ -175,9 +176,10 @@ def _snapshot(nset, hk, hv, n, snap_k, snap_v, snap_off, snap_n, nsnap):
 
 
 @njit(cache=True)
-def _rollback(c, pot, order, pops, nset, w_cell, w_prev, w_lab, nw, ny_map):
+def _rollback(c, pot, order, pops, nset, wstart, w_cell, w_prev, nw, ny_map):
     """Undo the settles from ``c`` on and the writes they made; returns the write count left."""
-    while nw > 0 and w_lab[nw - 1] >= c:
+    keep = wstart[c] if c < nset else nw
+    while nw > keep:
         nw -= 1
         idx = w_cell[nw]
         i = idx // ny_map
@@ -321,7 +323,7 @@ class Search:
         self.pops = np.empty(n, dtype=np.int64)
         self.w_cell = np.empty(0, dtype=np.int64)
         self.w_prev = np.empty(0, dtype=np.float64)
-        self.w_lab = np.empty(0, dtype=np.int32)
+        self.wstart = np.empty(n + 1, dtype=np.int64)  # per settle: the write count its expansion starts at
         self.snap_k = np.empty(1 << 19, dtype=np.float64)
         self.snap_v = np.empty(1 << 19, dtype=np.int64)
         self.snap_off = np.zeros(n // CHECKPOINT + 2, dtype=np.int64)
@@ -337,7 +339,7 @@ class Search:
     def _reserve(self, cells: int) -> None:
         need = 4 * cells + 8
         if self.w_cell.shape[0] < need:
-            for name, dt in (("w_cell", np.int64), ("w_prev", np.float64), ("w_lab", np.int32)):
+            for name, dt in (("w_cell", np.int64), ("w_prev", np.float64)):
                 old = getattr(self, name)
                 new = np.empty(need, dtype=dt)
                 new[:self.nw] = old[:self.nw]
@@ -347,7 +349,6 @@ class Search:
         _clear(self.pot, self.order, self.pops, self.nset, self.w_cell, self.nw, self.ny)
         self.w_cell[0] = gi * self.ny + gj
         self.w_prev[0] = POT_HIGH
-        self.w_lab[0] = -1
         self.pot[gi, gj] = 0.0
         self.n = _heap_push(self.hk, self.hv, 0, 0.0, gi * self.ny + gj)
         self.nset, self.nw, self.nsnap = 0, 1, 0
@@ -357,7 +358,7 @@ class Search:
     def _restore(self, cp: int) -> None:
         c = cp * CHECKPOINT
         self.reused += c
-        self.nw = _rollback(c, self.pot, self.order, self.pops, self.nset, self.w_cell, self.w_prev, self.w_lab,
+        self.nw = _rollback(c, self.pot, self.order, self.pops, self.nset, self.wstart, self.w_cell, self.w_prev,
                             self.nw, self.ny)
         off, n = int(self.snap_off[cp]), int(self.snap_n[cp])
         self.hk[:n] = self.snap_k[off:off + n]
@@ -395,7 +396,7 @@ class Search:
         self.held = False
         status, self.n, self.nset, self.nw, self.nsnap = _run(
             costs, x0, y0, x1, y1, si, sj, self.pot, self.order, self.hk, self.hv, self.n, self.nset, self.ny,
-            self.pops, self.w_cell, self.w_prev, self.w_lab, self.nw, self.snap_k, self.snap_v, self.snap_off,
+            self.pops, self.wstart, self.w_cell, self.w_prev, self.nw, self.snap_k, self.snap_v, self.snap_off,
             self.snap_n, self.nsnap, expand_i, expand_j)
         if status == FULL:  # cannot happen (buffers hold 4 writes a cell): fail loudly rather than guess
             raise RuntimeError("navfn wavefront: a search buffer overflowed")
