@@ -38,28 +38,6 @@ def navfn_costs(cost: np.ndarray, allow_unknown: bool = True) -> np.ndarray:
 
 
 @njit(cache=True)
-def _wave_update(pot, costs, i, j):
-    """navfn's updateCell: the planar-wave potential of cell (i, j) from its 4 neighbours."""
-    nx, ny = pot.shape
-    lft = pot[i - 1, j] if i > 0 else POT_HIGH
-    rgt = pot[i + 1, j] if i < nx - 1 else POT_HIGH
-    dwn = pot[i, j - 1] if j > 0 else POT_HIGH
-    up_ = pot[i, j + 1] if j < ny - 1 else POT_HIGH
-    tc = min(lft, rgt)
-    ta = min(dwn, up_)
-    hf = float(costs[i, j])
-    dc = tc - ta
-    if dc < 0:
-        dc = -dc
-        ta = tc
-    if dc >= hf:
-        return ta + hf
-    d = dc / hf
-    v = -0.2301 * d * d + 0.5307 * d + 0.7040
-    return ta + hf * v
-
-
-@njit(cache=True)
 def _potential(costs, gi, gj, si, sj, pot, done, hk, hv):
     """Fill ``pot`` from the goal (gi, gj) in order of increasing potential until the start cell
     (si, sj) is settled; True if it was reached."""
@@ -85,7 +63,7 @@ def _potential(costs, gi, gj, si, sj, pot, done, hk, hv):
             b = j + dj[k]
             if a < 0 or b < 0 or a >= nx or b >= ny or done[a, b] or costs[a, b] >= COST_OBS:
                 continue
-            p = _wave_update(pot, costs, a, b)
+            p = W._wave(pot, costs, 0, 0, nx, ny, a, b)  # navfn's updateCell
             if p < pot[a, b]:
                 pot[a, b] = p
                 if n >= cap:  # a cell is pushed at most 4 times: cannot happen, kept as a guard

@@ -78,7 +78,8 @@ REACHED, EXHAUSTED, FULL = 0, 1, 2
 
 @njit(cache=True)
 def _wave(pot, costs, x0, y0, x1, y1, a, b):
-    """navfn.py's _wave_update of cell (a, b), in the map frame, window [x0, x1) x [y0, y1)."""
+    """navfn's updateCell: the planar-wave potential of cell (a, b) from its 4 neighbours, in the map
+    frame, window [x0, x1) x [y0, y1) (costs window-local)."""
     lft = pot[a - 1, b] if a > x0 else POT_HIGH
     rgt = pot[a + 1, b] if a < x1 - 1 else POT_HIGH
     dwn = pot[a, b - 1] if b > y0 else POT_HIGH
