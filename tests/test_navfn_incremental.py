@@ -10,8 +10,7 @@ import numpy as np
 import pytest
 
 from barn_eval.nav.costmap import Costmap, CostmapParams
-from barn_eval.nav.navfn import NavFn, navfn_costs, plan_cells_reference
-from barn_eval.nav.wavefront import cost_table, window_costs
+from barn_eval.nav.navfn import NavFn, cost_table, navfn_costs, plan_cells_reference, window_costs
 
 
 def _reference_plan(cost: np.ndarray, start, goal, window, allow_unknown=True):

@@ -21,17 +21,14 @@ import numpy as np
 from numba import njit
 
 from barn_eval.nav import wavefront as W
-from barn_eval.nav.wavefront import COST_FACTOR, COST_NEUTRAL, COST_OBS, POT_HIGH, _heap_pop, _heap_push
+from barn_eval.nav.wavefront import COST_NEUTRAL, COST_OBS, POT_HIGH, _heap_pop, _heap_push
+
+COST_FACTOR = 0.8
 
 
 def navfn_costs(cost: np.ndarray, allow_unknown: bool = True) -> np.ndarray:
     """navfn's cost array (int16) from a costmap_2d cost array (uint8); border cells forbidden."""
-    c = cost.astype(np.int32)
-    out = np.full(c.shape, COST_OBS, dtype=np.int16)
-    ok = c < 253
-    out[ok] = np.minimum(COST_NEUTRAL + np.floor(COST_FACTOR * c[ok]).astype(np.int32), COST_OBS - 1)
-    if allow_unknown:
-        out[c == 255] = COST_OBS - 1
+    out = cost_table(allow_unknown)[cost]
     out[0, :] = out[-1, :] = COST_OBS
     out[:, 0] = out[:, -1] = COST_OBS
     return out
@@ -101,6 +98,34 @@ def _descend(pot, si, sj, gi, gj, max_len):
     return out[:n]
 
 
+@njit(cache=True)
+def window_costs(cost, x0, x1, y0, y1, table, si, sj):
+    """navfn's int16 costs of window [x0, x1) x [y0, y1) of a uint8 costmap (``table`` maps a cost to
+    its navfn cost), the window border forbidden and the robot's cell (si, sj) cleared."""
+    out = np.empty((x1 - x0, y1 - y0), dtype=np.int16)
+    for a in range(x1 - x0):
+        for b in range(y1 - y0):
+            if a == 0 or b == 0 or a == x1 - x0 - 1 or b == y1 - y0 - 1:
+                out[a, b] = COST_OBS
+            else:
+                out[a, b] = table[cost[x0 + a, y0 + b]]
+    if 0 <= si - x0 < x1 - x0 and 0 <= sj - y0 < y1 - y0:
+        out[si - x0, sj - y0] = COST_NEUTRAL
+    return out
+
+
+def cost_table(allow_unknown: bool) -> np.ndarray:
+    """navfn's cost of each costmap_2d cost 0..255: 50 + int(0.8 c) below 253 (at most 253), inscribed and
+    lethal forbidden, unknown 253 when allowed."""
+    c = np.arange(256, dtype=np.int32)
+    tab = np.full(256, COST_OBS, dtype=np.int16)
+    ok = c < 253
+    tab[ok] = np.minimum(COST_NEUTRAL + np.floor(COST_FACTOR * c[ok]).astype(np.int32), COST_OBS - 1)
+    if allow_unknown:
+        tab[255] = COST_OBS - 1
+    return tab
+
+
 class NavFn:
     """Plans on costmap grids of up to ``nx`` x ``ny`` cells. The search is navfn.py's (`_potential`,
     `_descend`), run by :class:`barn_eval.nav.wavefront.Search`, which takes over from the previous
@@ -109,7 +134,7 @@ class NavFn:
     def __init__(self, nx: int, ny: int, allow_unknown: bool = True):
         self.nx, self.ny = nx, ny
         self.allow_unknown = allow_unknown
-        self.table = W.cost_table(allow_unknown)
+        self.table = cost_table(allow_unknown)
         self.search = W.Search(nx, ny)
         self._window = (0, 0, nx, ny)
 
@@ -172,7 +197,7 @@ class NavFn:
         for name, (a, b) in (("start", (si, sj)), ("goal", (gi, gj))):
             if not (x0 <= a < x1 and y0 <= b < y1):
                 raise ValueError(f"navfn: {name} cell {(a - x0, b - y0)} is off the map {(x1 - x0, y1 - y0)}")
-        costs = W.window_costs(costmap.cost, x0, x1, y0, y1, self.table, si, sj)
+        costs = window_costs(costmap.cost, x0, x1, y0, y1, self.table, si, sj)
         on_border = gi in (x0, x1 - 1) or gj in (y0, y1 - 1)
         goal_cost = COST_OBS if on_border else int(self.table[costmap.cost[gi, gj]])
         cells = self._plan(costs, x0, y0, (si, sj), (gi, gj), goal_cost)

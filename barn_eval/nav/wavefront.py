@@ -28,7 +28,6 @@ import numpy as np
 from numba import njit
 
 COST_NEUTRAL = 50
-COST_FACTOR = 0.8
 COST_OBS = 254  # forbidden in the navfn cost array
 POT_HIGH = 1.0e10
 NOT_SET = np.iinfo(np.int32).max  # order of a cell not settled
@@ -282,33 +281,6 @@ def descend(pot, order, limit, x0, y0, x1, y1, si, sj, gi, gj, max_len):
         out[n, 1] = j - y0
         n += 1
     return out[:n]
-
-
-@njit(cache=True)
-def window_costs(cost, x0, x1, y0, y1, table, si, sj):
-    """navfn's int16 costs of window [x0, x1) x [y0, y1) of a uint8 costmap (``table`` maps a cost to
-    its navfn cost), the window border forbidden and the robot's cell (si, sj) cleared."""
-    out = np.empty((x1 - x0, y1 - y0), dtype=np.int16)
-    for a in range(x1 - x0):
-        for b in range(y1 - y0):
-            if a == 0 or b == 0 or a == x1 - x0 - 1 or b == y1 - y0 - 1:
-                out[a, b] = COST_OBS
-            else:
-                out[a, b] = table[cost[x0 + a, y0 + b]]
-    if 0 <= si - x0 < x1 - x0 and 0 <= sj - y0 < y1 - y0:
-        out[si - x0, sj - y0] = COST_NEUTRAL
-    return out
-
-
-def cost_table(allow_unknown: bool) -> np.ndarray:
-    """navfn's cost of each costmap_2d cost 0..255, as navfn.navfn_costs computes it (tested equal)."""
-    c = np.arange(256, dtype=np.int32)
-    tab = np.full(256, COST_OBS, dtype=np.int16)
-    ok = c < 253
-    tab[ok] = np.minimum(COST_NEUTRAL + np.floor(COST_FACTOR * c[ok]).astype(np.int32), COST_OBS - 1)
-    if allow_unknown:
-        tab[255] = COST_OBS - 1
-    return tab
 
 
 class Search:
