@@ -121,6 +121,8 @@ def comparable(run_meta: dict, skip: Sequence[str] = ()) -> dict:
     planners = {n: m for n, m in run_meta["planners"].items() if n not in skip}
     config = dict(run_meta["config"])
     config.setdefault("rules", "paper")  # a run.json from before rule sets ran under the paper's rules
+    if skip and isinstance(config.get("planner_overrides"), dict):  # a skipped planner's overrides may change too
+        config["planner_overrides"] = {n: v for n, v in config["planner_overrides"].items() if n not in skip}
     return {
         "config": config,
         "planner_configs": {n: m.get("config") for n, m in planners.items()},

@@ -126,13 +126,15 @@ def run_benchmark(cfg: BenchmarkConfig, out: str | os.PathLike, *, resume: bool 
                   executor: str = "local", ray_address: str | None = None, episode_wall_s: float = 900.0,
                   episode_fn: str = DEFAULT_EPISODE_FN, progress: bool = True, stream=None,
                   retry_errors: bool = False, timing: bool = True,
-                  allow_changed_weights: bool = False) -> RunSummary:
+                  allow_changed_weights: bool = False, rerun: tuple[str, ...] = ()) -> RunSummary:
     """Run (or continue) the benchmark ``cfg`` into folder ``out``.
 
     With ``resume``, only episodes missing from ``out/episodes.csv`` run; with ``retry_errors`` as
     well, episodes that ended in status ``error`` are run again (e.g. after a planner's weights
     were trained). A resume whose planners loaded files of another content than the run being
-    continued is refused, unless ``allow_changed_weights`` (run.json then records both).
+    continued is refused, unless ``allow_changed_weights`` (run.json then records both). ``rerun``
+    (with ``resume``): the episodes of these planners run again and their configs and files may have
+    changed (one planner's change, every other row kept).
 
     ``planner_ms_mean`` is the one measured (wall-clock) column: it varies with the machine's load.
     With ``timing=False`` it is written as nan, and then two runs are byte-identical in every column
@@ -152,6 +154,13 @@ def run_benchmark(cfg: BenchmarkConfig, out: str | os.PathLike, *, resume: bool 
     for name in cfg.planners:
         if name not in registry.names():
             raise registry._unknown(name)
+    rerun = tuple(rerun)
+    bad = [n for n in rerun if n not in cfg.planners]
+    if bad:
+        raise BenchmarkError(f"--rerun {','.join(bad)}: not a planner of this run (its planners: "
+                             f"{','.join(cfg.planners)})")
+    if rerun and not resume:
+        raise BenchmarkError("--rerun re-runs planners of an existing benchmark: pass --resume as well")
     workers = int(workers or os.cpu_count() or 1)
     path_lengths, worlds_csv = _worlds_table(ws, cfg.worlds)  # every world has a reference path
     _check_scenarios(cfg, ws)  # every instance of a scenario protocol is valid, before anything is written
@@ -182,7 +191,7 @@ def run_benchmark(cfg: BenchmarkConfig, out: str | os.PathLike, *, resume: bool 
                            ray_address=ray_address, episode_wall_s=episode_wall_s, episode_fn=episode_fn,
                            progress=progress, stream=stream, retry_errors=retry_errors, timing=timing,
                            allow_changed_weights=allow_changed_weights, path_lengths=path_lengths,
-                           worlds_csv=worlds_csv)
+                           worlds_csv=worlds_csv, rerun=rerun)
 
 
 def _old_sessions(out: Path, old_meta: dict) -> dict:
@@ -197,8 +206,8 @@ def _old_sessions(out: Path, old_meta: dict) -> dict:
 
 
 def _resume_rows(out: Path, meta: dict, session: dict, *, resume: bool, retry_errors: bool,
-                 allow_changed_weights: bool, progress: bool,
-                 stream) -> tuple[list[dict[str, str]], list[dict], dict]:
+                 allow_changed_weights: bool, progress: bool, stream,
+                 rerun: tuple[str, ...] = ()) -> tuple[list[dict[str, str]], list[dict], dict]:
     """(rows already there, run history, changed files) of the benchmark in ``out``, checked against ``meta``."""
     from barn_eval.config import ConfigError
 
@@ -221,8 +230,8 @@ def _resume_rows(out: Path, meta: dict, session: dict, *, resume: bool, retry_er
                           f"use another --out") from None
     changed = [n for n in meta["planners"]
                if bool(old["planners"].get(n, {}).get("ok")) != bool(meta["planners"][n].get("ok"))]
-    diff = differences(comparable(old, changed if retry_errors else ()),
-                       comparable(meta, changed if retry_errors else ()))
+    skip = (*(changed if retry_errors else ()), *rerun)
+    diff = differences(comparable(old, skip), comparable(meta, skip))
     if diff:
         hint = (" (a planner that failed to load there loads now: pass --retry-errors to re-run its "
                 "error episodes)" if any(d.startswith("planner_loaded.") for d in diff) else "")
@@ -230,7 +239,10 @@ def _resume_rows(out: Path, meta: dict, session: dict, *, resume: bool, retry_er
             f"{out} holds a benchmark of another configuration ({'; '.join(diff)}){hint}; "
             f"use another --out, or the same options to resume it"
         )
-    changed_files = check_files(out, old, meta, allow_changed=allow_changed_weights)
+    checked = {k: v for k, v in meta["planners"].items() if k not in rerun}
+    changed_files = check_files(out, {**old, "planners": {k: v for k, v in old["planners"].items()
+                                                         if k not in rerun}},
+                                {**meta, "planners": checked}, allow_changed=allow_changed_weights)
     sessions = _old_sessions(out, old)
     history = sessions.get("history", [])
     started = history[0].get("git_commit") if history else sessions.get("git_commit")
@@ -241,8 +253,8 @@ def _resume_rows(out: Path, meta: dict, session: dict, *, resume: bool, retry_er
     existing = read_episode_file(ep_path, repair=True) if ep_path.exists() else []
     if ep_path.exists() and episode_file_is_legacy(ep_path):
         write_episode_file(ep_path, existing)  # to today's columns before any row is appended
-    if retry_errors:
-        kept = [r for r in existing if r["status"] != "error"]
+    if retry_errors or rerun:
+        kept = [r for r in existing if not ((retry_errors and r["status"] == "error") or r["planner"] in rerun)]
         if len(kept) != len(existing):
             write_episode_file(ep_path, kept)  # atomic: a kill now loses nothing but the errors
         existing = kept
@@ -252,11 +264,11 @@ def _resume_rows(out: Path, meta: dict, session: dict, *, resume: bool, retry_er
 def _run_locked(cfg: BenchmarkConfig, ws: WorldSet, out: Path, meta: dict, session: dict, *, t0: float, resume: bool,
                 workers: int, executor: str, ray_address, episode_wall_s: float, episode_fn: str, progress: bool,
                 stream, retry_errors: bool, timing: bool, allow_changed_weights: bool, path_lengths: dict,
-                worlds_csv: str) -> RunSummary:
+                worlds_csv: str, rerun: tuple[str, ...] = ()) -> RunSummary:
     ep_path = out / EPISODES_NAME
     existing, history, changed_files = _resume_rows(out, meta, session, resume=resume, retry_errors=retry_errors,
                                                     allow_changed_weights=allow_changed_weights,
-                                                    progress=progress, stream=stream)
+                                                    progress=progress, stream=stream, rerun=rerun)
     keys = episode_keys(cfg, ws.name)
     key_set = set(keys)
     done: set[EpisodeKey] = set()

@@ -65,6 +65,9 @@ def add_commands(sub) -> None:
     b.add_argument("--retry-errors", action="store_true",
                    help="with --resume: run again the episodes that ended in status error (e.g. a planner "
                    "whose weights were missing then)")
+    b.add_argument("--rerun", default="", metavar="PLANNERS",
+                   help="with --resume: run again every episode of these planners (comma-separated), whose "
+                   "code or config changed; every other row is kept")
     add_profile_args(b)
     b.add_argument("--rules", default="", metavar="NAME",
                    help="rule set (start, goal, success radius, clock, timeout; barn_eval.rules): paper, "
@@ -178,7 +181,8 @@ def cmd_benchmark(args) -> int:
     s = run_benchmark(cfg, args.out, resume=args.resume, workers=args.workers, executor=args.executor,
                       ray_address=args.ray_address, episode_wall_s=args.episode_wall_limit,
                       progress=not args.quiet, retry_errors=args.retry_errors, timing=not args.no_timing,
-                      allow_changed_weights=args.allow_changed_weights)
+                      allow_changed_weights=args.allow_changed_weights,
+                      rerun=tuple(p.strip() for p in args.rerun.split(",") if p.strip()))
     rate = s.ran / s.wall_s if s.wall_s > 0 else float("nan")
     counts = ", ".join(f"{k} {v}" for k, v in s.status_counts.items())
     print(f"benchmark: {s.total} episodes in {s.out} ({s.ran} run now, {s.resumed_from} already there) "
