@@ -16,6 +16,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 
 from barn_eval.api import EpisodeContext, Observation, PlannerConfig
 from barn_eval.nav.costmap import INSCRIBED, Costmap, CostmapParams, sensor_pose
@@ -109,15 +110,36 @@ def densify(path: np.ndarray, step: float) -> np.ndarray:
     """Insert points so that consecutive points are at most ``step`` apart (base_local_planner's adjustPlanResolution)."""
     if len(path) < 2:
         return path
-    seg = np.diff(path, axis=0)
-    n = np.maximum(1, np.ceil(np.hypot(seg[:, 0], seg[:, 1]) / step).astype(np.int64))
-    if np.all(n == 1):
+    return _densify(np.ascontiguousarray(path, dtype=np.float64), float(step))
+
+
+@njit(cache=True)
+def _densify(path, step):
+    """Segment s of length L gets n = max(1, ceil(L / step)) points path[s] + (r / n) (path[s+1] - path[s]),
+    r = 0..n-1; then the last point."""
+    nseg = path.shape[0] - 1
+    counts = np.empty(nseg, dtype=np.int64)
+    total = 0
+    for s in range(nseg):
+        c = int(np.ceil(np.hypot(path[s + 1, 0] - path[s, 0], path[s + 1, 1] - path[s, 1]) / step))
+        counts[s] = max(1, c)
+        total += counts[s]
+    if total == nseg:  # no segment longer than step: the path itself
         return path
-    idx = np.repeat(np.arange(len(seg)), n)
-    first = np.cumsum(n) - n
-    t = (np.arange(int(n.sum())) - first[idx]) / n[idx]
-    pts = path[idx] + seg[idx] * t[:, None]
-    return np.vstack([pts, path[-1:]])
+    out = np.empty((total + 1, 2))
+    k = 0
+    for s in range(nseg):
+        n = counts[s]
+        dx = path[s + 1, 0] - path[s, 0]
+        dy = path[s + 1, 1] - path[s, 1]
+        for r in range(n):
+            t = r / n
+            out[k, 0] = path[s, 0] + dx * t
+            out[k, 1] = path[s, 1] + dy * t
+            k += 1
+    out[total, 0] = path[nseg, 0]
+    out[total, 1] = path[nseg, 1]
+    return out
 
 
 _WARM = False

@@ -312,12 +312,44 @@ def score_rollouts(cost, ox, oy, res, pdist, gdist, corners, x, y, th, vx, vth, 
             out_cost[s] = pscale * pd + gscale * gd + oscale * occ
 
 
+@njit(cache=True)
+def sample_grid(min_vx, dvx, nvx, min_vth, dth, nth, min_in_place, escape_vel, forward):
+    """createTrajectories' samples: per vx = min_vx + i dvx, w = 0 first, then min_vth + j dth for j < nth - 1
+    (when ``forward``); then the in-place rotations min_vth + i dth, raised to min_in_place in magnitude;
+    then the backup. Returns (v, w, number of forward samples, the raw rotation speeds)."""
+    n_fwd = nvx * nth if forward else 0
+    sv = np.empty(n_fwd + nth + 1)
+    sw = np.empty(n_fwd + nth + 1)
+    rot = np.empty(nth)
+    k = 0
+    if forward:
+        for i in range(nvx):
+            vx = min_vx + i * dvx
+            sv[k] = vx
+            sw[k] = 0.0
+            k += 1
+            for j in range(nth - 1):
+                sv[k] = vx
+                sw[k] = min_vth + j * dth
+                k += 1
+    for i in range(nth):
+        th = min_vth + i * dth
+        rot[i] = th
+        sv[k] = 0.0
+        sw[k] = max(th, min_in_place) if th > 0 else min(th, -min_in_place)
+        k += 1
+    sv[k] = escape_vel
+    sw[k] = 0.0
+    return sv, sw, n_fwd, rot
+
+
 def _warm_up() -> None:
     cost = np.zeros((16, 16), dtype=np.uint8)
     d = np.zeros((16, 16))
     grid_distance(cost, np.array([3]), np.array([3]), d, np.empty(256, dtype=np.int64), np.zeros((16, 16), np.uint8))
     mark_footprint_cells(np.zeros((16, 16), np.uint8), 0.0, 0.0, 0.05, np.array([[0.1, 0.1], [-0.1, 0.1],
                          [-0.1, -0.1], [0.1, -0.1]]), 0.4, 0.4, 0.3)
+    sample_grid(0.0, 0.1, 2, -1.0, 0.5, 3, 0.3, -0.5, True)
     corners = np.array([[0.1, 0.1], [-0.1, 0.1], [-0.1, -0.1], [0.1, -0.1]])
     score_rollouts(cost, 0.0, 0.0, 0.05, d, d, corners, 0.4, 0.4, 0.0, 0.0, 0.0, np.array([0.1]), np.array([0.0]),
                    10.0, 20.0, 0.1, 0.02, 0.02, 1.0, 1.0, 1.0, np.zeros(1), np.zeros((1, 3)))
@@ -393,23 +425,9 @@ class DWAPlanner(Planner):
         nvx, nth = cfg.vx_samples, cfg.vtheta_samples
         dvx = (max_vx - min_vx) / (nvx - 1) if nvx > 1 else 0.0
         dth = (max_vth - min_vth) / (nth - 1)
-        # per vx (min_vx + i dvx): w = 0 first, then min_vth + j dth for j < nth - 1; then the in-place
-        # rotations min_vth + i dth raised to min_in_place_vel_theta; then the backup
-        parts_v, parts_w = [], []
-        if not self.escaping:
-            vxs = min_vx + np.arange(nvx) * dvx
-            ws = np.concatenate([[0.0], min_vth + np.arange(nth - 1) * dth])
-            parts_v.append(np.repeat(vxs, nth))
-            parts_w.append(np.tile(ws, nvx))
-        n_fwd = nvx * nth if not self.escaping else 0
-        rot_raw = min_vth + np.arange(nth) * dth
-        m = cfg.min_in_place_vel_theta
-        parts_v.append(np.zeros(nth))
-        parts_w.append(np.where(rot_raw > 0, np.maximum(rot_raw, m), np.minimum(rot_raw, -m)))
-        parts_v.append(np.array([cfg.escape_vel]))  # the backup, scored with the rest
-        parts_w.append(np.zeros(1))
         self._dth = dth
-        return np.concatenate(parts_v), np.concatenate(parts_w), n_fwd, rot_raw
+        return sample_grid(min_vx, dvx, nvx, min_vth, dth, nth, cfg.min_in_place_vel_theta, cfg.escape_vel,
+                           not self.escaping)
 
     def act(self, obs: Observation) -> tuple[float, float]:
         return self.fsm.step(obs, self._control)

@@ -107,3 +107,42 @@ def test_rollouts_equal_the_reference_on_random_maps(seed):
         th = rng.uniform(-math.pi, math.pi)
         _check((cost, 0.0, 0.0, 0.05, pdist, gdist, CORNERS, x, y, th, rng.uniform(0, 0.5), rng.uniform(-1, 1),
                 sv, sw, 2.5, 3.2, 1.7, 0.025, 0.1, 0.75, 1.0, 0.01))
+
+
+def _densify_reference(path, step):
+    """adjustPlanResolution in numpy, as barn-eval wrote it before its numba kernel."""
+    seg = np.diff(path, axis=0)
+    n = np.maximum(1, np.ceil(np.hypot(seg[:, 0], seg[:, 1]) / step).astype(np.int64))
+    if np.all(n == 1):
+        return path
+    idx = np.repeat(np.arange(len(seg)), n)
+    first = np.cumsum(n) - n
+    t = (np.arange(int(n.sum())) - first[idx]) / n[idx]
+    return np.vstack([path[idx] + seg[idx] * t[:, None], path[-1:]])
+
+
+def test_densify_equals_the_numpy_reference_bit_for_bit():
+    from planners._movebase import densify
+
+    rng = np.random.default_rng(0)
+    for k in range(500):
+        p = np.cumsum(rng.normal(0, rng.choice([0.01, 0.05, 0.3]), size=(rng.integers(2, 40), 2)), axis=0)
+        assert densify(p, 0.05).tobytes() == _densify_reference(p, 0.05).tobytes(), k
+
+
+def test_sample_grid_equals_the_python_loops():
+    rng = np.random.default_rng(1)
+    for _ in range(200):
+        min_vx, dvx, min_vth, dth = rng.uniform(0, 0.5), rng.uniform(0, 0.2), rng.uniform(-2, 0), rng.uniform(0, 0.3)
+        forward = bool(rng.integers(0, 2))
+        sv, sw, n_fwd, rot = D.sample_grid(min_vx, dvx, 6, min_vth, dth, 20, 0.314, -0.5, forward)
+        ev, ew = [], []
+        if forward:
+            for i in range(6):
+                vx = min_vx + i * dvx
+                ev += [vx] * 20
+                ew += [0.0] + [min_vth + j * dth for j in range(19)]
+        raw = [min_vth + i * dth for i in range(20)]
+        ev += [0.0] * 20 + [-0.5]
+        ew += [max(t, 0.314) if t > 0 else min(t, -0.314) for t in raw] + [0.0]
+        assert sv.tolist() == ev and sw.tolist() == ew and rot.tolist() == raw and n_fwd == (120 if forward else 0)

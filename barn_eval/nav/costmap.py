@@ -85,21 +85,6 @@ def inflation_kernel(res: float, inscribed: float, scaling: float, radius: float
 
 
 @njit(cache=True)
-def _wipe(obs, mask, i0, i1, j0, j1):
-    """obs = FREE where mask within cells [i0, i1] x [j0, j1] (mask reset there); returns how many
-    lethal cells that removed."""
-    n = 0
-    for i in range(i0, i1 + 1):
-        for j in range(j0, j1 + 1):
-            if mask[i, j]:
-                if obs[i, j] >= 254:
-                    n += 1
-                obs[i, j] = 0
-                mask[i, j] = 0
-    return n
-
-
-@njit(cache=True)
 def _inflate(obs, kernel, cost, x_lo, x_hi, y_lo, y_hi):
     """cost[x_lo:x_hi, y_lo:y_hi] = max over lethal cells of the kernel stamp (cells within kernel reach)."""
     nx, ny = obs.shape
@@ -292,24 +277,17 @@ class Costmap:
         the polygon ``corners`` (robot frame; the padded footprint) at ``pose`` become free in the
         obstacle layer, as convexFillCells rasterises it; nothing when a corner is off the map.
         Returns how many obstacle cells it wiped."""
-        from barn_eval.nav.footprint import fill_polygon
+        from barn_eval.nav.footprint import clear_polygon
 
         if self._mask is None:
             self._mask = np.zeros((self.nx, self.ny), dtype=np.uint8)
         ox, oy = self.origin
-        n = fill_polygon(self._mask, ox, oy, self.params.resolution, np.ascontiguousarray(corners, dtype=np.float64),
-                         float(pose[0]), float(pose[1]), float(pose[2]))
-        if n <= 0:
-            return 0
-        c, sn = math.cos(float(pose[2])), math.sin(float(pose[2]))
-        wx = float(pose[0]) + c * corners[:, 0] - sn * corners[:, 1]
-        wy = float(pose[1]) + sn * corners[:, 0] + c * corners[:, 1]
-        res = self.params.resolution
-        i = ((wx - ox) / res).astype(np.int64)
-        j = ((wy - oy) / res).astype(np.int64)
-        i0, i1, j0, j1 = int(i.min()), int(i.max()), int(j.min()), int(j.max())
-        wiped = int(_wipe(self.obs, self._mask, i0, i1, j0, j1))
+        box = np.zeros(4, dtype=np.int64)
+        wiped = int(clear_polygon(self.obs, self._mask, ox, oy, self.params.resolution,
+                                  np.ascontiguousarray(corners, dtype=np.float64), float(pose[0]), float(pose[1]),
+                                  float(pose[2]), box))
         if wiped:  # obstacle cells hold FREE or LETHAL only: nothing else changed
+            i0, i1, j0, j1 = (int(v) for v in box)
             self._touch_cells(max(0, i0 - 1), i1 + 2, max(0, j0 - 1), j1 + 2)
         return wiped
 

@@ -177,6 +177,30 @@ def fill_polygon(mask, ox, oy, res, corners, x, y, th):
     return count
 
 
+@njit(cache=True)
+def clear_polygon(obs, mask, ox, oy, res, corners, x, y, th, box):
+    """Footprint clearing on an obstacle grid: :func:`fill_polygon` on the scratch ``mask`` (all 0), then
+    obs = 0 on its cells and the mask reset there. ``box`` gets the corner cells' bounds (i0, i1, j0,
+    j1, inclusive), which hold every marked cell. Returns how many cells of 254 or more it freed."""
+    if fill_polygon(mask, ox, oy, res, corners, x, y, th) <= 0:
+        return 0
+    n = corners.shape[0]
+    mx = np.empty(n, dtype=np.int64)
+    my = np.empty(n, dtype=np.int64)
+    corner_cells(mask.shape[0], mask.shape[1], ox, oy, res, corners, x, y, th, mx, my)
+    i0, i1, j0, j1 = mx.min(), mx.max(), my.min(), my.max()
+    box[0], box[1], box[2], box[3] = i0, i1, j0, j1
+    wiped = 0
+    for i in range(i0, i1 + 1):
+        for j in range(j0, j1 + 1):
+            if mask[i, j]:
+                if obs[i, j] >= 254:
+                    wiped += 1
+                obs[i, j] = 0
+                mask[i, j] = 0
+    return wiped
+
+
 def fill_polygon_reference(shape, ox, oy, res, corners, x, y, th) -> np.ndarray:
     """The same cells by a slow, plain transcription of convexFillCells (lists, no numba): the oracle
     of the tests."""
