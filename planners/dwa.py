@@ -384,7 +384,7 @@ class DWAPlanner(Planner):
         self.prev_xy = np.zeros(2)
         self.escape_pose = np.zeros(3)
         self.last_costs = np.zeros(0)
-        self.last_samples = np.zeros((0, 2))
+        self._last_vw = (np.zeros(0), np.zeros(0))
         self.last_choice = ""
 
     # -- grids ---------------------------------------------------------------
@@ -429,6 +429,11 @@ class DWAPlanner(Planner):
         return sample_grid(min_vx, dvx, nvx, min_vth, dth, nth, cfg.min_in_place_vel_theta, cfg.escape_vel,
                            not self.escaping)
 
+    @property
+    def last_samples(self) -> np.ndarray:
+        """(v, w) of the last cycle's rollouts, beside ``last_costs``."""
+        return np.column_stack(self._last_vw)
+
     def act(self, obs: Observation) -> tuple[float, float]:
         return self.fsm.step(obs, self._control)
 
@@ -455,7 +460,7 @@ class DWAPlanner(Planner):
                        sv, sw, cfg.acc_lim_x, cfg.acc_lim_theta, cfg.sim_time, cfg.sim_granularity,
                        cfg.angular_sim_granularity, cfg.pdist_scale * scale, cfg.gdist_scale * scale,
                        cfg.occdist_scale * (scale if cfg.scale_occdist else 1.0), costs, ends)
-        self.last_costs, self.last_samples = costs, np.column_stack([sv, sw])
+        self.last_costs, self._last_vw = costs, (sv, sw)
         cl = costs.tolist()  # Python floats: the same comparisons, without numpy scalars
         rot = rot_raw.tolist()
         best = -1
