@@ -160,6 +160,13 @@ class MoveBaseFSM:
             return self._out((0.0, 0.0))
         return self._clearing(t, pose)
 
+    def abort(self, t: float, why: str) -> None:
+        """The goal is aborted from inside executeCycle (e.g. the local planner's setPlan failed): the
+        planner stops and the robot stands still for the rest of the episode."""
+        self.aborted = True
+        self.run_planner = False
+        self.events.append((t, f"abort: {why}"))
+
     def _clearing(self, t: float, pose: np.ndarray) -> tuple[float, float]:
         if self.behaviour is None:
             if not (self.cfg.recovery_behavior_enabled and self.recovery_index < len(RECOVERIES)):

@@ -1,51 +1,41 @@
-"""E-Band: the elastic band local planner (eband_local_planner 0.4.0 defaults) on the shared costmaps.
+"""E-Band: eband_local_planner 0.4.0 (ros-melodic-eband-local-planner) as the challenge's move_base runs it.
 
-The band is a chain of bubbles (centre, radius) along the global plan. A
-bubble's radius comes from the local costmap cost ``c`` at its centre::
+The challenge loads no EBandPlannerROS parameters, so the cfg/EBandPlanner.cfg defaults apply; the
+costmaps are the shared ones (planners._movebase). Source: utexas-bwi/eband_local_planner tag 0.4.0
+(eefda44); file:line references are in planners/CLASSICAL.md.
 
-    r = -ln(c / 252) / costmap_weight      (c = 0 counts as 1; c >= 253 -> 0, invalid)
+Bubbles are poses (x, y, yaw) with an expansion read from the local costmap cost c at the centre:
+-ln(c / 252) / costmap_weight, c = 0 and unknown counted as 1, off the map counted as 1 (free),
+inscribed and lethal 0 (invalid). Two bubbles overlap when their distance is below
+min_relative_overlap x (r1 + r2).
 
-Two bubbles overlap when their distance is below ``min_relative_overlap`` x
-(r1 + r2). Each new global plan rebuilds the band from the plan points within
-``plan_horizon`` (5 m); every control step the robot's own bubble is put at the
-front of the band, then the band is refined (bubbles between overlapping pairs
-are deleted; gaps are filled with midpoints, recursively; the band breaks when a
-midpoint's radius is <= ``tiny_bubble_distance``) and optimised:
-``num_iterations`` times a forward-and-back sweep over the inner bubbles, each
-moved by radius x force, where
+Each cycle, as EBandPlannerROS does:
 
-- internal force = ``internal_force_gain`` x (u- + u+), the unit vectors to
-  its two neighbours,
-- external force = ``external_force_gain`` x (rho(x + r) - rho(x - r)) / 2r per
-  axis (rho the bubble radius function, r the bubble's own radius),
-- the component along the band (neighbour to neighbour) is removed; forces
-  below ``significant_force`` leave the bubble where it is,
-- on overshoot (the force at the new place opposes the old one by more than
-  ``equilibrium_relative_overshoot`` of it) the step is halved, up to
-  ``equilibrium_max_recursion_depth`` times; a move is kept only if the bubble
-  stays valid and overlapping both neighbours;
+- a fresh global plan (setPlan; move_base hands one over at planner_frequency): the plan points within
+  half the local costmap's side (5 m) of the robot, first point beyond included, become bubbles (the
+  plan's poses carry navfn's identity orientation, the goal the goal's yaw); a point in collision or an
+  unfillable gap fails, and then the local costmap is reset (all layers cleared, as
+  Costmap2DROS::resetLayers) and the conversion retried; a second failure aborts the goal. The band is
+  then optimised once (result ignored);
+- computeVelocityCommands: the robot pose is added at the front (connected to the farthest bubble
+  it overlaps, else through a filled gap; a robot pose in collision fails the cycle), plan points that
+  entered the window are appended at the back, the band is optimised (every bubble's expansion re-read;
+  any zero fails the cycle; refine; num_iterations x (force sweep, refine)), and the differential-drive
+  controller makes the command (getTwistDifferentialDrive).
 
-then refined again. The differential-drive controller heads for the next
-bubble: phi = its bearing, d1 its distance, r0 / r1 the radii of the robot's
-and the next bubble. If |phi| > rotation_threshold_multiplier x atan2(0.7 r1,
-d1) it rotates in place (w = k_prop phi, |w| <= max_vel_th); else v =
-bubble_velocity_multiplier x 0.7 x r0 x vmax x cos phi clipped to
-[min_vel_lin, vmax] (vmax halved within 0.75 m of the goal), w = k_prop phi.
-vmax is the run's maximal speed.
+Refinement is removeAndFill: recursive halving, a middle bubble goes when its neighbours overlap, a
+pair that does not overlap gets midpoints (yaw interpolated) until it does; a midpoint with expansion
+<= tiny_bubble_expansion breaks the band. The force sweep goes forward then back over the inner
+bubbles: internal force internal_force_gain x (diff/|diff|) to both neighbours (yaw difference x the
+circumscribed radius as a third component), external force the central difference of the expansion
+over +-r (the yaw one is always zero), the component along (prev - next) removed; the bubble jumps by
+r x force and, on a force reversal above equilibrium_relative_overshoot (the source's old-force norm
+counts x twice and y not at all, kept), walks back and forth in halved steps; a move is kept if the new
+place is valid and both neighbours are still reachable by gap filling.
 
-2D substitutes (where eband_local_planner leaves the robot stuck or relies on
-ROS plumbing): the robot's own bubble is given at least ``tiny_bubble_expansion``
-radius (the robot standing in an inscribed cell would otherwise invalidate
-every band), the plan points right after it that share its inscribed zone are
-skipped, and when no bubble connects to it the robot heads for the rest of the
-band; a bubble right after the robot that it has already passed (the robot is
-inside it and beyond it along the band) is dropped; a band that cannot be connected (a
-plan point in collision, or a gap no midpoint can fill, typically where the
-plan crosses space cleared but not yet marked) keeps its connected part up to
-the break, so the robot drives on, sees more and gets a new plan, instead of
-standing still as eband does until move_base's recovery behaviours; with no
-connected part at all the band is rebuilt from the current plan, and the robot
-stops for the step if that fails too.
+Substitutes (where the source depends on something 2D simulation lacks): poses and plans are in the
+world frame (the challenge's odom frame, whose axes are assumed to be the world's); the challenge's
+run.py goal orientation (identity) is ``goal_yaw``.
 """
 
 from __future__ import annotations
@@ -60,29 +50,38 @@ from barn_eval.api import EpisodeContext, Observation, Planner
 from planners._movebase import F, MoveBase, MoveBaseConfig
 from planners._movebase_fsm import MoveBaseFSM
 
+CTRL_SCALE = 0.7  # getTwistDifferentialDrive's fixed bubble scaling (eband_trajectory_controller.cpp:284, 312)
+
 
 @dataclass(frozen=True)
 class EBandConfig(MoveBaseConfig):
-    # band
+    # band (cfg/EBandPlanner.cfg defaults)
     min_relative_overlap: float = F(0.7, "bubbles overlap below this x (r1 + r2)")
-    tiny_bubble_distance: float = F(0.01, "m, a gap-filling bubble this small breaks the band")
-    tiny_bubble_expansion: float = F(0.01, "m, smallest radius of a valid bubble")
+    tiny_bubble_distance: float = F(0.01, "m, closer bubbles exert no internal force on each other")
+    tiny_bubble_expansion: float = F(0.01, "m, a bubble this small (or smaller) is invalid")
     internal_force_gain: float = F(1.0, "gain of the contracting force")
     external_force_gain: float = F(2.0, "gain of the repulsive force")
     num_iterations: int = F(3, "optimisation iterations per control step")
     equilibrium_max_recursion_depth: int = F(4, "step halvings on overshoot")
     equilibrium_relative_overshoot: float = F(0.75, "relative force reversal counted as overshoot")
-    significant_force: float = F(0.15, "smaller forces do not move a bubble")
+    significant_force: float = F(0.15, "a reversed force smaller than this is accepted")
     costmap_weight: float = F(10.0, "1/m, bubble radius = -ln(c/252) / costmap_weight")
     # controller
     max_vel_lin: float = F(0.75, "m/s, linear speed limit (replaced by the run's maximal speed)")
     use_run_speed: bool = F(True, "use the run's maximal speed as max_vel_lin")
     max_vel_th: float = F(1.0, "rad/s, angular speed limit")
     min_vel_lin: float = F(0.1, "m/s, slowest forward speed")
+    min_vel_th: float = F(0.0, "rad/s, slowest turn rate while driving")
+    min_in_place_vel_th: float = F(0.0, "rad/s, slowest in-place turn rate")
     k_prop: float = F(4.0, "proportional gain of the heading controller")
     bubble_velocity_multiplier: float = F(2.0, "speed per bubble radius")
     rotation_threshold_multiplier: float = F(1.0, "scales the in-place rotation threshold")
-    slow_down_distance: float = F(0.75, "m, vmax is halved this close to the goal")
+    slow_down_distance: float = F(0.75, "m, vmax is halved this close to the band's end (source constant)")
+    xy_goal_tolerance: float = F(0.1, "m, the band's end this close (x 0.6) starts the final turn")
+    yaw_goal_tolerance: float = F(0.05, "rad, final turn tolerance")
+    disallow_hysteresis: bool = F(False, "keep the final turn even after drifting off the goal")
+    goal_yaw: float = F(0.0, "rad, goal orientation (run.py sends the identity quaternion)")
+    reset_on_failed_plan: bool = F(True, "setPlan's retry after clearing the local costmap (resetLayers)")
     max_bubbles: int = F(1024, "capacity of the band")
 
     def validate(self) -> None:
@@ -92,8 +91,9 @@ class EBandConfig(MoveBaseConfig):
             v = getattr(self, f)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"{f} must be positive, got {v!r}")
-        for f in ("tiny_bubble_distance", "internal_force_gain", "external_force_gain",
-                  "equilibrium_relative_overshoot", "significant_force", "min_vel_lin", "slow_down_distance"):
+        for f in ("tiny_bubble_distance", "internal_force_gain", "external_force_gain", "min_vel_th",
+                  "equilibrium_relative_overshoot", "significant_force", "min_vel_lin", "slow_down_distance",
+                  "min_in_place_vel_th", "xy_goal_tolerance", "yaw_goal_tolerance"):
             v = getattr(self, f)
             if not (math.isfinite(v) and v >= 0):
                 raise ValueError(f"{f} must be >= 0, got {v!r}")
@@ -104,20 +104,23 @@ class EBandConfig(MoveBaseConfig):
 
 
 # ----------------------------------------------------------------------------
-# numba kernels
+# numba kernels; a band is four arrays (x, y, yaw, expansion) and its length n
 # ----------------------------------------------------------------------------
 @njit(cache=True)
+def _norm(a):
+    return math.atan2(math.sin(a), math.cos(a))
+
+
+@njit(cache=True)
 def bubble_radius(cost, ox, oy, res, x, y, weight):
-    """eband's calcObstacleKinematicDistance from the cost of the cell at (x, y); 0 = invalid."""
+    """calcObstacleKinematicDistance: expansion from the cost of the cell at (x, y); 0 = invalid."""
     nx, ny = cost.shape
     i = int(math.floor((x - ox) / res))
     j = int(math.floor((y - oy) / res))
-    if i < 0 or j < 0 or i >= nx or j >= ny:
+    c = 1 if (i < 0 or j < 0 or i >= nx or j >= ny) else int(cost[i, j])
+    if c == 253 or c == 254:
         return 0.0
-    c = cost[i, j]
-    if c >= 253:
-        return 0.0
-    if c == 0:
+    if c == 0 or c == 255:
         c = 1
     return -math.log(c / 252.0) / weight
 
@@ -128,138 +131,134 @@ def _overlap(x1, y1, r1, x2, y2, r2, k):
 
 
 @njit(cache=True)
-def _force(cost, ox, oy, res, weight, px, py, ax, ay, bx, by, kint, kext, tiny_exp):
-    """Total force on a bubble at (px, py) between neighbours a and b, tangential part removed."""
-    fx = 0.0
-    fy = 0.0
-    d1 = math.hypot(ax - px, ay - py)
-    d2 = math.hypot(bx - px, by - py)
-    if d1 > 1e-9:
-        fx += kint * (ax - px) / d1
-        fy += kint * (ay - py) / d1
-    if d2 > 1e-9:
-        fx += kint * (bx - px) / d2
-        fy += kint * (by - py) / d2
-    r = bubble_radius(cost, ox, oy, res, px, py, weight)
-    h = max(r, tiny_exp)
-    gx = (bubble_radius(cost, ox, oy, res, px + h, py, weight)
-          - bubble_radius(cost, ox, oy, res, px - h, py, weight)) / (2 * h)
-    gy = (bubble_radius(cost, ox, oy, res, px, py + h, weight)
-          - bubble_radius(cost, ox, oy, res, px, py - h, weight)) / (2 * h)
-    fx += kext * gx
-    fy += kext * gy
-    tx = bx - ax
-    ty = by - ay
-    tn = math.hypot(tx, ty)
-    if tn > 1e-9:
-        tx /= tn
-        ty /= tn
-        p = fx * tx + fy * ty
-        fx -= p * tx
-        fy -= p * ty
-    return fx, fy
+def _forces(xs, ys, ts, i, px, py, pt, pr, cost, ox, oy, res, w, kint, kext, tiny_d, tiny_e, rc):
+    """getForcesAt: internal + external force on bubble i placed at (px, py, pt, pr), tangential part removed."""
+    fx = fy = tz = 0.0
+    for k in (i - 1, i + 1):
+        dx, dy, dt = xs[k] - px, ys[k] - py, _norm(ts[k] - pt) * rc
+        d = math.hypot(dx, dy)
+        if d <= tiny_d:
+            d = 1e6
+        fx += kint * dx / d
+        fy += kint * dy / d
+        tz += kint * dt / d
+    div = 2.0 * (tiny_e if pr <= tiny_e else pr)
+    fx += kext * (bubble_radius(cost, ox, oy, res, px + pr, py, w) - bubble_radius(cost, ox, oy, res, px - pr, py, w)) / div
+    fy += kext * (bubble_radius(cost, ox, oy, res, px, py + pr, w) - bubble_radius(cost, ox, oy, res, px, py - pr, w)) / div
+    dx, dy, dt = xs[i - 1] - xs[i + 1], ys[i - 1] - ys[i + 1], _norm(ts[i - 1] - ts[i + 1]) * rc
+    dd = dx * dx + dy * dy + dt * dt
+    if dd > 0.0:
+        p = (fx * dx + fy * dy + tz * dt) / dd
+        fx -= p * dx
+        fy -= p * dy
+        tz -= p * dt
+    return fx, fy, tz
 
 
 @njit(cache=True)
-def _move_bubble(xs, ys, rs, i, cost, ox, oy, res, weight, kint, kext, tiny_exp, overlap_k, sig, overshoot,
-                 depth_max):
-    ax, ay, bx, by = xs[i - 1], ys[i - 1], xs[i + 1], ys[i + 1]
-    px, py, r = xs[i], ys[i], rs[i]
-    fx, fy = _force(cost, ox, oy, res, weight, px, py, ax, ay, bx, by, kint, kext, tiny_exp)
-    fn = math.hypot(fx, fy)
-    if fn < sig:
-        return False
-    step = max(r, tiny_exp)
-    for _ in range(depth_max + 1):
-        qx = px + step * fx
-        qy = py + step * fy
-        rq = bubble_radius(cost, ox, oy, res, qx, qy, weight)
-        if rq > tiny_exp:
-            gx, gy = _force(cost, ox, oy, res, weight, qx, qy, ax, ay, bx, by, kint, kext, tiny_exp)
-            back = -(gx * fx + gy * fy) / fn  # component of the new force against the old direction
-            if back <= overshoot * fn:
-                if (_overlap(ax, ay, rs[i - 1], qx, qy, rq, overlap_k)
-                        and _overlap(qx, qy, rq, bx, by, rs[i + 1], overlap_k)):
-                    xs[i] = qx
-                    ys[i] = qy
-                    rs[i] = rq
-                    return True
-                return False
-        step *= 0.5
-    return False
-
-
-@njit(cache=True)
-def refine_band(xs, ys, rs, n, cost, ox, oy, res, weight, overlap_k, tiny_dist, cap):
-    """Delete bubbles between overlapping pairs, fill gaps with midpoints. (xs, ys, rs, n, ok)."""
-    keep = np.empty(n, dtype=np.int64)
-    nk = 0
-    i = 0
-    keep[nk] = 0
-    nk += 1
-    while i < n - 1:
-        j = i + 1
-        while j + 1 < n and _overlap(xs[i], ys[i], rs[i], xs[j + 1], ys[j + 1], rs[j + 1], overlap_k):
-            j += 1
-        keep[nk] = j
-        nk += 1
-        i = j
-    ox_ = np.empty(cap)
-    oy_ = np.empty(cap)
-    or_ = np.empty(cap)
+def _fill(ax, ay, at, ar, bx, by, bt, br, cost, ox, oy, res, w, k, tiny_e, cap):
+    """fillGap between a and b: the inserted bubbles in order (x, y, yaw, r, m) and whether it succeeded."""
+    out = np.empty((cap, 4))
+    st = np.empty((64, 4))
     m = 0
-    ox_[0], oy_[0], or_[0] = xs[0], ys[0], rs[0]
-    m = 1
-    sx = np.empty(64)
-    sy = np.empty(64)
-    sr = np.empty(64)
-    for t in range(1, nk):
-        b = keep[t]
-        top = 0
-        sx[0], sy[0], sr[0] = xs[b], ys[b], rs[b]
-        top = 1
-        cx, cy, cr = ox_[m - 1], oy_[m - 1], or_[m - 1]
-        while top > 0:
-            tx, ty, tr = sx[top - 1], sy[top - 1], sr[top - 1]
-            if _overlap(cx, cy, cr, tx, ty, tr, overlap_k):
+    st[0, 0], st[0, 1], st[0, 2], st[0, 3] = bx, by, bt, br
+    top = 1
+    cx, cy, ct, cr = ax, ay, at, ar
+    while top > 0:
+        tx, ty, tt, tr = st[top - 1, 0], st[top - 1, 1], st[top - 1, 2], st[top - 1, 3]
+        if _overlap(cx, cy, cr, tx, ty, tr, k):
+            top -= 1
+            if top > 0:  # the inserted bubble (b itself is not part of the output)
                 if m >= cap:
-                    return ox_, oy_, or_, m, False
-                ox_[m], oy_[m], or_[m] = tx, ty, tr
+                    return out, m, False
+                out[m, 0], out[m, 1], out[m, 2], out[m, 3] = tx, ty, tt, tr
                 m += 1
-                cx, cy, cr = tx, ty, tr
-                top -= 1
-            else:
-                mx = 0.5 * (cx + tx)
-                my = 0.5 * (cy + ty)
-                mr = bubble_radius(cost, ox, oy, res, mx, my, weight)
-                if mr <= tiny_dist or top >= 64:
-                    return ox_, oy_, or_, m, False
-                sx[top], sy[top], sr[top] = mx, my, mr
-                top += 1
-    return ox_, oy_, or_, m, True
+            cx, cy, ct, cr = tx, ty, tt, tr
+        else:
+            mx, my = 0.5 * (cx + tx), 0.5 * (cy + ty)
+            mt = _norm(ct + 0.5 * _norm(tt - ct))
+            mr = bubble_radius(cost, ox, oy, res, mx, my, w)
+            if mr <= tiny_e or top >= 64:
+                return out, m, False
+            st[top, 0], st[top, 1], st[top, 2], st[top, 3] = mx, my, mt, mr
+            top += 1
+    return out, m, True
 
 
 @njit(cache=True)
-def optimize_band(xs, ys, rs, n, cost, ox, oy, res, weight, kint, kext, tiny_exp, overlap_k, sig, overshoot,
-                  depth_max):
-    """One forward-and-back sweep of force moves over the inner bubbles; number of bubbles moved."""
+def _reachable(ax, ay, ar, bx, by, br, cost, ox, oy, res, w, k, tiny_e):
+    if _overlap(ax, ay, ar, bx, by, br, k):
+        return True
+    _, _, ok = _fill(ax, ay, 0.0, ar, bx, by, 0.0, br, cost, ox, oy, res, w, k, tiny_e, 256)
+    return ok
+
+
+@njit(cache=True)
+def _apply(xs, ys, ts, rs, i, fx, fy, tz, cost, ox, oy, res, w, kint, kext, tiny_d, tiny_e, rc, k, sig, over,
+           depth_max):
+    """applyForces (with moveApproximateEquilibrium): move bubble i by r x force if the band stays valid."""
+    r = rs[i]
+    jx, jy, jt = r * fx, r * fy, _norm(r / rc * tz)
+    nx_, ny_, nt = xs[i] + jx, ys[i] + jy, _norm(ts[i] + jt)
+    nr = bubble_radius(cost, ox, oy, res, nx_, ny_, w)
+    if nr <= tiny_e:
+        return False
+    gx, gy, gt = _forces(xs, ys, ts, i, nx_, ny_, nt, nr, cost, ox, oy, res, w, kint, kext, tiny_d, tiny_e, rc)
+    if gx * fx + gy * fy + gt * tz < 0.0:
+        a_new = math.sqrt(gx * gx + gy * gy + gt * gt)
+        if a_new > over * math.sqrt(2.0 * fx * fx + tz * tz) and a_new > sig:
+            cx, cy, ct, cfx, cfy, cft = xs[i], ys[i], ts[i], fx, fy, tz
+            sx, sy, st = 0.5 * jx, 0.5 * jy, 0.5 * jt
+            depth = 0
+            while True:
+                qx, qy, qt = cx + sx, cy + sy, _norm(ct + st)
+                qr = bubble_radius(cost, ox, oy, res, qx, qy, w)
+                if qr == 0.0:
+                    break
+                nx_, ny_, nt, nr = qx, qy, qt, qr
+                if depth >= depth_max:
+                    break
+                hx, hy, ht = _forces(xs, ys, ts, i, qx, qy, qt, qr, cost, ox, oy, res, w, kint, kext, tiny_d,
+                                     tiny_e, rc)
+                if hx * cfx + hy * cfy + ht * cft < 0.0:
+                    a_new = math.sqrt(hx * hx + hy * hy + ht * ht)
+                    if not (a_new > over * math.sqrt(2.0 * cfx * cfx + cft * cft) and a_new > sig):
+                        break
+                    sx, sy, st = -0.5 * sx, -0.5 * sy, -0.5 * st
+                else:
+                    sx, sy, st = 0.5 * sx, 0.5 * sy, 0.5 * st
+                cx, cy, ct, cfx, cfy, cft = qx, qy, qt, hx, hy, ht
+                depth += 1
+    if not _reachable(xs[i - 1], ys[i - 1], rs[i - 1], nx_, ny_, nr, cost, ox, oy, res, w, k, tiny_e):
+        return False
+    if not _reachable(nx_, ny_, nr, xs[i + 1], ys[i + 1], rs[i + 1], cost, ox, oy, res, w, k, tiny_e):
+        return False
+    xs[i], ys[i], ts[i], rs[i] = nx_, ny_, nt, nr
+    return True
+
+
+@njit(cache=True)
+def force_sweep(xs, ys, ts, rs, n, cost, ox, oy, res, w, kint, kext, tiny_d, tiny_e, rc, k, sig, over, depth_max):
+    """modifyBandArtificialForce: bubbles 1 .. n-2 then n-2 .. 1, each moved in turn; the number moved."""
     moved = 0
-    for i in range(1, n - 1):
-        if _move_bubble(xs, ys, rs, i, cost, ox, oy, res, weight, kint, kext, tiny_exp, overlap_k, sig,
-                        overshoot, depth_max):
-            moved += 1
-    for i in range(n - 2, 0, -1):
-        if _move_bubble(xs, ys, rs, i, cost, ox, oy, res, weight, kint, kext, tiny_exp, overlap_k, sig,
-                        overshoot, depth_max):
+    if n <= 2:
+        return 0
+    order = np.concatenate((np.arange(1, n - 1), np.arange(n - 2, 0, -1)))
+    for i in order:
+        fx, fy, tz = _forces(xs, ys, ts, i, xs[i], ys[i], ts[i], rs[i], cost, ox, oy, res, w, kint, kext, tiny_d,
+                             tiny_e, rc)
+        if _apply(xs, ys, ts, rs, i, fx, fy, tz, cost, ox, oy, res, w, kint, kext, tiny_d, tiny_e, rc, k, sig, over,
+                  depth_max):
             moved += 1
     return moved
 
 
 def _warm_up() -> None:
     cost = np.zeros((16, 16), dtype=np.uint8)
-    xs, ys, rs = np.array([0.1, 0.4, 0.7]), np.array([0.4, 0.45, 0.4]), np.array([0.3, 0.3, 0.3])
-    optimize_band(xs, ys, rs, 3, cost, 0.0, 0.0, 0.05, 10.0, 1.0, 2.0, 0.01, 0.7, 0.15, 0.75, 4)
-    refine_band(xs, ys, rs, 3, cost, 0.0, 0.0, 0.05, 10.0, 0.7, 0.01, 16)
+    b = np.array([[0.1, 0.4, 0.0, 0.3], [0.4, 0.45, 0.0, 0.3], [0.7, 0.4, 0.0, 0.3]])
+    force_sweep(b[:, 0].copy(), b[:, 1].copy(), b[:, 2].copy(), b[:, 3].copy(), 3, cost, 0.0, 0.0, 0.05, 10.0,
+                1.0, 2.0, 0.01, 0.01, 0.4, 0.7, 0.15, 0.75, 4)
+    _fill(0.1, 0.4, 0.0, 0.1, 0.7, 0.4, 0.0, 0.1, cost, 0.0, 0.0, 0.05, 10.0, 0.7, 0.01, 16)
 
 
 _warm_up()
@@ -267,7 +266,7 @@ _warm_up()
 
 # ----------------------------------------------------------------------------
 class EBandPlanner(Planner):
-    """The BARN challenge's E-Band baseline (eband_local_planner with its default parameters)."""
+    """The BARN challenge's E-Band baseline (eband_local_planner 0.4.0 with its default parameters)."""
 
     name = "eband"
     Config = EBandConfig
@@ -280,128 +279,227 @@ class EBandPlanner(Planner):
         self.mb = MoveBase(cfg, ctx)
         self.fsm = MoveBaseFSM(cfg, self.mb)
         self.vmax = float(ctx.max_speed) if cfg.use_run_speed else min(cfg.max_vel_lin, float(ctx.max_speed))
-        self.band = np.zeros((0, 3))  # x, y, r
-        self._plan_id = -1
-        self.n_band_failures = 0
+        self.rc = float(np.max(np.hypot(self.mb.corners[:, 0], self.mb.corners[:, 1])))  # getCircumscribedRadius
+        self.band = np.zeros((0, 4))  # x, y, yaw, expansion
+        self.counts = (0, 0)  # plan_start_end_counter_: window start / end counted from the plan's end
+        self.in_final_turn = False
+        self.n_band_failures = self.n_resets = 0
         self.last_choice = ""
 
-    # -- band ----------------------------------------------------------------
-    def _radius(self, x, y):
+    # -- bubbles -------------------------------------------------------------
+    def _r(self, x, y):
         lc = self.mb.local
         ox, oy = lc.origin
-        return bubble_radius(lc.cost, ox, oy, lc.resolution, x, y, self.config.costmap_weight)
+        return bubble_radius(lc.cost, ox, oy, lc.resolution, float(x), float(y), self.config.costmap_weight)
 
-    def _refine(self, band):
-        cfg: EBandConfig = self.config
-        lc = self.mb.local
+    def _ov(self, a, b):
+        return math.hypot(b[0] - a[0], b[1] - a[1]) < self.config.min_relative_overlap * (a[3] + b[3])
+
+    def _fill(self, a, b):
+        cfg, lc = self.config, self.mb.local
         ox, oy = lc.origin
-        xs, ys, rs, m, ok = refine_band(
-            np.ascontiguousarray(band[:, 0]), np.ascontiguousarray(band[:, 1]), np.ascontiguousarray(band[:, 2]),
-            len(band), lc.cost, ox, oy, lc.resolution, cfg.costmap_weight, cfg.min_relative_overlap,
-            cfg.tiny_bubble_distance, cfg.max_bubbles)
-        return np.column_stack([xs[:m], ys[:m], rs[:m]]), ok
+        out, m, ok = _fill(*a, *b, lc.cost, ox, oy, lc.resolution, cfg.costmap_weight, cfg.min_relative_overlap,
+                           cfg.tiny_bubble_expansion, cfg.max_bubbles)
+        return [tuple(p) for p in out[:m]] if ok else None
 
-    def _refine_from_robot(self, band):
-        """Refine; a broken band keeps its connected part up to the break. Broken right at the robot (it
-        stands too close to an obstacle for any bubble to connect): the robot heads for the rest of the
-        band, refined among itself."""
-        full, _ = self._refine(band)
-        if len(full) < 2 and len(band) >= 2:
-            rest, _ = self._refine(band[1:])
-            full = np.vstack([band[:1], rest])
-        return full
+    def _remove_and_fill(self, seg):
+        """removeAndFill over seg (a list of bubbles, both ends kept): the refined list, or None (broken)."""
+        a, b = seg[0], seg[-1]
+        if self._ov(a, b):
+            return [a, b]
+        if len(seg) > 2:
+            mid = (len(seg) - 1) // 2
+            left = self._remove_and_fill(seg[:mid + 1])
+            right = None if left is None else self._remove_and_fill(seg[mid:])
+            if right is None:
+                return None
+            out = left + right[1:]
+            j = len(left) - 1
+            if self._ov(out[j - 1], out[j + 1]):
+                del out[j]
+            return out
+        inner = self._fill(a, b)
+        return None if inner is None else [a, *inner, b]
 
-    def _band_from_plan(self, pose):
-        """convertPlanToBand: bubbles on the plan points within the horizon; a point in collision breaks it."""
-        pts = self.mb.local_plan(pose)
-        lc = self.mb.local
-        inside = lc.in_map(*lc.world_to_map(pts[:, 0], pts[:, 1]))
-        out = np.nonzero(~inside)[0]
-        if len(out):  # the plan as far as it stays in the local costmap
-            pts = pts[: max(1, int(out[0]))]
-        if len(pts) > self.config.max_bubbles:
-            pts = pts[: self.config.max_bubbles]
-        r = np.array([self._radius(x, y) for x, y in pts]) if len(pts) else np.zeros(0)
-        band = np.column_stack([pts, r])
-        band[0, 2] = max(band[0, 2], self.config.tiny_bubble_expansion)
-        # plan points next to a robot standing in an inscribed cell are in collision too: skip them
-        ok_after = np.nonzero(band[1:, 2] > 0)[0]
-        if len(ok_after) and ok_after[0] > 0:
-            band = np.vstack([band[:1], band[1 + int(ok_after[0]):]])
-        bad = np.nonzero(band[1:, 2] <= 0)[0]
-        if len(bad):  # a plan point in collision: the band ends before it
-            band = band[: 1 + int(bad[0])]
+    def refine(self, band: np.ndarray):
+        """refineBand: (band, ok); a broken band comes back unchanged."""
         if len(band) < 2:
-            return None
-        band = self._refine_from_robot(band)
-        return band if len(band) >= 2 else None
+            return band, False
+        out = self._remove_and_fill([tuple(p) for p in band])
+        return (band, False) if out is None else (np.array(out, dtype=np.float64), True)
 
-    def _attach_robot(self, band, pose):
-        """Put the robot's bubble at the front; drop the leading bubbles the robot has passed."""
-        r0 = max(self._radius(pose[0], pose[1]), self.config.tiny_bubble_expansion)
-        rest = band[1:] if len(band) else band
-        while len(rest) >= 2:
-            ahead = rest[1, :2] - rest[0, :2]
-            if np.dot(pose[:2] - rest[0, :2], ahead) > 0 and np.hypot(*(pose[:2] - rest[0, :2])) < rest[0, 2]:
-                rest = rest[1:]
+    def _to_band(self, pts):
+        """convertPlanToBand of (k, 3) poses: None when a pose is in collision."""
+        r = np.array([self._r(x, y) for x, y in pts[:, :2]])
+        return None if len(r) == 0 or np.any(r <= 0.0) else np.column_stack([pts, r])
+
+    def optimize(self, band: np.ndarray):
+        """EBandPlanner::optimizeBand: (band, ok)."""
+        cfg, lc = self.config, self.mb.local
+        if len(band) == 0:
+            return band, False
+        band = band.copy()
+        band[:, 3] = [self._r(x, y) for x, y in band[:, :2]]
+        if np.any(band[:, 3] == 0.0):
+            return band, False
+        band, ok = self.refine(band)
+        if not ok:
+            return band, False
+        ox, oy = lc.origin
+        tmp = band
+        for _ in range(cfg.num_iterations):
+            xs, ys, ts, rs = (np.ascontiguousarray(tmp[:, c]) for c in range(4))
+            force_sweep(xs, ys, ts, rs, len(tmp), lc.cost, ox, oy, lc.resolution, cfg.costmap_weight,
+                        cfg.internal_force_gain, cfg.external_force_gain, cfg.tiny_bubble_distance,
+                        cfg.tiny_bubble_expansion, self.rc, cfg.min_relative_overlap, cfg.significant_force,
+                        cfg.equilibrium_relative_overshoot, cfg.equilibrium_max_recursion_depth)
+            tmp, ok = self.refine(np.column_stack([xs, ys, ts, rs]))
+            if not ok:
+                return band, False
+        return tmp, True
+
+    # -- the plan window (transformGlobalPlan) ---------------------------------
+    def _window(self, pose, start_count):
+        """(first, last) plan indices of the window and its counts from the end; None if empty."""
+        plan = self.mb.plan
+        n = len(plan)
+        d2 = (plan[:, 0] - pose[0]) ** 2 + (plan[:, 1] - pose[1]) ** 2
+        thr2 = (self.config.local_size / 2.0) ** 2
+        i0 = min(max(n - start_count, 0), n)
+        near = np.nonzero(d2[i0:] <= thr2)[0]
+        if len(near) == 0:
+            return None
+        s = i0 + int(near[0])
+        far = np.nonzero(d2[s:] >= thr2)[0]
+        e = s + int(far[0]) if len(far) else n - 1
+        return s, e, (n - s, n - e)
+
+    def _poses(self, lo, hi):
+        """Plan points lo..hi as poses: navfn's identity orientation, the goal's yaw on the goal."""
+        plan = self.mb.plan
+        th = np.zeros(hi - lo + 1)
+        if hi == len(plan) - 1:
+            th[-1] = self.config.goal_yaw
+        return np.column_stack([plan[lo:hi + 1], th])
+
+    def set_plan(self, pose) -> bool:
+        """EBandPlannerROS::setPlan; False = move_base aborts the goal."""
+        w = self._window(pose, len(self.mb.plan))
+        if w is None or w[1] - w[0] < 1:
+            return False
+        pts = self._poses(w[0], w[1])
+        for attempt in range(2):
+            band = self._to_band(pts)
+            if band is not None:
+                band, ok = self.refine(band)
+                if ok:
+                    self.counts = w[2]
+                    self.band, _ = self.optimize(band)
+                    return True
+            if attempt == 0 and self.config.reset_on_failed_plan:
+                self.mb.local.reset()  # Costmap2DROS::resetLayers
+                self.n_resets += 1
             else:
                 break
-        # radii of the other bubbles follow the (moving) local costmap
-        rr = np.array([self._radius(x, y) for x, y in rest[:, :2]]) if len(rest) else np.zeros(0)
-        rest = np.column_stack([rest[:, :2], rr])
-        rest = rest[rest[:, 2] > 0] if len(rest) else rest
-        return np.vstack([[pose[0], pose[1], r0], rest]) if len(rest) else np.array([[pose[0], pose[1], r0]])
+        return False
 
-    def _update_band(self, pose) -> bool:
-        cfg: EBandConfig = self.config
-        mb = self.mb
-        if mb.n_plans != self._plan_id or len(self.band) == 0:
-            self._plan_id = mb.n_plans
-            b = self._band_from_plan(pose)
-            if b is None:
-                self.band = np.zeros((0, 3))
-                return False
-            self.band = b
-        band = self._attach_robot(self.band, pose)
-        if len(band) < 2:
-            band = np.vstack([band, [mb.goal[0], mb.goal[1], max(self._radius(*mb.goal), cfg.tiny_bubble_expansion)]])
-        band = self._refine_from_robot(band)
-        if len(band) < 2:
+    def _add_robot(self, pose) -> bool:
+        """addFrames(robot pose, add_front)."""
+        r = self._r(pose[0], pose[1])
+        if r <= 0.0 or len(self.band) == 0:
             return False
-        lc = mb.local
-        ox, oy = lc.origin
-        for _ in range(cfg.num_iterations):
-            xs, ys, rs = (np.ascontiguousarray(band[:, k]) for k in range(3))
-            optimize_band(xs, ys, rs, len(band), lc.cost, ox, oy, lc.resolution, cfg.costmap_weight,
-                          cfg.internal_force_gain, cfg.external_force_gain, cfg.tiny_bubble_expansion,
-                          cfg.min_relative_overlap, cfg.significant_force, cfg.equilibrium_relative_overshoot,
-                          cfg.equilibrium_max_recursion_depth)
-            band = self._refine_from_robot(np.column_stack([xs, ys, rs]))
-            if len(band) < 2:
-                return False
-        self.band = band
+        rb = (float(pose[0]), float(pose[1]), _norm(float(pose[2])), r)
+        band = [tuple(p) for p in self.band]
+        for i in range(len(band) - 1, -1, -1):
+            if self._ov(rb, band[i]):
+                self.band = np.array([rb, *band[i:]])
+                return True
+        inner = self._fill(rb, band[0])
+        if inner is None:
+            return False
+        self.band = np.array([rb, *inner, *band])
+        return True
+
+    def _add_new_frames(self, pose) -> bool:
+        """The plan points that entered the window go to the back of the band (addFrames add_back)."""
+        w = self._window(pose, self.counts[0])
+        if w is None:
+            return False
+        s, e, counts = w
+        old_end = self.counts[1]
+        if not old_end > counts[1]:
+            return True
+        lo = s if old_end > counts[0] else len(self.mb.plan) - old_end + 1
+        new = self._to_band(self._poses(lo, e))
+        if new is None:
+            return False
+        band = [tuple(p) for p in self.band]
+        first = tuple(new[0])
+        for i in range(len(band) - 1):
+            if self._ov(first, band[i]):
+                self.band = np.vstack([self.band[:i + 1], new])
+                self.counts = counts
+                return True
+        inner = self._fill(band[-1], first)
+        if inner is None:
+            return False
+        self.band = np.vstack([self.band, np.array(inner).reshape(-1, 4), new])
+        self.counts = counts
         return True
 
     # -- control -------------------------------------------------------------
-    def _twist(self, pose):
-        cfg: EBandConfig = self.config
-        band = self.band
-        x, y, th = pose
-        nxt = band[1]
-        dx, dy = nxt[0] - x, nxt[1] - y
-        d1 = math.hypot(dx, dy)
-        phi = math.remainder(math.atan2(dy, dx) - th, 2 * math.pi)
-        w = float(np.clip(cfg.k_prop * phi, -cfg.max_vel_th, cfg.max_vel_th))
-        if abs(phi) > cfg.rotation_threshold_multiplier * math.atan2(cfg.min_relative_overlap * nxt[2], d1):
+    def _twist(self):
+        """getTwistDifferentialDrive: (v, w) towards bubble 1 in the robot's frame."""
+        cfg, band = self.config, self.band
+        x, y, th = band[0, :3]
+        c, s = math.cos(th), math.sin(th)
+
+        def rel(b):
+            dx, dy = b[0] - x, b[1] - y
+            return c * dx + s * dy, -s * dx + c * dy, _norm(math.atan2(dy, dx) - th)
+
+        gx, gy, _ = rel(band[-1])
+        if not cfg.disallow_hysteresis and (abs(gx) > cfg.xy_goal_tolerance or abs(gy) > cfg.xy_goal_tolerance):
+            self.in_final_turn = False
+        dist_goal = math.hypot(gx, gy)
+        if (abs(gx) <= 0.6 * cfg.xy_goal_tolerance and abs(gy) <= 0.6 * cfg.xy_goal_tolerance) or self.in_final_turn:
+            od = _norm(band[-1, 2] - th)
+            if abs(od) > cfg.yaw_goal_tolerance:
+                self.in_final_turn = True
+                sign = 1.0 if od >= 0 else -1.0
+                wz = sign * cfg.min_in_place_vel_th + cfg.k_prop * od
+                self.last_choice = "final turn"
+                return 0.0, (sign * cfg.max_vel_th if abs(wz) > cfg.max_vel_th else wz)
+            self.in_final_turn = False
+            self.last_choice = "goal"
+            return 0.0, 0.0
+        dx, dy, phi = rel(band[1])
+        thr = cfg.rotation_threshold_multiplier * abs(math.atan2(CTRL_SCALE * band[1, 3], math.hypot(dx, dy)))
+        sign = -1.0 if phi < 0 else 1.0
+        if abs(phi) > thr:
+            wz = cfg.k_prop * phi
+            if abs(wz) < cfg.min_in_place_vel_th:
+                wz = sign * cfg.min_in_place_vel_th
+            if abs(wz) > cfg.max_vel_th:
+                wz = sign * cfg.max_vel_th
             self.last_choice = "rotate"
-            return 0.0, w
+            return 0.0, wz
+        fwd = -1.0 if dx < 0 else 1.0
         vmax = self.vmax
-        if math.hypot(*(self.mb.goal - pose[:2])) < cfg.slow_down_distance:
-            vmax = vmax / 2
-        v = cfg.bubble_velocity_multiplier * cfg.min_relative_overlap * band[0, 2] * vmax * math.cos(phi)
-        v = float(np.clip(v, min(cfg.min_vel_lin, vmax), vmax))
+        if dist_goal < cfg.slow_down_distance:
+            vmax = 0.15 if vmax < 0.3 else vmax / 2
+        v = cfg.bubble_velocity_multiplier * CTRL_SCALE * band[0, 3] * vmax * math.cos(phi)
+        if abs(v) > self.vmax:  # capped at the un-halved limit (eband_trajectory_controller.cpp:322)
+            v = fwd * self.vmax
+        elif abs(v) < cfg.min_vel_lin:
+            v = fwd * cfg.min_vel_lin
+        wz = cfg.k_prop * phi
+        if abs(wz) > cfg.max_vel_th:
+            wz = sign * cfg.max_vel_th
+        elif abs(wz) < cfg.min_vel_th:
+            wz = sign * cfg.min_vel_th
         self.last_choice = "forward"
-        return v, w
+        return v, wz
 
     def act(self, obs: Observation) -> tuple[float, float]:
         return self.fsm.step(obs, self._control)
@@ -410,19 +508,22 @@ class EBandPlanner(Planner):
         return self.fsm.info()
 
     def _control(self, obs: Observation, new_plan: bool) -> tuple[float, float] | None:
-        """EBandPlannerROS::computeVelocityCommands: (v, w), or None when no band can be built (move_base
-        then stops and replans)."""
-        mb = self.mb
+        """move_base's setPlan (when a plan is fresh) and computeVelocityCommands: (v, w), or None when
+        the band cannot be built or connected (move_base then stops and replans)."""
         pose = np.asarray(obs.pose, dtype=np.float64)
-        if not self._update_band(pose):
-            self.n_band_failures += 1
-            # the band broke: rebuild it from the current plan (replanning if a replan is allowed now)
-            if obs.time - mb._last_blocked_t >= self.config.blocked_replan_period:
-                mb._last_blocked_t = float(obs.time)
-                mb.replan(pose)
-            self._plan_id = -1
-            if not self._update_band(pose):
-                self.band = np.zeros((0, 3))
-                self.last_choice = "fail"
-                return None
-        return self._twist(pose)
+        if new_plan and not self.set_plan(pose):
+            self.fsm.abort(float(obs.time), "setPlan failed")
+            self.last_choice = "abort"
+            return 0.0, 0.0
+        if not (self._add_robot(pose) and self._add_new_frames(pose)):
+            return self._fail()
+        band, ok = self.optimize(self.band)
+        self.band = band
+        if not ok or len(band) < 2:
+            return self._fail()
+        return self._twist()
+
+    def _fail(self):
+        self.n_band_failures += 1
+        self.last_choice = "fail"
+        return None

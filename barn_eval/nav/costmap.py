@@ -281,6 +281,13 @@ class Costmap:
         self.version += 1
         return self.cost
 
+    def reset(self) -> None:
+        """Costmap2DROS::resetLayers: every cell of every layer back to free (the next update re-marks)."""
+        self.obs.fill(FREE)
+        self.cost.fill(FREE)
+        self._dirty = None
+        self.version += 1
+
     def cost_at(self, x: float, y: float) -> int:
         """Inflated cost of the cell holding world point (x, y); NO_INFORMATION off the map."""
         i, j = self.world_to_map(x, y)
