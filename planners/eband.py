@@ -385,11 +385,11 @@ class EBandPlanner(Planner):
     def set_plan(self, pose) -> bool:
         """EBandPlannerROS::setPlan; False = move_base aborts the goal."""
         w = self._window(pose, len(self.mb.plan))
-        if w is None or w[1] - w[0] < 1:
+        if w is None:  # an empty transformed plan: no retry
             return False
         pts = self._poses(w[0], w[1])
         for attempt in range(2):
-            band = self._to_band(pts)
+            band = self._to_band(pts) if len(pts) >= 2 else None  # the band needs two frames
             if band is not None:
                 band, ok = self.refine(band)
                 if ok:
