@@ -203,7 +203,8 @@ class EBandPlanner(Planner):
         plan = self.mb.plan
         n = len(plan)
         d2 = (plan[:, 0] - pose[0]) ** 2 + (plan[:, 1] - pose[1]) ** 2
-        thr2 = (self.config.local_size / 2.0) ** 2
+        res = self.mb.local.resolution  # Costmap2D::getSizeInMetersX = (cells - 1 + 0.5) x resolution
+        thr2 = ((self.mb.local.nx - 0.5) * res / 2.0) ** 2
         i0 = min(max(n - start_count, 0), n)
         near = np.nonzero(d2[i0:] <= thr2)[0]
         if len(near) == 0:

@@ -134,7 +134,8 @@ def test_the_robot_yaw_couples_into_the_next_bubble():
 def test_window_is_half_the_local_map_with_the_first_point_beyond():
     p = _planner(plan_end=(8.0, 0.0))
     s, e, counts = p._window(np.zeros(3), len(p.mb.plan))
-    assert s == 0 and p.mb.plan[e, 0] >= 5.0 and p.mb.plan[e - 1, 0] < 5.0
+    half = (200 - 1 + 0.5) * 0.05 / 2  # getSizeInMetersX / 2 of the 10 m map: 4.9875 m
+    assert s == 0 and p.mb.plan[e, 0] >= half and p.mb.plan[e - 1, 0] < half
     assert counts == (len(p.mb.plan), len(p.mb.plan) - e)
 
 
