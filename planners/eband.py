@@ -12,7 +12,7 @@ min_relative_overlap x (r1 + r2).
 Each cycle, as EBandPlannerROS does:
 
 - a fresh global plan (setPlan; move_base hands one over at planner_frequency): the plan points within
-  half the local costmap's side (5 m) of the robot, first point beyond included, become bubbles (the
+  half the local costmap's side (4.99 m) of the robot, first point beyond included, become bubbles (the
   plan's poses carry navfn's identity orientation, the goal the goal's yaw); a point in collision or an
   unfillable gap fails, and then the local costmap is reset (all layers cleared, as
   Costmap2DROS::resetLayers) and the conversion retried; a second failure aborts the goal. The band is
