@@ -77,6 +77,44 @@ CHALLENGE_WORLDS = tuple(range(0, 300, 6))  # 0, 6, ..., 294
 CHALLENGE_RUNS = 10
 
 # --------------------------------------------------------------------------
+# DynaBARN (Nair et al., SSRR 2022; the challenge's dynamic worlds 300-359, run.py at bf5a226;
+# ../shared/dynabarn/README.md): a 20 x 20 m arena, 5-24 keyframed cylinders, robot outside it at x = 11.
+# --------------------------------------------------------------------------
+DYNABARN_START_POSE = (11.0, 0.0, 3.14)  # x, y, yaw (run.py's INIT_POSITION, facing -x)
+DYNABARN_GOAL_XY = (-9.0, 0.0)  # 20 m ahead of the start
+DYNABARN_PATH_M = 20.0  # m, the intended reference path: the straight start-goal line (OT = this / max speed)
+DYNABARN_SUCCESS_RADIUS = 1.0  # m
+DYNABARN_TIMEOUT_S = 100.0  # s
+DYNABARN_N_WORLDS = 60
+DYNABARN_RUNS = 10  # runs per world, each with its own phase of the movers
+DYNABARN_INDEX0 = 300  # the challenge's index of DynaBARN world 0
+DYNABARN_LEVELS = (("easy", 0, 19), ("medium", 20, 39), ("hard", 40, 59))  # (name, first, last world)
+DYNABARN_MOVER_RADIUS = 0.5  # m, every obstacle's cylinder (the importer reads it from each model)
+# run.py's own DynaBARN score, as written: its path length is GOAL_POSITION[0] - INIT_POSITION[0] with the
+# goal given relative to the start (-20), so -20 - 11 = -31 m; OT < 0 makes np.clip return its upper
+# bound 8 OT, and every success scores OT / (8 OT) = 0.125 whatever its time.
+DYNABARN_RUNPY_GOAL_X = -20.0  # m, run.py's GOAL_POSITION[0] (relative to the start)
+DYNABARN_RUNPY_INIT_X = 11.0  # m, run.py's INIT_POSITION[0]
+
+
+def dynabarn_level(world_id: int) -> str:
+    """easy, medium or hard: the level of DynaBARN world ``world_id`` (0..59)."""
+    for name, lo, hi in DYNABARN_LEVELS:
+        if lo <= int(world_id) <= hi:
+            return name
+    raise ValueError(f"DynaBARN world id {world_id!r} outside 0..{DYNABARN_N_WORLDS - 1}")
+
+
+def dynabarn_runpy_score(success: bool, time_s: float) -> float:
+    """The challenge run.py's score of a DynaBARN run, its bug included (0.125 for every success)."""
+    if not success:
+        return 0.0
+    path = DYNABARN_RUNPY_GOAL_X - DYNABARN_RUNPY_INIT_X
+    ot = path / CHALLENGE_OPTIMAL_SPEED
+    return float(ot / np.clip(time_s, SCORE_CLIP_LOW * ot, SCORE_CLIP_HIGH * ot))
+
+
+# --------------------------------------------------------------------------
 # Score
 # --------------------------------------------------------------------------
 CHALLENGE_OPTIMAL_SPEED = 2.0  # m/s, the challenge's OT = path / 2 m/s

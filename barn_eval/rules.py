@@ -11,6 +11,10 @@ simulator profile:
 - ``challenge2022``: run.py of March 2022 (commit 9eb0fa1), the rules the Gazebo DWA log was written
   under: start (-2, 3, yaw 1.57), goal (-2, 13), success within 0.5 m, the clock from 0.1 m of
   motion, 100 s. The reference path (and so OT) starts from that start.
+- ``dynabarn``: run.py's rules for the DynaBARN worlds (challenge indexes 300-359): start (11, 0, yaw 3.14),
+  goal (-9, 0), success within 1 m, 100 s, the clock from 0.1 m of motion; collision on any contact with a
+  mover or a wall (the simulator's rule for every world). An imported DynaBARN world already has this start
+  and goal and the straight 20 m reference path, so ``apply`` returns it unchanged.
 
 Every number comes from :mod:`barn_eval.protocol`; this module only names their combinations.
 """
@@ -126,6 +130,8 @@ RULES: dict[str, RuleSet] = {
     "challenge": RuleSet("challenge", None, None, P.SUCCESS_RADIUS, P.TIMEOUT_S, P.ClockStart.MOVED),
     "challenge2022": RuleSet("challenge2022", P.START_POSE_2022, P.GOAL_XY_2022, P.SUCCESS_RADIUS_2022,
                              P.TIMEOUT_S, P.ClockStart.MOVED),
+    "dynabarn": RuleSet("dynabarn", P.DYNABARN_START_POSE, P.DYNABARN_GOAL_XY, P.DYNABARN_SUCCESS_RADIUS,
+                        P.DYNABARN_TIMEOUT_S, P.ClockStart.MOVED),
 }
 DEFAULT_RULES = "paper"
 

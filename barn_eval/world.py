@@ -98,13 +98,16 @@ class World:
     # ------------------------------------------------------------------
     @property
     def content_hash(self) -> str:
-        """sha256 over the geometry, start, goal and reference path."""
+        """sha256 over the geometry, start, goal and reference path (and the movers, when it has any)."""
         h = hashlib.sha256()
         for a in (self.cylinders, self.boxes, self.start, self.goal, self.path):
             h.update(np.ascontiguousarray(a, dtype=np.float64).tobytes())
             h.update(b"|")
         if self.grid is not None:
             h.update(np.packbits(self.grid).tobytes())
+        movers = self.params.get("movers") if isinstance(self.params, dict) else None
+        if movers:  # a DynaBARN world's keyframed movers (barn_eval.dynabarn_io); other worlds have none
+            h.update(b"movers|" + json.dumps(movers, sort_keys=True).encode())
         return h.hexdigest()
 
     def path_centers(self) -> np.ndarray:

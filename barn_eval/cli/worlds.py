@@ -54,9 +54,12 @@ def add_commands(subparsers) -> None:
         "challenge layout DIR/jackal_helper/worlds/BARN/) and path_files/path_N.npy. Nothing is written "
         "until every world is read (then one rename). A source or --out folder whose name is not UTF-8 is "
         "refused (PROVENANCE.md records it); so is a file name that is not UTF-8 and looks like a world or "
-        "path file (has 'world', 'path' or '.npy' in it); any other such file is skipped with a warning line.",
+        "path file (has 'world', 'path' or '.npy' in it); any other such file is skipped with a warning line. "
+        "A DIR holding trajectories.json is DynaBARN (the challenge's 60 dynamic worlds, e.g. ../shared/dynabarn): "
+        "its worlds/world_K.world are read with their walls and movers, each mover joined to its keyframes by "
+        "plugin name (barn_eval.dynabarn_io).",
     )
-    i.add_argument("dir", help="directory holding the BARN worlds")
+    i.add_argument("dir", help="directory holding the BARN worlds (or DynaBARN's trajectories.json and worlds/)")
     i.add_argument("--out", required=True, help="output folder of the set, e.g. worlds/barn_real")
     i.add_argument("--force", action="store_true",
                    help="replace --out if it is a world set holding only its own files (index.json, world_N.npz, "
@@ -164,6 +167,10 @@ def _cmd_import(args) -> int:
     barn_io.check_utf8_path(out, "--out")
     _check_out(out, args.force)
     src = Path(os.path.abspath(args.dir))
+    from barn_eval import dynabarn_io
+
+    if dynabarn_io.is_dynabarn_dir(src):
+        return _import_dynabarn(args, src, out)
     if args.full:
         barn_io.check_full_dataset(args.dir)
     notes: list[str] = []
@@ -178,6 +185,23 @@ def _cmd_import(args) -> int:
     for note in notes:
         print(note if note.startswith("warning: ") else f"note: {note}", file=sys.stderr)
     print(f"imported {len(ws)} worlds from {args.dir} to {out} (set hash {ws.set_hash[:16]})")
+    return 0
+
+
+def _import_dynabarn(args, src: Path, out: Path) -> int:
+    """DynaBARN (trajectories.json beside the world files): the 60 dynamic worlds with their movers."""
+    from barn_eval import dynabarn_io
+    from barn_eval.world import WorldSet
+
+    worlds = dynabarn_io.import_dynabarn_dir(src, set_name=_set_name(out))
+    meta = {"name": _set_name(out), "source": "dynabarn", "imported_from": src.name}
+    command = " ".join(["barn-eval worlds import", args.dir, "--out", args.out])
+    set_hash = WorldSet(out, {"worlds": [{"id": n, "hash": w.content_hash} for n, w in worlds.items()]}).set_hash
+    ws = write_world_set(out, worlds, meta, overwrite=args.force,
+                         files=dynabarn_io.source_notes(src, command, set_hash))
+    n_movers = sum(len(dynabarn_io.movers_of(w)) for w in worlds.values())
+    print(f"imported {len(ws)} DynaBARN worlds ({n_movers} movers) from {args.dir} to {out} "
+          f"(set hash {ws.set_hash[:16]})")
     return 0
 
 

@@ -20,6 +20,7 @@ from barn_eval.sim.collision import (
     moving_object,
     set_object_pose,
 )
+from barn_eval.sim.keyframes import KeyframedObstacle, KeyframePath
 from barn_eval.sim.lidar import Lidar
 from barn_eval.sim.moving import MovingObstacle, MovingPath
 from barn_eval.sim.odometry import OdomEstimate
@@ -41,9 +42,9 @@ def _check_seed(seed) -> int:
 class _MovingState:
     __slots__ = ("ob", "path", "obj", "trigger_t", "x", "y", "yaw", "vx", "vy")
 
-    def __init__(self, ob: MovingObstacle):
+    def __init__(self, ob: MovingObstacle | KeyframedObstacle):
         self.ob = ob
-        self.path = MovingPath(ob)
+        self.path = KeyframePath(ob) if isinstance(ob, KeyframedObstacle) else MovingPath(ob)
         self.obj = moving_object(ob.shape, ob.size)
         self.reset()
 
@@ -67,7 +68,9 @@ class Simulator:
         world: the World (static cylinders and boxes, start, goal).
         robot: limits and footprint (RobotSpec).
         lidar: a LidarSpec, or the name of a preset ("paper", "ust10").
-        moving: scripted moving obstacles.
+        moving: moving obstacles: scripted (MovingObstacle) or keyframed (KeyframedObstacle, Gazebo's
+            PoseAnimation); the fcl object of each is moved in place every step, and only those whose
+            bounding circle can reach the robot's are tested with fcl.
         seed: seed of every random stream (LiDAR noise, odometry, timing), restored by every reset.
         profile: a SimProfile or the name of one ("ideal", the default: an exact unicycle whose
             planner sees the true pose; "gazebo": the challenge's Gazebo Jackal). The simulator
@@ -79,7 +82,8 @@ class Simulator:
     """
 
     def __init__(self, world: World, robot: RobotSpec | None = None,
-                 lidar: LidarSpec | str | None = None, moving: Sequence[MovingObstacle] = (),
+                 lidar: LidarSpec | str | None = None,
+                 moving: Sequence[MovingObstacle | KeyframedObstacle] = (),
                  seed: int = 0, profile: SimProfile | str | None = None):
         if not isinstance(world, World):
             raise TypeError(f"world must be a barn_eval.world.World, got {type(world).__name__}")
@@ -91,8 +95,9 @@ class Simulator:
         elif isinstance(lidar, str):
             lidar = lidar_preset(lidar)
         for m in moving:
-            if not isinstance(m, MovingObstacle):
-                raise TypeError(f"moving obstacles must be MovingObstacle, got {type(m).__name__}")
+            if not isinstance(m, (MovingObstacle, KeyframedObstacle)):
+                raise TypeError(f"moving obstacles must be MovingObstacle or KeyframedObstacle, got "
+                                f"{type(m).__name__}")
         if profile is None:
             profile = profile_preset("ideal")
         elif isinstance(profile, str):

@@ -1,0 +1,167 @@
+"""Keyframed kinematic movers: obstacles animated exactly as Gazebo's ``common::PoseAnimation`` moves them.
+
+A :class:`KeyframedObstacle` is a circle whose world position is a pure function of the sim time: the
+time plus the world's animation clock offset (``clock_offset_s``), wrapped modulo the loop length
+``loop_s``, then a Catmull-Rom cubic Hermite spline through the keyframes (gazebo-classic Entity.cc /
+Animation.cc, ignition-math Spline.cc, as ../shared/dynabarn/README.md transcribes them). On segment i,
+``u = (t - t_i) / (t_{i+1} - t_i)``::
+
+    p(u) = h00 p_i + h01 p_{i+1} + h10 m_i + h11 m_{i+1}
+    h00 = 2u^3 - 3u^2 + 1, h01 = -2u^3 + 3u^2, h10 = u^3 - 2u^2 + u, h11 = u^3 - u^2
+
+with tangents ``m_i = (p_{i+1} - p_{i-1}) / 2`` inside; at the ends of an open path ``m_0 = (p_1 - p_0) / 2``
+and ``m_last = (p_last - p_{last-1}) / 2``; on a closed path (first point = last point)
+``m_0 = m_last = (p_1 - p_{n-2}) / 2``. Nothing is smoothed or clamped: short segments give the speed
+spikes Gazebo gives, an open path jumps back to its first point when the time wraps, and the movers pass
+through walls and through each other (they are moved kinematically; only the robot collides).
+
+The simulator moves them beside the scripted :class:`barn_eval.sim.moving.MovingObstacle` (one
+``_MovingState`` each; :func:`motion` picks the motion model of either kind).
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+class KeyframeError(ValueError):
+    """Keyframes that cannot animate an obstacle; the message names the obstacle and the entry."""
+
+
+def check_keyframes(name: str, keyframes, loop_s) -> tuple[tuple[float, float, float], ...]:
+    """The keyframes as a tuple of (t, x, y) floats, or KeyframeError naming the obstacle and the fault:
+    fewer than 2 keyframes, a non-finite value, decreasing times, times outside [0, loop_s]."""
+    label = f"mover {name!r}"
+    if isinstance(loop_s, bool) or not isinstance(loop_s, (int, float)) or not math.isfinite(loop_s) or loop_s <= 0:
+        raise KeyframeError(f"{label}: loop_s must be a positive finite number of seconds, got {loop_s!r}")
+    try:
+        kf = [tuple(float(v) for v in row) for row in keyframes]
+    except (TypeError, ValueError):
+        raise KeyframeError(f"{label}: keyframes must be a list of [t, x, y] numbers, got {keyframes!r}") from None
+    if len(kf) < 2:
+        raise KeyframeError(f"{label}: {len(kf)} keyframe(s); an animation needs at least 2")
+    for i, row in enumerate(kf):
+        if len(row) != 3:
+            raise KeyframeError(f"{label}: keyframe {i} has {len(row)} values, expected [t, x, y]")
+        if not all(math.isfinite(v) for v in row):
+            raise KeyframeError(f"{label}: keyframe {i} holds a non-finite value {list(row)!r}")
+        if i and row[0] < kf[i - 1][0]:
+            raise KeyframeError(f"{label}: keyframe {i} time {row[0]!r} s is before keyframe {i - 1}'s "
+                                f"{kf[i - 1][0]!r} s; times must not decrease")
+    if kf[0][0] < 0 or kf[-1][0] > float(loop_s) + 1e-9:
+        raise KeyframeError(f"{label}: keyframe times {kf[0][0]!r}..{kf[-1][0]!r} s lie outside the loop "
+                            f"[0, {loop_s!r}] s")
+    return tuple(kf)
+
+
+@dataclass(frozen=True)
+class KeyframedObstacle:
+    """One keyframed kinematic cylinder (lengths in m, times in s, world frame)."""
+
+    keyframes: tuple  # ((t, x, y), ...), t from 0 to loop_s
+    loop_s: float  # the animation's length; the time wraps modulo it
+    radius: float = 0.5  # m
+    clock_offset_s: float = 0.0  # the world's animation time when the episode's sim time is 0 (its phase)
+    name: str = ""
+
+    shape = "circle"
+    trigger_region = None  # always moving: the animation runs on the world's clock
+    start_time = 0.0
+
+    def __post_init__(self):
+        object.__setattr__(self, "keyframes", check_keyframes(self.name, self.keyframes, self.loop_s))
+        object.__setattr__(self, "loop_s", float(self.loop_s))
+        r, off = self.radius, self.clock_offset_s
+        if isinstance(r, bool) or not isinstance(r, (int, float)) or not math.isfinite(r) or r <= 0:
+            raise KeyframeError(f"mover {self.name!r}: radius must be a positive finite number of m, got {r!r}")
+        if isinstance(off, bool) or not isinstance(off, (int, float)) or not math.isfinite(off):
+            raise KeyframeError(f"mover {self.name!r}: clock_offset_s must be a finite number of s, got {off!r}")
+
+    @property
+    def closed(self) -> bool:
+        return self.keyframes[0][1:] == self.keyframes[-1][1:]
+
+    @property
+    def waypoints(self) -> tuple:
+        """The keyframes' points (for plots)."""
+        return tuple((x, y) for _t, x, y in self.keyframes)
+
+    @property
+    def size(self) -> tuple[float, float]:
+        return (self.radius, self.radius)
+
+    @property
+    def bounding_radius(self) -> float:
+        return self.radius
+
+
+def tangents(pts: np.ndarray, closed: bool) -> np.ndarray:
+    """Catmull-Rom tangents of ignition-math's Spline (tension 0) with Gazebo's end rules."""
+    n = len(pts)
+    m = np.empty_like(pts)
+    if n == 2:
+        m[:] = 0.5 * (pts[1] - pts[0])
+        return m
+    m[1:-1] = 0.5 * (pts[2:] - pts[:-2])
+    if closed:
+        m[0] = m[-1] = 0.5 * (pts[1] - pts[-2])
+    else:
+        m[0] = 0.5 * (pts[1] - pts[0])
+        m[-1] = 0.5 * (pts[-1] - pts[-2])
+    return m
+
+
+class KeyframePath:
+    """The animation of a KeyframedObstacle: state at any episode sim time."""
+
+    def __init__(self, ob: KeyframedObstacle):
+        self.ob = ob
+        kf = np.asarray(ob.keyframes, dtype=np.float64)
+        self.t = kf[:, 0].copy()
+        self.pts = kf[:, 1:].copy()
+        self.m = tangents(self.pts, ob.closed)
+        self.times = self.t.tolist()
+        self.loop = ob.loop_s
+        self.offset = float(ob.clock_offset_s)
+
+    def anim_time(self, t: float) -> float:
+        """The animation's time at episode sim time ``t``: (t + the clock offset) modulo the loop."""
+        a = math.fmod(t + self.offset, self.loop)
+        return a + self.loop if a < 0 else a
+
+    def at(self, a: float) -> tuple[float, float, float, float]:
+        """(x, y, vx, vy) at animation time ``a`` in [0, loop_s)."""
+        times = self.times
+        i = bisect.bisect_right(times, a) - 1
+        if i < 0:  # before the first keyframe (its time > 0): Gazebo holds the first pose
+            p = self.pts[0]
+            return float(p[0]), float(p[1]), 0.0, 0.0
+        if i >= len(times) - 1:  # at or past the last keyframe (a < loop_s <= ... only when t_last < loop_s)
+            p = self.pts[-1]
+            return float(p[0]), float(p[1]), 0.0, 0.0
+        dt = times[i + 1] - times[i]
+        u = (a - times[i]) / dt
+        u2, u3 = u * u, u * u * u
+        h00, h01 = 2 * u3 - 3 * u2 + 1, -2 * u3 + 3 * u2
+        h10, h11 = u3 - 2 * u2 + u, u3 - u2
+        p0, p1, m0, m1 = self.pts[i], self.pts[i + 1], self.m[i], self.m[i + 1]
+        x = h00 * p0[0] + h01 * p1[0] + h10 * m0[0] + h11 * m1[0]
+        y = h00 * p0[1] + h01 * p1[1] + h10 * m0[1] + h11 * m1[1]
+        d00, d01 = 6 * u2 - 6 * u, -6 * u2 + 6 * u
+        d10, d11 = 3 * u2 - 4 * u + 1, 3 * u2 - 2 * u
+        vx = (d00 * p0[0] + d01 * p1[0] + d10 * m0[0] + d11 * m1[0]) / dt
+        vy = (d00 * p0[1] + d01 * p1[1] + d10 * m0[1] + d11 * m1[1]) / dt
+        return float(x), float(y), float(vx), float(vy)
+
+    def state(self, tau: float):
+        """(x, y, yaw, vx, vy) at episode sim time ``tau`` (yaw 0: the animation has no rotation)."""
+        x, y, vx, vy = self.at(self.anim_time(tau))
+        return x, y, 0.0, vx, vy
+
+    def positions(self, times) -> np.ndarray:
+        """(k, 2) positions at episode sim times ``times`` (for plots and checks)."""
+        return np.array([self.state(float(t))[:2] for t in np.asarray(times, dtype=float).ravel()]).reshape(-1, 2)
