@@ -30,7 +30,7 @@ from barn_eval.budget import BudgetExceeded, CallGuard, first_call
 from barn_eval.change_rate import change_rate_from_sums, scan_sum
 from barn_eval.protocol import ClockStart, Status
 from barn_eval.records import EpisodeResult, Trajectory
-from barn_eval.sim import MovingObstacle, Simulator
+from barn_eval.sim import MovingObstacle, SimError, Simulator
 from barn_eval.specs import LidarSpec, RobotSpec, SimProfile, profile_preset, resolve_lidar
 from barn_eval.world import World
 
@@ -111,7 +111,13 @@ def run_episode(world: World, planner: Planner, *, max_speed: float, seed: int,
     max_speed = float(max_speed)
 
     sim = Simulator(world, opt.robot, opt.lidar, opt.moving, seed=seed, profile=opt.profile)
-    sim.reset()  # raises SimError if the start is inside an obstacle
+    try:
+        sim.reset()  # raises SimError if the start is inside an obstacle
+        start_hit = False
+    except SimError:
+        if sim.contact != "moving":
+            raise
+        start_hit = True  # a mover over the start pose (a keyframed one can be): a collision at t = 0
     dt = sim.dt
     lidar = opt.lidar
     angles = sim.lidar.angles
@@ -177,6 +183,10 @@ def run_episode(world: World, planner: Planner, *, max_speed: float, seed: int,
             min_clearance_m=float(min_clear), trajectory=traj, change_rate=np.array(rates, dtype=np.float64),
             planner_ms_mean=float(np.mean(act_ms)) if act_ms else float("nan"), error=error, info=info,
         )
+
+    if start_hit:
+        status, min_clear, min_mov = Status.COLLISION, 0.0, 0.0
+        return finish()
 
     # --- control period
     try:

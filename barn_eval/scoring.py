@@ -46,15 +46,20 @@ STATUSES = tuple(s.value for s in P.Status)
 # ----------------------------------------------------------------------------
 # Per episode
 # ----------------------------------------------------------------------------
-def episode_scores(status: str, time_s: float, ref_path_m: float, speed: float) -> tuple[float, float]:
-    """(paper score, challenge score) of one episode, via barn_eval.protocol."""
+def episode_scores(status: str, time_s: float, ref_path_m: float, speed: float,
+                   protocol: str = "") -> tuple[float, float]:
+    """(paper score, challenge score) of one episode, via barn_eval.protocol. Under ``protocol`` dynabarn
+    the challenge score is run.py's own DynaBARN formula, its bug included (0.125 for every success:
+    protocol.dynabarn_runpy_score); the paper score is the intended one (OT = 20 m / max speed)."""
     success = P.Status(status) == P.Status.SUCCESS
     if not success:
         return 0.0, 0.0
     if not (math.isfinite(time_s) and math.isfinite(ref_path_m) and ref_path_m > 0):
         raise BenchmarkError(f"a successful episode needs a finite time and a positive path length, "
                            f"got time {time_s!r}, path {ref_path_m!r}")
-    return (P.paper_score(True, time_s, ref_path_m, speed), P.challenge_score(True, time_s, ref_path_m))
+    challenge = (P.dynabarn_runpy_score(True, time_s) if protocol == "dynabarn"
+                 else P.challenge_score(True, time_s, ref_path_m))
+    return P.paper_score(True, time_s, ref_path_m, speed), challenge
 
 
 # ----------------------------------------------------------------------------
@@ -98,7 +103,7 @@ _OPTIONAL = {"min_moving_dist_m", "speed_at_nearest_mps", "region_change_rate",
              "recoveries", "reversal_m", "wiped_cells", "aborted"}  # empty = nan
 
 
-def _parse_row(row: dict[str, str], where: str) -> Episode:
+def _parse_row(row: dict[str, str], where: str, protocol: str = "") -> Episode:
     vals = {}
     for k, v in row.items():
         try:
@@ -111,7 +116,7 @@ def _parse_row(row: dict[str, str], where: str) -> Episode:
     if vals["status"] not in STATUSES:
         raise BenchmarkError(f"{where}: unknown status {vals['status']!r}; valid: {', '.join(STATUSES)}")
     ep = Episode(**vals)
-    score, score_ch = episode_scores(ep.status, ep.time_s, ep.ref_path_m, ep.speed)
+    score, score_ch = episode_scores(ep.status, ep.time_s, ep.ref_path_m, ep.speed, protocol)
     if not (math.isclose(score, ep.score, abs_tol=1e-12) and math.isclose(score_ch, ep.score_challenge, abs_tol=1e-12)):
         raise BenchmarkError(
             f"{where}: stored score {ep.score!r} / {ep.score_challenge!r} differs from the formula of "
@@ -177,7 +182,7 @@ def load_results(dirs: Sequence[str | Path]) -> Results:
                 raise BenchmarkError(f"episode {k.as_tuple()} is in both {seen[k]} and {d}; "
                                    f"report each planner's episodes once")
             seen[k] = d
-            episodes.append(_parse_row(row, f"{ep_path}:{n}"))
+            episodes.append(_parse_row(row, f"{ep_path}:{n}", c.get("protocol", "")))
         wpath = d / WORLDS_NAME
         if wpath.is_file():
             with open(wpath, newline="") as f:

@@ -18,15 +18,16 @@ import numpy as np
 
 from barn_eval import protocol as P
 
-PROTOCOLS = ("paper", "challenge", "challenge2022", "all300", "corner", "crowd", "dynamic")
-SCENARIO_PROTOCOLS = ("corner", "crowd", "dynamic")  # moving obstacles (barn_eval.scenarios)
+PROTOCOLS = ("paper", "challenge", "challenge2022", "all300", "corner", "crowd", "dynamic", "dynabarn")
+SCENARIO_PROTOCOLS = ("corner", "crowd", "dynamic", "dynabarn")  # moving obstacles (barn_eval.scenarios)
 DEFAULT_WORLD_SET = "barn_real"  # the real BARN dataset; barn300 is the generated stand-in
-PROTOCOL_WORLD_SETS = {"corner": "corner", "crowd": "crowd"}  # the default set of a protocol (else barn_real)
+PROTOCOL_WORLD_SETS = {"corner": "corner", "crowd": "crowd", "dynabarn": "dynabarn"}  # a protocol's default set (else barn_real)
 DYNAMIC_SET_SIZE = 10  # worlds of the dynamic protocol by default (drawn like the paper's set)
 DYNAMIC_SET_SEED = 11  # their draw's seed
 DEFAULT_EPISODE_FN = "barn_eval.episode:run_episode"
-PROTOCOL_RULES = {"challenge": "challenge", "challenge2022": "challenge2022"}  # a protocol's rule set (else barn_eval.rules.DEFAULT_RULES)
+PROTOCOL_RULES = {"challenge": "challenge", "challenge2022": "challenge2022", "dynabarn": "dynabarn"}  # a protocol's rule set (else barn_eval.rules.DEFAULT_RULES)
 TRACE_WORLD_DEFAULT = 207  # the paper's trajectory figure shows BARN world 207
+DYNABARN_TRACE_WORLD = 56  # the DynaBARN figure: a hard world (24 movers, the most of any world)
 
 
 class BenchmarkError(ValueError):
@@ -57,6 +58,7 @@ class BenchmarkConfig:
     act_budget_s: float = 2.0  # s, CPU-time budget of one reset() / act() call (barn_eval.budget)
     planner_overrides: tuple[tuple[str, tuple[tuple[str, str], ...]], ...] = ()  # (planner, ((key, value), ...))
     trace_worlds: tuple[int, ...] = ()  # worlds whose trajectories are stored under DIR/traces
+    phase_s: float | None = None  # dynabarn: the movers' fixed phase (s); None = drawn per run from the seed
 
     def __post_init__(self):
         if self.protocol not in PROTOCOLS:
@@ -88,6 +90,13 @@ class BenchmarkConfig:
                 rule_set(self.rules)
             except RulesError as e:
                 raise BenchmarkError(str(e)) from None
+        if self.phase_s is not None:
+            if self.protocol != "dynabarn":
+                raise BenchmarkError(f"--phase fixes the movers' phase of --protocol dynabarn; protocol "
+                                     f"{self.protocol!r} has none: drop --phase")
+            if isinstance(self.phase_s, bool) or not isinstance(self.phase_s, (int, float)) or not (
+                    math.isfinite(self.phase_s) and self.phase_s >= 0):
+                raise BenchmarkError(f"--phase must be a finite number of seconds >= 0, got {self.phase_s!r}")
         if not ((self.timeout_s == 0 or _positive_seconds(self.timeout_s)) and _positive_seconds(self.act_budget_s)):
             raise BenchmarkError(f"timeout_s and act_budget_s must be finite positive seconds, got "
                                  f"{self.timeout_s!r} and {self.act_budget_s!r}")
@@ -105,6 +114,8 @@ class BenchmarkConfig:
         d = dataclasses.asdict(self)
         d["planner_overrides"] = {p: dict(kv) for p, kv in self.planner_overrides}
         d["profile_overrides"] = dict(self.profile_overrides)
+        if d["phase_s"] is None:  # a run without a fixed phase records none (run.json as before)
+            del d["phase_s"]
         return jsonable(d)
 
 
@@ -165,6 +176,8 @@ def paper_world_ids(available: Sequence[int]) -> tuple[int, ...]:
 
 def protocol_defaults(protocol: str, available: Sequence[int]) -> tuple[tuple[int, ...], int]:
     """(world ids, runs) of a named protocol on a set with ids ``available``."""
+    if protocol == "dynabarn":  # all 60 worlds, DYNABARN_RUNS phases each
+        return tuple(sorted(int(i) for i in available)), P.DYNABARN_RUNS
     if protocol in ("corner", "crowd"):  # every instance of the scenario set
         return tuple(sorted(int(i) for i in available)), 1
     if protocol == "dynamic":
@@ -210,7 +223,8 @@ def resolve_config(cfg: BenchmarkConfig):
     if not cfg.worlds:
         cfg = dataclasses.replace(cfg, worlds=protocol_defaults(cfg.protocol, ws.ids)[0])
     if not cfg.runs:
-        cfg = dataclasses.replace(cfg, runs=P.CHALLENGE_RUNS if cfg.protocol in ("challenge", "challenge2022") else 1)
+        runs = {"challenge": P.CHALLENGE_RUNS, "challenge2022": P.CHALLENGE_RUNS, "dynabarn": P.DYNABARN_RUNS}
+        cfg = dataclasses.replace(cfg, runs=runs.get(cfg.protocol, 1))
     rules = rules_of(dataclasses.asdict(cfg))  # the rule set fills what the options leave open
     cfg = dataclasses.replace(cfg, rules=rules.name, clock_start=cfg.clock_start or rules.clock.value,
                               timeout_s=cfg.timeout_s or rules.timeout_s)
@@ -223,7 +237,8 @@ def resolve_config(cfg: BenchmarkConfig):
         if isinstance(ws, ScenarioSet):
             tw = tuple(sorted({i for i in ws.trace_ids if i in cfg.worlds} or {min(cfg.worlds)}))
         else:
-            tw = (TRACE_WORLD_DEFAULT if TRACE_WORLD_DEFAULT in cfg.worlds else min(cfg.worlds),)
+            dflt = DYNABARN_TRACE_WORLD if cfg.protocol == "dynabarn" else TRACE_WORLD_DEFAULT
+            tw = (dflt if dflt in cfg.worlds else min(cfg.worlds),)
         cfg = dataclasses.replace(cfg, trace_worlds=tw)
     untraceable = sorted(set(cfg.trace_worlds) - set(cfg.worlds))
     if untraceable:

@@ -117,7 +117,7 @@ def _check_scenarios(cfg: BenchmarkConfig, ws) -> None:
         return
     try:
         instances_for(cfg.protocol, ws, cfg.worlds, cfg.speeds,
-                      lambda w, s: episode_seed(cfg.seed, ws.name, w, 0, s))
+                      lambda w, s: episode_seed(cfg.seed, ws.name, w, 0, s), cfg.phase_s)
     except ScenarioError as e:
         raise BenchmarkError(str(e)) from None
 
@@ -171,7 +171,9 @@ def run_benchmark(cfg: BenchmarkConfig, out: str | os.PathLike, *, resume: bool 
             "rules": jsonable(dataclasses.asdict(rules_of(cfg.to_dict()))),  # the rule set, every field
             "metric_version": P.METRIC_VERSION,
             "score": {"default": "paper (OT = path / the run's maximal speed)",
-                      "challenge": f"OT = path / {P.CHALLENGE_OPTIMAL_SPEED} m/s",
+                      "challenge": (f"run.py's own DynaBARN formula, broken: every success "
+                                    f"{P.dynabarn_runpy_score(True, 1.0):g}") if cfg.protocol == "dynabarn"
+                      else f"OT = path / {P.CHALLENGE_OPTIMAL_SPEED} m/s",
                       "clip": [P.SCORE_CLIP_LOW, P.SCORE_CLIP_HIGH]},
             "episode_fn": episode_fn,
         }

@@ -24,11 +24,13 @@ from barn_eval.bench.files import COLUMNS, NAV_COLUMNS, SCENARIO_COLUMNS, fmt_va
 from barn_eval.world import WorldSet
 
 
-def score_fields(status: str, time_s: float, ref_path_m: float, speed: float) -> dict[str, float]:
-    """ref_path_m, ot_s, score and score_challenge of one episode, as episodes.csv (and run --json) hold them."""
+def score_fields(status: str, time_s: float, ref_path_m: float, speed: float,
+                 protocol: str = "") -> dict[str, float]:
+    """ref_path_m, ot_s, score and score_challenge of one episode, as episodes.csv (and run --json) hold them
+    (score_challenge under dynabarn: run.py's broken DynaBARN formula, see scoring.episode_scores)."""
     from barn_eval.scoring import episode_scores
 
-    score, score_ch = episode_scores(P.Status(status).value, time_s, ref_path_m, speed)
+    score, score_ch = episode_scores(P.Status(status).value, time_s, ref_path_m, speed, protocol)
     return {"ref_path_m": float(ref_path_m),
             "ot_s": P.optimal_time(ref_path_m, speed) if ref_path_m > 0 else float("nan"),
             "score": score, "score_challenge": score_ch}
@@ -37,7 +39,7 @@ def score_fields(status: str, time_s: float, ref_path_m: float, speed: float) ->
 def make_row(key: EpisodeKey, seed: int, ref_path_m: float, *, status: str, time_s: float,
              distance_m: float, min_clearance_m: float, mean_change_rate: float,
              planner_ms_mean: float, error: str = "", scenario: dict | None = None,
-             nav: dict | None = None) -> dict[str, str]:
+             nav: dict | None = None, protocol: str = "") -> dict[str, str]:
     """One episodes.csv row (all cells as text) with both scores. ``scenario``: the scenario columns
     (barn_eval.bench.files.SCENARIO_COLUMNS) of a scenario protocol's episode; empty otherwise."""
     status = P.Status(status).value
@@ -49,7 +51,7 @@ def make_row(key: EpisodeKey, seed: int, ref_path_m: float, *, status: str, time
     values = {
         "planner": key.planner, "speed": float(key.speed), "world_set": key.world_set,
         "world": int(key.world), "run": int(key.run), "seed": int(seed), "status": status,
-        "time_s": float(time_s), **score_fields(status, time_s, ref_path_m, key.speed),
+        "time_s": float(time_s), **score_fields(status, time_s, ref_path_m, key.speed, protocol),
         "distance_m": float(distance_m),
         "min_clearance_m": float(min_clearance_m), "mean_change_rate": float(mean_change_rate),
         "planner_ms_mean": float(planner_ms_mean), "error": one_line(error), **sc,
@@ -199,7 +201,8 @@ def run_one(payload: dict, key_tuple: tuple) -> tuple[tuple, dict[str, str], dic
         from barn_eval.scenarios import scenario_instance
 
         try:
-            inst = scenario_instance(c["protocol"], _scenario_set(st), key.world, world, key.speed, seed)
+            inst = scenario_instance(c["protocol"], _scenario_set(st), key.world, world, key.speed, seed,
+                                     c.get("phase_s"))
         except Exception as e:
             return key_tuple, error_row(key, seed, ref, f"scenario failed: {type(e).__name__}: {e}"), None
         # the trajectory is needed for the marked region's change rate
@@ -220,7 +223,7 @@ def run_one(payload: dict, key_tuple: tuple) -> tuple[tuple, dict[str, str], dic
                        min_clearance_m=res.min_clearance_m, mean_change_rate=mean_cr,
                        planner_ms_mean=res.planner_ms_mean if payload.get("timing", True) else float("nan"),
                        error=res.error, scenario=None if inst is None else scenario_columns(inst, res),
-                       nav=(res.info or {}).get("planner_info"))
+                       nav=(res.info or {}).get("planner_info"), protocol=c.get("protocol", ""))
     except Exception as e:  # e.g. a "success" without a finite time: the record itself is broken
         return key_tuple, error_row(key, seed, ref, f"bad episode record: {type(e).__name__}: {e}"), None
     trace = None

@@ -42,7 +42,8 @@ def add_commands(sub) -> None:
                    "all300 = every world, 1 run. Scenario protocols (moving obstacles, barn_eval.scenarios): "
                    "corner = the closed-corner suite (set 'corner'), crowd = pedestrians in open rooms (set "
                    f"'crowd'), dynamic = moving cylinders in BARN worlds ({DYNAMIC_SET_SIZE} worlds of the set "
-                   "by default) (default: paper)")
+                   "by default), dynabarn = the challenge's 60 DynaBARN worlds (set 'dynabarn') x "
+                   f"{P.DYNABARN_RUNS} runs, the movers' phase drawn per run from the seed (default: paper)")
     b.add_argument("--worlds", default=None, metavar="SET[:IDS]",
                    help="world set name or folder, a scenario file (FILE.toml), optionally with ids "
                    "(SET:0-9,20); without ids the protocol chooses (default: the protocol's set: corner, "
@@ -73,6 +74,9 @@ def add_commands(sub) -> None:
     b.add_argument("--clock", choices=[c.value for c in P.ClockStart], default="",
                    help="when the episode clock starts: zero, or moved (the challenge's 0.1 m rule) "
                    "(default: the rule set's)")
+    b.add_argument("--phase", type=float, default=None, metavar="SECONDS",
+                   help="--protocol dynabarn: fix the movers' phase (the world's animation clock at navigation "
+                   "start, s) instead of drawing it per run from the episode seed")
     b.add_argument("--seed", type=nonnegative_int, default=0, help="base seed of the episode seeds (default: 0)")
     b.add_argument("--act-budget", type=positive_seconds, default=2.0,
                    help="CPU-time budget of one planner reset() or act() call, s; any planner call still "
@@ -174,6 +178,7 @@ def cmd_benchmark(args) -> int:
         runs=args.runs or 0, seed=args.seed, protocol=args.protocol, rules=args.rules, lidar=args.lidar or "", clock_start=args.clock,
         profile=args.profile, profile_overrides=profile_sets(args.profile_set),
         act_budget_s=args.act_budget, planner_overrides=overrides, trace_worlds=tuple(args.trace_worlds),
+        phase_s=args.phase,
     )
     s = run_benchmark(cfg, args.out, resume=args.resume, workers=args.workers, executor=args.executor,
                       ray_address=args.ray_address, episode_wall_s=args.episode_wall_limit,

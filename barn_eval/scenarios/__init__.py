@@ -7,7 +7,9 @@ Three families (one module each), all of the simulator layer, none inside a plan
 - ``crowd`` (:mod:`barn_eval.scenarios.crowd`): REnv4/REnv5-like open rooms with pedestrians on
   seeded smooth paths crossing the robot's line, and a sequential-goal chain scored leg by leg;
 - ``dynamic`` (:mod:`barn_eval.scenarios.dynamic`): any BARN world set (generated or imported)
-  with moving cylinders on seeded trajectories across the reference path (DynaBARN-like).
+  with moving cylinders on seeded trajectories across the reference path (DynaBARN-like);
+- ``dynabarn`` (:mod:`barn_eval.scenarios.dynabarn`): the challenge's 60 DynaBARN worlds (the imported
+  set ``dynabarn``), their keyframed movers at a phase drawn from the episode seed (or fixed).
 
 A scenario *set* is what ``--worlds`` names: the built-in ``corner`` and ``crowd`` sets (their
 instances are made in code: :class:`ScenarioSet`), a BARN world set (for ``dynamic``), or a
@@ -31,7 +33,7 @@ import numpy as np
 from barn_eval.sim.moving import MovingObstacle
 from barn_eval.world import World
 
-SCENARIO_PROTOCOLS = ("corner", "crowd", "dynamic")
+SCENARIO_PROTOCOLS = ("corner", "crowd", "dynamic", "dynabarn")
 STATIC_PROTOCOLS = ("paper", "challenge", "challenge2022", "all300")
 BUILTIN_SETS = ("corner", "crowd")  # scenario sets made in code; `dynamic` runs on BARN world sets
 
@@ -104,6 +106,8 @@ def validate(inst: ScenarioInstance, robot=None) -> ScenarioInstance:
     box = np.ascontiguousarray(w.boxes, dtype=np.float64)
     sx, sy, syaw = (float(v) for v in w.start)
     for i, ob in enumerate(inst.moving):
+        if not isinstance(ob, MovingObstacle):  # keyframed: checked when made; passes through walls, and
+            continue  # overlapping the robot at the start is a collision (as in Gazebo), not a bad instance
         check_obstacle(inst.name, ob, i)
         x, y, yaw, _, _ = MovingPath(ob).state(0.0)
         hl, hw = (ob.radius, ob.radius) if ob.shape == "circle" else (0.5 * ob.length, 0.5 * ob.width)
@@ -293,17 +297,26 @@ def open_set(ref: str):
 
 
 def supported_protocols(ws) -> tuple[str, ...]:
-    """The protocols a set can run: a scenario set its own; a BARN world set the static ones and
-    ``dynamic``."""
+    """The protocols a set can run: a scenario set its own; the imported DynaBARN set ``dynabarn``; a
+    BARN world set the static ones and ``dynamic``."""
+    from barn_eval.scenarios.dynabarn import is_dynabarn_set
+
     if isinstance(ws, ScenarioSet):
         return tuple(ws.protocols)
+    if is_dynabarn_set(ws):
+        return ("dynabarn",)
     return (*STATIC_PROTOCOLS, "dynamic")
 
 
 def scenario_instance(protocol: str, ws, world_id: int, world: World, max_speed: float,
-                      seed: int) -> ScenarioInstance:
-    """The (validated) scenario instance of one episode of a scenario protocol."""
-    if isinstance(ws, ScenarioSet):
+                      seed: int, phase_s: float | None = None) -> ScenarioInstance:
+    """The (validated) scenario instance of one episode of a scenario protocol (``phase_s``: dynabarn's
+    fixed phase; None draws it from the seed)."""
+    if protocol == "dynabarn":
+        from barn_eval.scenarios.dynabarn import dynabarn_instance
+
+        inst = dynabarn_instance(world, world_id, seed, phase_s)
+    elif isinstance(ws, ScenarioSet):
         inst = ws.instance(world_id, max_speed, seed)
     elif protocol == "dynamic":
         from barn_eval.scenarios.dynamic import dynamic_instance
@@ -315,12 +328,12 @@ def scenario_instance(protocol: str, ws, world_id: int, world: World, max_speed:
 
 
 def instances_for(protocol: str, ws, ids: Sequence[int], speeds: Sequence[float],
-                  seed_of) -> list[ScenarioInstance]:
+                  seed_of, phase_s: float | None = None) -> list[ScenarioInstance]:
     """Every instance of a benchmark (validated), for checking before anything runs.
     ``seed_of(world_id, speed)`` gives the episode seed (run 0)."""
     out = []
     for wid in ids:
         world = ws.load(wid)
         for s in speeds:
-            out.append(scenario_instance(protocol, ws, wid, world, s, seed_of(wid, s)))
+            out.append(scenario_instance(protocol, ws, wid, world, s, seed_of(wid, s), phase_s))
     return out
