@@ -48,7 +48,20 @@ class StandStill(RouteFollower):
         return (0.0, 0.0)
 
 
-PLANNERS = {"test_route": RouteFollower, "test_stopper": CornerStopper, "test_still": StandStill}
+class GoalSeeker(RouteFollower):
+    """Blind: turns to the goal and drives at the speed cap (the DynaBARN tests: straight at the movers)."""
+
+    name = "test_goal"
+
+    def act(self, obs):
+        x, y, yaw = obs.pose
+        gx, gy = obs.goal
+        b = (math.atan2(gy - y, gx - x) - yaw + math.pi) % (2 * math.pi) - math.pi
+        return (self.ctx.max_speed * max(0.0, math.cos(b)) ** 2, 4.0 * b)
+
+
+PLANNERS = {"test_route": RouteFollower, "test_stopper": CornerStopper, "test_still": StandStill,
+            "test_goal": GoalSeeker}
 
 
 def register() -> None:
