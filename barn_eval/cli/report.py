@@ -60,6 +60,22 @@ def _scenario_dirs(dirs) -> bool:
     return bool(kinds) and all(kinds.values())
 
 
+def _dynabarn_dirs(dirs) -> bool:
+    """True when every folder is a --protocol dynabarn benchmark; dynabarn mixed with others is refused."""
+    import json
+    from pathlib import Path
+
+    from barn_eval.bench.config import BenchmarkError
+    from barn_eval.bench.files import RUN_JSON_NAME
+
+    kinds = {str(d): json.loads((Path(d) / RUN_JSON_NAME).read_text()).get("config", {}).get("protocol") == "dynabarn"
+             for d in dirs if (Path(d) / RUN_JSON_NAME).is_file()}
+    if any(kinds.values()) and not all(kinds.values()):
+        raise BenchmarkError(f"dynabarn folders ({', '.join(d for d, k in kinds.items() if k)}) mixed with others "
+                             f"({', '.join(d for d, k in kinds.items() if not k)}); report them separately")
+    return bool(kinds) and all(kinds.values())
+
+
 def check_out(out, marker: str, force: bool) -> None:
     """One output-exists rule: a folder that already holds a report (``marker``) needs --force, and so
     does any folder in the repository's results/ (the committed runs' reports: ``make results``)."""
@@ -103,6 +119,10 @@ def cmd_report(args) -> int:
         from barn_eval.profile_table import write_profiles
 
         written = write_profiles(args.dirs, args.out)
+    elif _dynabarn_dirs(args.dirs):  # --protocol dynabarn: SR / CR / TO by level, the movers' figure
+        from barn_eval.dynabarn_report import write_dynabarn_report
+
+        written = write_dynabarn_report(args.dirs, args.out, plots=not args.no_plots)
     elif _scenario_dirs(args.dirs):  # scenario protocols: the "Unexpected obstacles" report
         from barn_eval.safety import write_safety_report
 
