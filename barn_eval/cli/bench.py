@@ -172,6 +172,7 @@ def bench_sim(set_name: str = "barn300", n_worlds: int = 10, poses_per_world: in
         ep_us.append(1e6 * (perf() - t0) / max(1, res.info["physics_steps"]))
 
     profiles = _bench_profiles(ws, ids, rng, poses_per_world, repeats, _Const)
+    movers = _bench_movers(repeats)
     step = _median_us(t_step)
     scan = _median_us(t_scan)
     dense_step = _median_us(t_dense_step)
@@ -194,6 +195,7 @@ def bench_sim(set_name: str = "barn300", n_worlds: int = 10, poses_per_world: in
         "dense_max_abs_diff_m": max_diff,
         "episode_loop_us_per_physics_step": float(np.median(ep_us)),
         "profiles": profiles,
+        "dynabarn_movers": movers,
         "target_step_us": TARGET_STEP_US,
         "meets_target": step <= TARGET_STEP_US,
         "irsim": _irsim_note(),
@@ -252,6 +254,42 @@ def _bench_profiles(ws, ids, rng, poses_per_world, repeats, const_planner) -> di
             for name in PROFILES}
 
 
+def _bench_movers(repeats: int, world_id: int = 49) -> dict | None:
+    """One step (and one step + scan) in DynaBARN world ``world_id`` (24 keyframed movers) against the same
+    world without its movers: the movers' cost (pose updates in place, the bounding-circle cull, fcl on
+    the near ones, and the LiDAR seeing them). None when the dynabarn set is not installed."""
+    from barn_eval.scenarios.dynabarn import dynabarn_instance
+    from barn_eval.sim import Simulator
+    from barn_eval.world import WorldError, resolve_world_set
+
+    try:
+        world = resolve_world_set("dynabarn").load(world_id)
+    except WorldError:
+        return None
+    perf = time.perf_counter
+    out = {"world": world_id}
+    for label, moving in (("static", ()), ("movers", dynabarn_instance(world, world_id, 0, phase_s=0.0).moving)):
+        sim = Simulator(world, moving=moving)
+        sim.scan()
+        step, both = [], []
+        for k in range(max(1, repeats // 4)):
+            sim.reset((11.0, 0.0, 3.14))
+            sim.command(0.0, 0.0)
+            for _ in range(200):  # the movers sweep the arena: steps at many phases
+                t0 = perf()
+                sim.step()
+                t1 = perf()
+                sim.scan()
+                t2 = perf()
+                step.append(t1 - t0)
+                both.append(t2 - t0)
+        out[label] = {"n_movers": len(moving), "step_us": _median_us(step), "step_and_scan_us": _median_us(both),
+                      "samples": len(step)}
+    out["step_ratio"] = out["movers"]["step_us"] / out["static"]["step_us"]
+    out["step_and_scan_ratio"] = out["movers"]["step_and_scan_us"] / out["static"]["step_and_scan_us"]
+    return out
+
+
 def _irsim_note():
     try:
         import irsim  # noqa: F401
@@ -279,6 +317,12 @@ def _cmd_bench_sim(args) -> int:
         print(f"  profile {name:7s} step + observe {pr['step_with_observe_us']:8.2f} us (x{pr['ratio_to_ideal']:.2f} "
               f"ideal), episode loop {pr['episode_loop_us_per_physics_step']:.2f} us per physics step "
               f"(x{pr['episode_loop_ratio_to_ideal']:.2f}), {pr['lidar_beams']} beams")
+    mv = out.get("dynabarn_movers")
+    if mv:
+        print(f"  DynaBARN world {mv['world']}: step {mv['movers']['step_us']:.2f} us with {mv['movers']['n_movers']} "
+              f"movers vs {mv['static']['step_us']:.2f} us static (x{mv['step_ratio']:.2f}); step + scan "
+              f"{mv['movers']['step_and_scan_us']:.2f} vs {mv['static']['step_and_scan_us']:.2f} us "
+              f"(x{mv['step_and_scan_ratio']:.2f})")
     print(f"  target {TARGET_STEP_US:g} us per step: {'met' if out['meets_target'] else 'NOT met'}; "
           f"IR-SIM: {out['irsim']}")
     return 0

@@ -127,6 +127,11 @@ class KeyframePath:
         self.times = self.t.tolist()
         self.loop = ob.loop_s
         self.offset = float(ob.clock_offset_s)
+        # per segment, as Python floats (the hot path reads them without numpy scalars)
+        pts, m = self.pts.tolist(), self.m.tolist()
+        self._seg = [(self.times[i + 1] - self.times[i], *pts[i], *pts[i + 1], *m[i], *m[i + 1])
+                     for i in range(len(pts) - 1)]
+        self._first, self._last = tuple(pts[0]), tuple(pts[-1])
 
     def anim_time(self, t: float) -> float:
         """The animation's time at episode sim time ``t``: (t + the clock offset) modulo the loop."""
@@ -138,24 +143,21 @@ class KeyframePath:
         times = self.times
         i = bisect.bisect_right(times, a) - 1
         if i < 0:  # before the first keyframe (its time > 0): Gazebo holds the first pose
-            p = self.pts[0]
-            return float(p[0]), float(p[1]), 0.0, 0.0
-        if i >= len(times) - 1:  # at or past the last keyframe (a < loop_s <= ... only when t_last < loop_s)
-            p = self.pts[-1]
-            return float(p[0]), float(p[1]), 0.0, 0.0
-        dt = times[i + 1] - times[i]
+            return self._first[0], self._first[1], 0.0, 0.0
+        if i >= len(times) - 1:  # at or past the last keyframe (only when t_last < loop_s)
+            return self._last[0], self._last[1], 0.0, 0.0
+        dt, p0x, p0y, p1x, p1y, m0x, m0y, m1x, m1y = self._seg[i]
         u = (a - times[i]) / dt
         u2, u3 = u * u, u * u * u
         h00, h01 = 2 * u3 - 3 * u2 + 1, -2 * u3 + 3 * u2
         h10, h11 = u3 - 2 * u2 + u, u3 - u2
-        p0, p1, m0, m1 = self.pts[i], self.pts[i + 1], self.m[i], self.m[i + 1]
-        x = h00 * p0[0] + h01 * p1[0] + h10 * m0[0] + h11 * m1[0]
-        y = h00 * p0[1] + h01 * p1[1] + h10 * m0[1] + h11 * m1[1]
+        x = h00 * p0x + h01 * p1x + h10 * m0x + h11 * m1x
+        y = h00 * p0y + h01 * p1y + h10 * m0y + h11 * m1y
         d00, d01 = 6 * u2 - 6 * u, -6 * u2 + 6 * u
         d10, d11 = 3 * u2 - 4 * u + 1, 3 * u2 - 2 * u
-        vx = (d00 * p0[0] + d01 * p1[0] + d10 * m0[0] + d11 * m1[0]) / dt
-        vy = (d00 * p0[1] + d01 * p1[1] + d10 * m0[1] + d11 * m1[1]) / dt
-        return float(x), float(y), float(vx), float(vy)
+        vx = (d00 * p0x + d01 * p1x + d10 * m0x + d11 * m1x) / dt
+        vy = (d00 * p0y + d01 * p1y + d10 * m0y + d11 * m1y) / dt
+        return x, y, vx, vy
 
     def state(self, tau: float):
         """(x, y, yaw, vx, vy) at episode sim time ``tau`` (yaw 0: the animation has no rotation)."""

@@ -40,7 +40,7 @@ def _check_seed(seed) -> int:
 
 
 class _MovingState:
-    __slots__ = ("ob", "path", "obj", "trigger_t", "x", "y", "yaw", "vx", "vy")
+    __slots__ = ("ob", "path", "obj", "trigger_t", "x", "y", "yaw", "vx", "vy", "stale")
 
     def __init__(self, ob: MovingObstacle | KeyframedObstacle):
         self.ob = ob
@@ -58,7 +58,12 @@ class _MovingState:
         else:
             tau = t - self.trigger_t - self.ob.start_time
         self.x, self.y, self.yaw, self.vx, self.vy = self.path.state(tau)
-        set_object_pose(self.obj, self.x, self.y, self.yaw)
+        self.stale = True  # its fcl object moves (in place) only when a contact test needs it: sync()
+
+    def sync(self):
+        if self.stale:
+            set_object_pose(self.obj, self.x, self.y, self.yaw)
+            self.stale = False
 
 
 class Simulator:
@@ -255,6 +260,7 @@ class Simulator:
             col = self._col
             for m in self._moving:
                 if math.hypot(m.x - b.x, m.y - b.y) <= col.bound + m.ob.bounding_radius + 1e-9:
+                    m.sync()
                     if col.hits_object(m.obj):
                         self.contact = "moving"
                         return True
