@@ -12,7 +12,7 @@ TORCH_VERSION   ?= 2.13.0
 TORCH_CPU_INDEX ?= https://download.pytorch.org/whl/cpu
 TORCH_INDEX     ?= $(shell $(BIN)/python -c "import urllib.request as u; u.urlopen('$(TORCH_CPU_INDEX)/torch/', timeout=5).close(); print('$(TORCH_CPU_INDEX)')" 2>/dev/null)
 
-.PHONY: install test test-fast lint bench worlds benchmark results safety safety-report calibrate train train-gazebo train-seeds seeds clean-venv
+.PHONY: install test test-fast lint bench worlds benchmark results safety safety-report dynabarn dynabarn-worlds dynabarn-report calibrate train train-gazebo train-seeds seeds clean-venv
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -121,6 +121,38 @@ safety: $(STAMP)
 SAFETY_REPORT = $(BIN)/barn-eval report $(addprefix $(SAFETY_RESULTS)/runs/,$(SAFETY_SUITES)) --out $(SAFETY_RESULTS) --force
 safety-report: $(STAMP)
 	$(SAFETY_REPORT)
+
+# DynaBARN (issue 21): the challenge's 60 dynamic worlds (worlds/dynabarn, imported from DYNABARN=DIR,
+# by default ../shared/dynabarn, by `make dynabarn-worlds`), --protocol dynabarn (every world x
+# DYNABARN_RUNS runs, empty = the protocol's 10, each run with its own phase of the movers drawn from the
+# episode seed) for PLANNERS at both speeds under each of DYNABARN_PROFILES, into $(DYNABARN_OUT)/<profile>
+# (resumable, --no-timing: byte-identical on a rerun); then results/dynabarn/runs/<profile> (the episode
+# files) and results/dynabarn/<profile>/ (table.md, dynabarn.csv, the trajectory figure of hard world 56).
+# The committed results were made with DYNABARN_RUNS=1 DYNABARN_PROFILES=ideal (README, DynaBARN).
+DYNABARN          ?= $(wildcard ../shared/dynabarn)
+DYNABARN_OUT      ?= runs/dynabarn
+DYNABARN_RUNS     ?=
+DYNABARN_PROFILES ?= ideal gazebo
+DYNABARN_RESULTS  ?= results/dynabarn
+dynabarn-worlds: $(STAMP)
+ifneq ($(strip $(DYNABARN)),)
+	$(BIN)/barn-eval worlds import $(DYNABARN) --out worlds/dynabarn --force
+endif
+
+dynabarn: $(STAMP)
+	for p in $(DYNABARN_PROFILES); do \
+	  $(BIN)/barn-eval benchmark --protocol dynabarn --planners $(PLANNERS) --profile $$p \
+	    $(if $(strip $(DYNABARN_RUNS)),--runs $(DYNABARN_RUNS)) --out $(DYNABARN_OUT)/$$p \
+	    --resume --retry-errors --no-timing || exit 1; \
+	  mkdir -p $(DYNABARN_RESULTS)/runs && rm -rf $(DYNABARN_RESULTS)/runs/$$p.new && \
+	  cp -r $(DYNABARN_OUT)/$$p $(DYNABARN_RESULTS)/runs/$$p.new && rm -f $(DYNABARN_RESULTS)/runs/$$p.new/.lock && \
+	  rm -rf $(DYNABARN_RESULTS)/runs/$$p && mv $(DYNABARN_RESULTS)/runs/$$p.new $(DYNABARN_RESULTS)/runs/$$p || exit 1; \
+	done
+	$(MAKE) dynabarn-report
+
+dynabarn-report: $(STAMP)
+	for p in $(DYNABARN_PROFILES); do test ! -d $(DYNABARN_RESULTS)/runs/$$p || \
+	  $(BIN)/barn-eval report $(DYNABARN_RESULTS)/runs/$$p --out $(DYNABARN_RESULTS)/$$p --force || exit 1; done
 
 # The gazebo profile's fitted values (lag, slip, latency) against the challenge's Gazebo DWA log
 # (../shared/gazebo_dwa_calibration); about 45 min on 2 cores. Writes results/calibration/. The lag
