@@ -156,7 +156,8 @@ def trajectories_figure(results: Results, traces: dict, world_id: int, world):
         trs = {p: traces[k] for k in sorted(traces) if k[1] == speed and k[3] == world_id and k[4] == 0
                for p in [k[0]]}
         for cx, cy, ln, wd, yaw in world.boxes:
-            ax.add_patch(Rectangle((cx - ln / 2, cy - wd / 2), ln, wd, angle=0.0, color="0.35", zorder=2))
+            ax.add_patch(Rectangle((cx - ln / 2, cy - wd / 2), ln, wd, angle=math.degrees(yaw), rotation_point="center",
+                                   color="0.35", zorder=2))
         longest = max(trs.values(), key=lambda tr: float(tr["t"][-1]), default=None)
         if longest is not None and "moving" in longest:
             t, mv = np.asarray(longest["t"]), np.asarray(longest["moving"])
@@ -208,7 +209,7 @@ def write_dynabarn_report(dirs: Sequence[str | Path], out: str | Path, *, plots:
         from barn_eval.world import WorldSet, resolve_world_set
 
         traces = _traces(results)
-        for d, m in zip(results.dirs, results.runs):
+        for m in results.runs[:1]:  # the first folder's trace worlds (one world set)
             for wid in m["config"].get("trace_worlds", []):
                 if not any(k[3] == wid for k in traces):
                     continue
@@ -219,5 +220,4 @@ def write_dynabarn_report(dirs: Sequence[str | Path], out: str | Path, *, plots:
                 assert isinstance(ws, WorldSet)
                 fig = trajectories_figure(results, traces, wid, ws.load(wid))
                 written.append(_save(fig, out / f"trajectories_world{wid}.png"))
-            break
     return written

@@ -272,7 +272,7 @@ def _bench_movers(repeats: int, world_id: int = 49) -> dict | None:
         sim = Simulator(world, moving=moving)
         sim.scan()
         step, both = [], []
-        for k in range(max(1, repeats // 4)):
+        for _rep in range(max(1, repeats // 4)):
             sim.reset((11.0, 0.0, 3.14))
             sim.command(0.0, 0.0)
             for _ in range(200):  # the movers sweep the arena: steps at many phases
