@@ -310,3 +310,12 @@ def test_scenario_instance_routes_dynabarn():
     ws = resolve_world_set("dynabarn")
     inst = scenario_instance("dynabarn", ws, 50, ws.load(50), 1.0, 5)
     assert inst.variant == "hard" and len(inst.moving) == len(ws.load(50).params["movers"])
+
+
+def test_run_cli_moves_the_movers_of_a_dynabarn_world(capsys):
+    assert main(["run", "--planner", "test_goal", "--world", "dynabarn:23", "--speed", "1.0", "--seed", "4",
+                 "--phase", "10", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["rules"] == "dynabarn" and out["phase_s"] == 10.0 and out["ref_path_m"] == 20.0
+    still = main(["run", "--planner", "test_goal", "--world", "barn_real_sample:1", "--speed", "1.0", "--phase", "1"])
+    assert still == 2 and "has no movers" in capsys.readouterr().err

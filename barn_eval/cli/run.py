@@ -135,10 +135,22 @@ def cmd_run(args) -> int:
     registry.get(args.planner)  # KeyError listing the valid names, before anything is constructed
     from barn_eval.rules import rule_set
 
-    rules = rule_set(args.rules)
-    world = rules.apply(load_one_world(args.world))
+    raw = load_one_world(args.world)
+    dyna = bool(raw.params.get("movers")) if isinstance(raw.params, dict) else False  # a DynaBARN world
+    if args.phase is not None and not dyna:
+        raise UserError(f"--phase fixes the movers' phase of a DynaBARN world; {raw.name} has no movers: drop --phase")
+    rules = rule_set(args.rules or ("dynabarn" if dyna else "paper"))
+    world = rules.apply(raw)
+    moving, phase = (), None
+    if dyna:  # its movers at the phase drawn from --seed (as the benchmark's run with that episode seed), or --phase
+        from barn_eval.scenarios.dynabarn import dynabarn_instance
+
+        from barn_eval.world import parse_world_ref
+
+        inst = dynabarn_instance(world, parse_world_ref(args.world)[1][0], seed, args.phase)
+        moving, phase = inst.moving, inst.notes["phase_s"]
     opts = EpisodeOptions(lidar=lidar, profile=profile, record_trajectory=True, clock_start=rules.clock,
-                          timeout_s=rules.timeout_s, success_radius=rules.success_radius)
+                          timeout_s=rules.timeout_s, success_radius=rules.success_radius, moving=moving)
     lidar_name = next(k for k, v in LIDAR_PRESETS.items() if v == opts.lidar)
     # constructed (ConfigError names the keys) and warmed up: unusable weights are a WeightsError, a
     # hang a BudgetExceeded, both one-line errors; the planner's other faults are the episode's to record
@@ -152,6 +164,7 @@ def cmd_run(args) -> int:
         "lidar": lidar_name,
         "profile": profile.name,
         "rules": rules.name,
+        **({"phase_s": phase} if dyna else {}),
         "profile_overrides": dict(profile_sets(args.profile_set)),
         "status": result.status.value,
         "time_s": _finite(result.time_s, 3),
@@ -159,7 +172,8 @@ def cmd_run(args) -> int:
         "min_clearance_m": _finite(result.min_clearance_m, 4),
         "planner_ms_mean": _finite(result.planner_ms_mean, 4),
         **{k: _finite(v, 6) for k, v in score_fields(result.status.value, result.time_s,
-                                                       float(world.path_length), speed).items()},
+                                                       float(world.path_length), speed,
+                                                       "dynabarn" if dyna else "").items()},
         "planner_overrides": _applied(planner, overrides),
         "error": result.error,
     }
@@ -202,7 +216,10 @@ def add_commands(subparsers) -> None:
                    help="override one config field (repeatable), on top of --planner-config; PLANNER. is "
                    "optional (as in 'barn-eval benchmark --set')")
     add_profile_args(r)
-    r.add_argument("--rules", default="paper", metavar="NAME",
-                   help="rule set (barn_eval.rules): paper, challenge, challenge2022 (default: paper)")
+    r.add_argument("--rules", default="", metavar="NAME",
+                   help="rule set (barn_eval.rules): paper, challenge, challenge2022, dynabarn (default: dynabarn for "
+                   "a DynaBARN world, else paper)")
+    r.add_argument("--phase", type=float, default=None, metavar="SECONDS",
+                   help="a DynaBARN world: the movers' phase (default: drawn from --seed, as the benchmark does)")
     r.add_argument("--json", action="store_true", help="print the verdict as one JSON object")
     r.set_defaults(func=cmd_run)
