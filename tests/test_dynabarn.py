@@ -319,3 +319,25 @@ def test_run_cli_moves_the_movers_of_a_dynabarn_world(capsys):
     assert out["rules"] == "dynabarn" and out["phase_s"] == 10.0 and out["ref_path_m"] == 20.0
     still = main(["run", "--planner", "test_goal", "--world", "barn_real_sample:1", "--speed", "1.0", "--phase", "1"])
     assert still == 2 and "has no movers" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("profile", ["ideal", "gazebo"])
+def test_the_cull_never_skips_a_contact(profile):
+    # movers placed at random around the robot: the culled contact test agrees with fcl on every mover
+    w = World(name="c", cylinders=np.zeros((0, 3)), start=(0.0, 0.0, 0.0), goal=(9.0, 0.0), path=[(0, 0), (9, 0)])
+    rng = np.random.default_rng(5)
+    movers = tuple(KeyframedObstacle(((0.0, 5.0 + i, 5.0), (1.0, 6.0 + i, 5.0)), 1.0, radius=0.5, name=f"m{i}")
+                   for i in range(6))
+    sim = Simulator(w, moving=movers, profile=profile)
+    agree = hits = 0
+    for _ in range(400):
+        for m in sim._moving:  # teleport every mover near the robot (0.4 .. 1.2 m from its centre)
+            r, a = rng.uniform(0.4, 1.2), rng.uniform(-math.pi, math.pi)
+            m.x, m.y, m.stale = r * math.cos(a), r * math.sin(a), True
+        culled = sim._in_contact()
+        for m in sim._moving:
+            m.sync()
+        brute = any(sim._col.hits_object(m.obj) for m in sim._moving) or sim._col.hits_static()
+        agree += culled == brute
+        hits += brute
+    assert agree == 400 and 0 < hits < 400
