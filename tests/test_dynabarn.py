@@ -292,6 +292,13 @@ def test_benchmark_rows_and_phase_option(tmp_path):
     run_benchmark(fixed, tmp_path / "f", workers=1, progress=False, timing=False)
     assert {r["scenario"] for r in read_episode_file(tmp_path / "f" / "episodes.csv")} == {
         "dynabarn/medium/23/phase3.500"}
+    # the report: its own table (both score columns named), and never mixed with another protocol's folder
+    assert main(["report", str(tmp_path / "d"), "--out", str(tmp_path / "rep"), "--no-plots"]) == 0
+    table = (tmp_path / "rep" / "table.md").read_text()
+    assert "run.py score (broken)" in table and "| medium |" in table and "OT = 20 m" in table
+    corner = ROOT / "results" / "safety" / "runs" / "corner"
+    if corner.is_dir():
+        assert main(["report", str(tmp_path / "d"), str(corner), "--out", str(tmp_path / "mix")]) == 2
 
 
 @pytest.mark.slow
