@@ -144,7 +144,6 @@ def cmd_run(args) -> int:
     moving, phase = (), None
     if dyna:  # its movers at the phase drawn from --seed (as the benchmark's run with that episode seed), or --phase
         from barn_eval.scenarios.dynabarn import dynabarn_instance
-
         from barn_eval.world import parse_world_ref
 
         inst = dynabarn_instance(world, parse_world_ref(args.world)[1][0], seed, args.phase)
