@@ -153,6 +153,8 @@ def trajectories_figure(results: Results, traces: dict, world_id: int, world):
     fig, axes = plt.subplots(1, len(speeds), figsize=(6.2 * len(speeds) + 1.5, 6.4), squeeze=False,
                              layout="constrained")
     cmap, lc = plt.get_cmap("viridis"), None
+    t_end = max((float(tr["t"][-1]) for k, tr in traces.items() if k[3] == world_id and k[4] == 0), default=1.0)
+    norm = plt.Normalize(0.0, max(t_end, 1e-6))  # one time scale for every panel (one colour bar)
     for ax, speed in zip(axes[0], speeds):
         trs = {p: traces[k] for k in sorted(traces) if k[1] == speed and k[3] == world_id and k[4] == 0
                for p in [k[0]]}
@@ -162,7 +164,6 @@ def trajectories_figure(results: Results, traces: dict, world_id: int, world):
         longest = max(trs.values(), key=lambda tr: float(tr["t"][-1]), default=None)
         if longest is not None and "moving" in longest:
             t, mv = np.asarray(longest["t"]), np.asarray(longest["moving"])
-            norm = plt.Normalize(0.0, max(float(t[-1]), 1e-6))
             for j in range(mv.shape[1]):
                 xy = mv[:, j, :2]
                 seg = np.stack([xy[:-1], xy[1:]], axis=1)
