@@ -348,3 +348,21 @@ def test_the_cull_never_skips_a_contact(profile):
         agree += culled == brute
         hits += brute
     assert agree == 400 and 0 < hits < 400
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("planner,worlds", [("drl_nsuo", (0, 23)), ("fast_dwa", (56,))])
+def test_committed_dynabarn_episodes_rerun_identically(tmp_path, planner, worlds):
+    d = ROOT / "results" / "dynabarn" / "runs" / "ideal"
+    if not (d / "episodes.csv").is_file():
+        pytest.skip("no committed results/dynabarn/runs/ideal")
+    c = json.loads((d / "run.json").read_text())["config"]
+    cfg = BenchmarkConfig(world_set=c["world_set"], worlds=worlds, planners=(planner,), speeds=tuple(c["speeds"]),
+                          runs=c["runs"], seed=c["seed"], protocol="dynabarn", profile=c["profile"],
+                          trace_worlds=(worlds[0],))
+    run_benchmark(cfg, tmp_path / "re", workers=1, progress=False, timing=False)
+    old = {(r["planner"], r["speed"], r["world"], r["run"]): r for r in read_episode_file(d / "episodes.csv")}
+    new = read_episode_file(tmp_path / "re" / "episodes.csv")
+    assert len(new) == len(worlds) * len(c["speeds"])
+    for r in new:
+        assert r == old[(r["planner"], r["speed"], r["world"], r["run"])]
