@@ -127,8 +127,9 @@ safety-report: $(STAMP)
 # DYNABARN_RUNS runs, empty = the protocol's 10, each run with its own phase of the movers drawn from the
 # episode seed) for PLANNERS at both speeds under each of DYNABARN_PROFILES, into $(DYNABARN_OUT)/<profile>
 # (resumable, --no-timing: byte-identical on a rerun); then results/dynabarn/runs/<profile> (the episode
-# files) and results/dynabarn/<profile>/ (table.md, dynabarn.csv, the trajectory figure of hard world 56).
-# The committed results were made with DYNABARN_RUNS=1 DYNABARN_PROFILES=ideal (README, DynaBARN).
+# files) and results/dynabarn/<profile>/ (table.md, dynabarn.csv, the trajectory figure of hard world 56);
+# under gazebo also the gazebo-trained planners (RETRAINED) into runs/gazebo_retrained, in the same table.
+# The committed results were made with DYNABARN_RUNS=1 (README, DynaBARN).
 DYNABARN          ?= $(wildcard ../shared/dynabarn)
 DYNABARN_OUT      ?= runs/dynabarn
 DYNABARN_RUNS     ?=
@@ -148,11 +149,23 @@ dynabarn: $(STAMP)
 	  cp -r $(DYNABARN_OUT)/$$p $(DYNABARN_RESULTS)/runs/$$p.new && rm -f $(DYNABARN_RESULTS)/runs/$$p.new/.lock && \
 	  rm -rf $(DYNABARN_RESULTS)/runs/$$p && mv $(DYNABARN_RESULTS)/runs/$$p.new $(DYNABARN_RESULTS)/runs/$$p || exit 1; \
 	done
+ifneq ($(filter gazebo,$(DYNABARN_PROFILES)),)
+	$(BIN)/barn-eval benchmark --protocol dynabarn --planners $(RETRAINED) --profile gazebo \
+	  $(if $(strip $(DYNABARN_RUNS)),--runs $(DYNABARN_RUNS)) --out $(DYNABARN_OUT)/gazebo_retrained \
+	  --resume --retry-errors --no-timing
+	rm -rf $(DYNABARN_RESULTS)/runs/gazebo_retrained.new && \
+	  cp -r $(DYNABARN_OUT)/gazebo_retrained $(DYNABARN_RESULTS)/runs/gazebo_retrained.new && \
+	  rm -f $(DYNABARN_RESULTS)/runs/gazebo_retrained.new/.lock && rm -rf $(DYNABARN_RESULTS)/runs/gazebo_retrained && \
+	  mv $(DYNABARN_RESULTS)/runs/gazebo_retrained.new $(DYNABARN_RESULTS)/runs/gazebo_retrained
+endif
 	$(MAKE) dynabarn-report
 
+# under gazebo, the gazebo-trained planners (RETRAINED, their own folder) in the same table
 dynabarn-report: $(STAMP)
 	for p in $(DYNABARN_PROFILES); do test ! -d $(DYNABARN_RESULTS)/runs/$$p || \
-	  $(BIN)/barn-eval report $(DYNABARN_RESULTS)/runs/$$p --out $(DYNABARN_RESULTS)/$$p --force || exit 1; done
+	  $(BIN)/barn-eval report $(DYNABARN_RESULTS)/runs/$$p \
+	    $$(test $$p = gazebo && test -d $(DYNABARN_RESULTS)/runs/gazebo_retrained && \
+	       echo $(DYNABARN_RESULTS)/runs/gazebo_retrained) --out $(DYNABARN_RESULTS)/$$p --force || exit 1; done
 
 # The gazebo profile's fitted values (lag, slip, latency) against the challenge's Gazebo DWA log
 # (../shared/gazebo_dwa_calibration); about 45 min on 2 cores. Writes results/calibration/. The lag
