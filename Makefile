@@ -12,7 +12,7 @@ TORCH_VERSION   ?= 2.13.0
 TORCH_CPU_INDEX ?= https://download.pytorch.org/whl/cpu
 TORCH_INDEX     ?= $(shell $(BIN)/python -c "import urllib.request as u; u.urlopen('$(TORCH_CPU_INDEX)/torch/', timeout=5).close(); print('$(TORCH_CPU_INDEX)')" 2>/dev/null)
 
-.PHONY: install test test-fast lint bench worlds benchmark results safety safety-report dynabarn dynabarn-worlds dynabarn-report calibrate train train-gazebo train-seeds seeds clean-venv
+.PHONY: install test test-fast lint bench worlds benchmark results safety safety-report dynabarn dynabarn-worlds dynabarn-full dynabarn-report calibrate train train-gazebo train-seeds seeds clean-venv
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -158,7 +158,22 @@ ifneq ($(filter gazebo,$(DYNABARN_PROFILES)),)
 	  rm -f $(DYNABARN_RESULTS)/runs/gazebo_retrained.new/.lock && rm -rf $(DYNABARN_RESULTS)/runs/gazebo_retrained && \
 	  mv $(DYNABARN_RESULTS)/runs/gazebo_retrained.new $(DYNABARN_RESULTS)/runs/gazebo_retrained
 endif
+	$(MAKE) dynabarn-full
 	$(MAKE) dynabarn-report
+
+# The protocol's full 10 runs per world for the planners cheap enough to run them here (DYNABARN_FULL: the
+# learned ones) under DYNABARN_FULL_PROFILES, into <profile>_10runs (runs/ and its own table).
+DYNABARN_FULL          ?= e2e,drl_vo,drl_nsuo,ipaprec
+DYNABARN_FULL_PROFILES ?= ideal
+dynabarn-full: $(STAMP)
+	for p in $(DYNABARN_FULL_PROFILES); do \
+	  $(BIN)/barn-eval benchmark --protocol dynabarn --planners $(DYNABARN_FULL) --profile $$p \
+	    --out $(DYNABARN_OUT)/$${p}_10runs --resume --retry-errors --no-timing || exit 1; \
+	  mkdir -p $(DYNABARN_RESULTS)/runs && rm -rf $(DYNABARN_RESULTS)/runs/$${p}_10runs.new && \
+	  cp -r $(DYNABARN_OUT)/$${p}_10runs $(DYNABARN_RESULTS)/runs/$${p}_10runs.new && \
+	  rm -f $(DYNABARN_RESULTS)/runs/$${p}_10runs.new/.lock && rm -rf $(DYNABARN_RESULTS)/runs/$${p}_10runs && \
+	  mv $(DYNABARN_RESULTS)/runs/$${p}_10runs.new $(DYNABARN_RESULTS)/runs/$${p}_10runs || exit 1; \
+	done
 
 # under gazebo, the gazebo-trained planners (RETRAINED, their own folder) in the same table
 dynabarn-report: $(STAMP)
@@ -166,6 +181,9 @@ dynabarn-report: $(STAMP)
 	  $(BIN)/barn-eval report $(DYNABARN_RESULTS)/runs/$$p \
 	    $$(test $$p = gazebo && test -d $(DYNABARN_RESULTS)/runs/gazebo_retrained && \
 	       echo $(DYNABARN_RESULTS)/runs/gazebo_retrained) --out $(DYNABARN_RESULTS)/$$p --force || exit 1; done
+	for p in $(DYNABARN_FULL_PROFILES); do test ! -d $(DYNABARN_RESULTS)/runs/$${p}_10runs || \
+	  $(BIN)/barn-eval report $(DYNABARN_RESULTS)/runs/$${p}_10runs --out $(DYNABARN_RESULTS)/$${p}_10runs --force \
+	  || exit 1; done
 
 # The gazebo profile's fitted values (lag, slip, latency) against the challenge's Gazebo DWA log
 # (../shared/gazebo_dwa_calibration); about 45 min on 2 cores. Writes results/calibration/. The lag
