@@ -164,7 +164,7 @@ endif
 # The protocol's full 10 runs per world for the planners cheap enough to run them here (DYNABARN_FULL: the
 # learned ones) under DYNABARN_FULL_PROFILES, into <profile>_10runs (runs/ and its own table).
 DYNABARN_FULL          ?= e2e,drl_vo,drl_nsuo,ipaprec
-DYNABARN_FULL_PROFILES ?= ideal
+DYNABARN_FULL_PROFILES ?= ideal gazebo
 dynabarn-full: $(STAMP)
 	for p in $(DYNABARN_FULL_PROFILES); do \
 	  $(BIN)/barn-eval benchmark --protocol dynabarn --planners $(DYNABARN_FULL) --profile $$p \
