@@ -12,7 +12,7 @@ TORCH_VERSION   ?= 2.13.0
 TORCH_CPU_INDEX ?= https://download.pytorch.org/whl/cpu
 TORCH_INDEX     ?= $(shell $(BIN)/python -c "import urllib.request as u; u.urlopen('$(TORCH_CPU_INDEX)/torch/', timeout=5).close(); print('$(TORCH_CPU_INDEX)')" 2>/dev/null)
 
-.PHONY: install test test-fast lint bench worlds benchmark results safety safety-report calibrate train train-gazebo train-seeds seeds clean-venv
+.PHONY: install test test-fast lint bench worlds benchmark results safety safety-report dynabarn dynabarn-worlds dynabarn-full dynabarn-report calibrate train train-gazebo train-seeds seeds clean-venv
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -122,6 +122,69 @@ safety: $(STAMP)
 SAFETY_REPORT = $(BIN)/barn-eval report $(addprefix $(SAFETY_RESULTS)/runs/,$(SAFETY_SUITES)) --out $(SAFETY_RESULTS) --force
 safety-report: $(STAMP)
 	$(SAFETY_REPORT)
+
+# DynaBARN (issue 21): the challenge's 60 dynamic worlds (worlds/dynabarn, imported from DYNABARN=DIR,
+# by default ../shared/dynabarn, by `make dynabarn-worlds`), --protocol dynabarn (every world x
+# DYNABARN_RUNS runs, empty = the protocol's 10, each run with its own phase of the movers drawn from the
+# episode seed) for PLANNERS at both speeds under each of DYNABARN_PROFILES, into $(DYNABARN_OUT)/<profile>
+# (resumable, --no-timing: byte-identical on a rerun); then results/dynabarn/runs/<profile> (the episode
+# files) and results/dynabarn/<profile>/ (table.md, dynabarn.csv, the trajectory figure of hard world 56);
+# under gazebo also the gazebo-trained planners (RETRAINED) into runs/gazebo_retrained, in the same table.
+# The committed results were made with DYNABARN_RUNS=1 (README, DynaBARN).
+DYNABARN          ?= $(wildcard ../shared/dynabarn)
+DYNABARN_OUT      ?= runs/dynabarn
+DYNABARN_RUNS     ?=
+DYNABARN_PROFILES ?= ideal gazebo
+DYNABARN_RESULTS  ?= results/dynabarn
+dynabarn-worlds: $(STAMP)
+ifneq ($(strip $(DYNABARN)),)
+	$(BIN)/barn-eval worlds import $(DYNABARN) --out worlds/dynabarn --force
+endif
+
+dynabarn: $(STAMP)
+	for p in $(DYNABARN_PROFILES); do \
+	  $(BIN)/barn-eval benchmark --protocol dynabarn --planners $(PLANNERS) --profile $$p \
+	    $(if $(strip $(DYNABARN_RUNS)),--runs $(DYNABARN_RUNS)) --out $(DYNABARN_OUT)/$$p \
+	    --resume --retry-errors --no-timing || exit 1; \
+	  mkdir -p $(DYNABARN_RESULTS)/runs && rm -rf $(DYNABARN_RESULTS)/runs/$$p.new && \
+	  cp -r $(DYNABARN_OUT)/$$p $(DYNABARN_RESULTS)/runs/$$p.new && rm -f $(DYNABARN_RESULTS)/runs/$$p.new/.lock && \
+	  rm -rf $(DYNABARN_RESULTS)/runs/$$p && mv $(DYNABARN_RESULTS)/runs/$$p.new $(DYNABARN_RESULTS)/runs/$$p || exit 1; \
+	done
+ifneq ($(filter gazebo,$(DYNABARN_PROFILES)),)
+	$(BIN)/barn-eval benchmark --protocol dynabarn --planners $(RETRAINED) --profile gazebo \
+	  $(if $(strip $(DYNABARN_RUNS)),--runs $(DYNABARN_RUNS)) --out $(DYNABARN_OUT)/gazebo_retrained \
+	  --resume --retry-errors --no-timing
+	rm -rf $(DYNABARN_RESULTS)/runs/gazebo_retrained.new && \
+	  cp -r $(DYNABARN_OUT)/gazebo_retrained $(DYNABARN_RESULTS)/runs/gazebo_retrained.new && \
+	  rm -f $(DYNABARN_RESULTS)/runs/gazebo_retrained.new/.lock && rm -rf $(DYNABARN_RESULTS)/runs/gazebo_retrained && \
+	  mv $(DYNABARN_RESULTS)/runs/gazebo_retrained.new $(DYNABARN_RESULTS)/runs/gazebo_retrained
+endif
+	$(MAKE) dynabarn-full
+	$(MAKE) dynabarn-report
+
+# The protocol's full 10 runs per world for the planners cheap enough to run them here (DYNABARN_FULL: the
+# learned ones) under DYNABARN_FULL_PROFILES, into <profile>_10runs (runs/ and its own table).
+DYNABARN_FULL          ?= e2e,drl_vo,drl_nsuo,ipaprec
+DYNABARN_FULL_PROFILES ?= ideal gazebo
+dynabarn-full: $(STAMP)
+	for p in $(DYNABARN_FULL_PROFILES); do \
+	  $(BIN)/barn-eval benchmark --protocol dynabarn --planners $(DYNABARN_FULL) --profile $$p \
+	    --out $(DYNABARN_OUT)/$${p}_10runs --resume --retry-errors --no-timing || exit 1; \
+	  mkdir -p $(DYNABARN_RESULTS)/runs && rm -rf $(DYNABARN_RESULTS)/runs/$${p}_10runs.new && \
+	  cp -r $(DYNABARN_OUT)/$${p}_10runs $(DYNABARN_RESULTS)/runs/$${p}_10runs.new && \
+	  rm -f $(DYNABARN_RESULTS)/runs/$${p}_10runs.new/.lock && rm -rf $(DYNABARN_RESULTS)/runs/$${p}_10runs && \
+	  mv $(DYNABARN_RESULTS)/runs/$${p}_10runs.new $(DYNABARN_RESULTS)/runs/$${p}_10runs || exit 1; \
+	done
+
+# under gazebo, the gazebo-trained planners (RETRAINED, their own folder) in the same table
+dynabarn-report: $(STAMP)
+	for p in $(DYNABARN_PROFILES); do test ! -d $(DYNABARN_RESULTS)/runs/$$p || \
+	  $(BIN)/barn-eval report $(DYNABARN_RESULTS)/runs/$$p \
+	    $$(test $$p = gazebo && test -d $(DYNABARN_RESULTS)/runs/gazebo_retrained && \
+	       echo $(DYNABARN_RESULTS)/runs/gazebo_retrained) --out $(DYNABARN_RESULTS)/$$p --force || exit 1; done
+	for p in $(DYNABARN_FULL_PROFILES); do test ! -d $(DYNABARN_RESULTS)/runs/$${p}_10runs || \
+	  $(BIN)/barn-eval report $(DYNABARN_RESULTS)/runs/$${p}_10runs --out $(DYNABARN_RESULTS)/$${p}_10runs --force \
+	  || exit 1; done
 
 # The gazebo profile's fitted values (lag, slip, latency) against the challenge's Gazebo DWA log
 # (../shared/gazebo_dwa_calibration); about 45 min on 2 cores. Writes results/calibration/. The lag
