@@ -210,3 +210,30 @@ def memory(planner_names, worlds, n: int, speed: float, timeout_s: float, every:
     return {"episodes": n, "planners": list(planner_names), "peak_rss_mb": round(peak, 1),
             "rss_mb": samples, "growth_mb_after_first_tenth": round(samples[-1][1] - first, 1),
             "wall_s": round(time.perf_counter() - t0, 1)}
+
+
+def add_memory_arguments(parser) -> None:
+    parser.add_argument("--worlds", default="barn_real:0-9", help="worlds as SET:IDS (default: %(default)s)")
+    parser.add_argument("--planners", default="e2e,drl_nsuo,eband,dwa,drl_vo,fast_dwa,ipaprec",
+                        help="planners in turn (default: %(default)s)")
+    parser.add_argument("--episodes", type=int, default=1000, help="episodes, >= 1 (default: 1000)")
+    parser.add_argument("--every", type=int, default=50, help="sample the RSS every N episodes (default: 50)")
+    parser.add_argument("--speed", type=float, default=1.0, help="maximal speed, m/s (default: 1.0)")
+    parser.add_argument("--max-time", type=float, default=30.0, help="episode timeout, s (default: 30)")
+
+
+def memory_main(args) -> int:
+    """``bench memory``: :func:`memory` on the worlds and planners of ``args``."""
+    from barn_eval.world import WorldError, parse_world_ref, resolve_world_set
+
+    if args.episodes < 1 or args.every < 1:
+        raise WorldError(f"--episodes and --every must be >= 1, got {args.episodes} and {args.every}")
+    set_name, ids = parse_world_ref(args.worlds)
+    ws = resolve_world_set(set_name)
+    worlds = [ws.load(i) for i in (ids if ids is not None else ws.ids[:10])]
+    out = memory(args.planners.split(","), worlds, args.episodes, args.speed, args.max_time, args.every)
+    print(json.dumps(out, indent=1) if args.json else
+          f"{out['episodes']} episodes ({','.join(out['planners'])}) in {out['wall_s']} s: peak RSS "
+          f"{out['peak_rss_mb']} MB, growth after the first tenth {out['growth_mb_after_first_tenth']} MB; "
+          f"samples (episodes, MB): {out['rss_mb']}")
+    return 0

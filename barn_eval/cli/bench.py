@@ -5,8 +5,7 @@ time of one simulation step (kinematics + fcl contact + one LiDAR scan) and
 of each part, the same step with a straightforward dense numpy ray caster
 (every beam against every obstacle) in place of the LiDAR kernel, and the
 cost per physics step of the whole episode loop with a zero-cost planner.
-``bench planners`` is provided by ``barn_eval.planner_bench`` (its ``main(args)``;
-an optional ``add_arguments(parser)`` there declares its options besides ``--json``).
+``bench planners`` is ``barn_eval.planner_bench`` (its ``main(args)`` and ``add_arguments(parser)``).
 ``bench episode`` (``barn_eval.episode_bench``) splits an episode's CPU time by component.
 ``bench trainer`` (``planners.drl_nsuo.bench_trainer``) times the SAC trainer's update and a
 short training, the legacy implementation against the fused one, in one process.
@@ -329,40 +328,6 @@ def _cmd_bench_sim(args) -> int:
     return 0
 
 
-def _cmd_bench_planners(args) -> int:
-    try:
-        import barn_eval.planner_bench as pb
-    except ModuleNotFoundError as e:
-        if e.name == "barn_eval.planner_bench":
-            print("barn-eval: error: 'bench planners' needs barn_eval.planner_bench, which is not "
-                  "installed in this tree yet (it comes with the classical planners)", file=sys.stderr)
-            return 2
-        raise
-    return int(pb.main(args) or 0)
-
-
-def _cmd_bench_episode(args) -> int:
-    from barn_eval import episode_bench
-
-    return int(episode_bench.main(args) or 0)
-
-
-def _cmd_bench_memory(args) -> int:
-    from barn_eval import episode_bench
-    from barn_eval.world import parse_world_ref, resolve_world_set
-
-    set_name, ids = parse_world_ref(args.worlds)
-    ws = resolve_world_set(set_name)
-    worlds = [ws.load(i) for i in (ids if ids is not None else ws.ids[:10])]
-    out = episode_bench.memory(args.planners.split(","), worlds, args.episodes, args.speed, args.max_time,
-                               args.every)
-    print(json.dumps(out, indent=1) if args.json else
-          f"{out['episodes']} episodes ({','.join(out['planners'])}) in {out['wall_s']} s: peak RSS "
-          f"{out['peak_rss_mb']} MB, growth after the first tenth {out['growth_mb_after_first_tenth']} MB; "
-          f"samples (episodes, MB): {out['rss_mb']}")
-    return 0
-
-
 def _cmd_bench_trainer(args) -> int:
     from planners.drl_nsuo import bench_trainer
 
@@ -380,37 +345,21 @@ def add_commands(subparsers) -> None:
     s.add_argument("--poses", type=positive_int, default=50, help="collision-free poses per world (default: 50)")
     s.add_argument("--repeats", type=positive_int, default=20, help="timed repeats per pose (default: 20)")
     s.set_defaults(func=_cmd_bench_sim)
+    from barn_eval import episode_bench, planner_bench
+
     q = sub.add_parser("planners", help="time per act() of each planner (barn_eval.planner_bench)")
     q.add_argument("--json", action="store_true", help="print one JSON object")
-    try:  # barn_eval.planner_bench may declare its own options with add_arguments(parser)
-        import barn_eval.planner_bench as pb
-    except ModuleNotFoundError as e:
-        if e.name != "barn_eval.planner_bench":
-            raise
-        pb = None
-    if pb is not None and hasattr(pb, "add_arguments"):
-        pb.add_arguments(q)
-    else:
-        q.add_argument("--worlds", default="barn300", help="world set (default: barn300)")
-        q.add_argument("--planners", default=None, help="comma-separated planner names (default: all)")
-    q.set_defaults(func=_cmd_bench_planners)
+    planner_bench.add_arguments(q)
+    q.set_defaults(func=planner_bench.main)
     e = sub.add_parser("episode", help="where an episode's CPU time goes, component by component "
                                        "(barn_eval.episode_bench)")
     e.add_argument("--json", action="store_true", help="print one JSON object")
-    from barn_eval import episode_bench
-
     episode_bench.add_arguments(e)
-    e.set_defaults(func=_cmd_bench_episode)
+    e.set_defaults(func=episode_bench.main)
     m = sub.add_parser("memory", help="resident memory of one worker over many episodes (growth, peak)")
     m.add_argument("--json", action="store_true", help="print one JSON object")
-    m.add_argument("--worlds", default="barn_real:0-9", help="worlds as SET:IDS (default: %(default)s)")
-    m.add_argument("--planners", default="e2e,drl_nsuo,eband,dwa,drl_vo,fast_dwa,ipaprec",
-                   help="planners in turn (default: %(default)s)")
-    m.add_argument("--episodes", type=positive_int, default=1000, help="episodes (default: 1000)")
-    m.add_argument("--every", type=positive_int, default=50, help="sample the RSS every N episodes (default: 50)")
-    m.add_argument("--speed", type=float, default=1.0, help="maximal speed, m/s (default: 1.0)")
-    m.add_argument("--max-time", type=float, default=30.0, help="episode timeout, s (default: 30)")
-    m.set_defaults(func=_cmd_bench_memory)
+    episode_bench.add_memory_arguments(m)
+    m.set_defaults(func=episode_bench.memory_main)
     t = sub.add_parser("trainer", help="the SAC trainer's update and training speed, legacy against fused "
                                        "(planners.drl_nsuo.bench_trainer)")
     t.add_argument("--json", action="store_true", help="print one JSON object")
