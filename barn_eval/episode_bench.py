@@ -9,7 +9,7 @@ profile, while the functions that do the work are wrapped by timers that count *
 - ``costmap scan update`` (ray tracing and marking), ``costmap inflation``, ``costmap footprint clearing``;
 - ``navfn``: NavFn.plan (the wavefront and the descent);
 - ``dwa rollouts`` (score_rollouts), ``dwa distance grids`` (grid_distance);
-- ``eband band`` (refine_band, optimize_band);
+- ``eband band`` (the force sweep and the gap filling kernels);
 - ``network``: the top-level torch module call of a learned planner;
 - ``planner other``: the rest of act() (the planner's own Python: state machine, samples, observation);
 - ``episode loop``: the rest of run_episode (the runner's loop, verdicts, records).
@@ -42,8 +42,8 @@ COMPONENTS = (
     ("navfn", "barn_eval.nav.navfn", "NavFn.plan"),
     ("dwa rollouts", "planners.dwa", "score_rollouts"),
     ("dwa distance grids", "planners.dwa", "grid_distance"),
-    ("eband band", "planners.eband", "refine_band"),
-    ("eband band", "planners.eband", "optimize_band"),
+    ("eband band", "planners.eband", "force_sweep"),
+    ("eband band", "planners.eband", "_fill"),
 )
 ACT = "planner other"
 LOOP = "episode loop"
@@ -81,7 +81,9 @@ def _patch(clock: _Clock) -> list[tuple]:
         except ImportError:
             continue
         owner, _, leaf = attr.rpartition(".")
-        obj = getattr(m, owner) if owner else m
+        obj = getattr(m, owner, None) if owner else m
+        if obj is None or not hasattr(obj, leaf):  # a component this tree does not have
+            continue
         orig = obj.__dict__[leaf] if hasattr(obj, "__dict__") and leaf in obj.__dict__ else getattr(obj, leaf)
         setattr(obj, leaf, clock.wrap(name, orig))
         undo.append((obj, leaf, orig))

@@ -68,7 +68,7 @@ def add_commands(sub) -> None:
                    "whose weights were missing then)")
     b.add_argument("--rerun", default="", metavar="PLANNERS",
                    help="with --resume: run again every episode of these planners (comma-separated), whose "
-                   "code or config changed; every other row is kept")
+                   "code or config changed; every other row is kept (default: none)")
     add_profile_args(b)
     b.add_argument("--rules", default="", metavar="NAME",
                    help="rule set (start, goal, success radius, clock, timeout; barn_eval.rules): paper, "
