@@ -383,14 +383,18 @@ def source_notes(root: str | os.PathLike, command: str, set_hash: str) -> dict[s
         f"- set hash (sha256 over the worlds' content hashes, `WorldSet.set_hash`): `{set_hash}`\n",
         f"- licence: {'`LICENSE`, copied from the source' if lic is not None else 'none found in the source'}\n",
     ]
-    if body:
-        text.append("\n## The source's README.md, verbatim\n\n")
-        text.append("".join("    " + ln if ln.strip() else "\n" for ln in body.splitlines(keepends=True)))
-        if not body.endswith("\n"):
-            text.append("\n")
+    text.append(readme_verbatim(body))
     out["PROVENANCE.md"] = "".join(text).encode()
     return out
 
 
 # Export lives in barn_eval/barn_export.py; its names stay importable from here.
 from barn_eval.barn_export import export_mesh, export_world, obstacle_mesh, world_sdf  # noqa: E402, F401
+
+
+def readme_verbatim(body: str) -> str:
+    """A source README quoted into PROVENANCE.md as an indented block ('' for no README)."""
+    if not body:
+        return ""
+    quoted = "".join("    " + ln if ln.strip() else "\n" for ln in body.splitlines(keepends=True))
+    return "\n## The source's README.md, verbatim\n\n" + quoted + ("" if body.endswith("\n") else "\n")

@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from barn_eval import protocol as P
+from barn_eval.barn_io import readme_verbatim
 from barn_eval.sim.keyframes import KeyframeError, check_keyframes
 from barn_eval.world import World, WorldError
 
@@ -188,11 +189,7 @@ def source_notes(root, command: str, set_hash: str) -> dict[str, bytes]:
         f"- set hash (sha256 over the worlds' content hashes, movers included): `{set_hash}`\n",
         f"- licence: {'`LICENSE`, copied from the source' if lic.is_file() else 'none found in the source'}\n",
     ]
-    if body:
-        text.append("\n## The source's README.md, verbatim\n\n")
-        text.append("".join("    " + ln if ln.strip() else "\n" for ln in body.splitlines(keepends=True)))
-        if not body.endswith("\n"):
-            text.append("\n")
+    text.append(readme_verbatim(body))
     out["PROVENANCE.md"] = "".join(text).encode()
     return out
 
