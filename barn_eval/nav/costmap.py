@@ -252,11 +252,6 @@ class Costmap:
         k = self.kernel.shape[0] // 2
         self._add_window(i0 - k, i1 + k, j0 - k, j1 + k)
 
-    def _touch(self, x0: float, y0: float, x1: float, y1: float) -> None:
-        """Mark the world box [x0, x1] x [y0, y1] as changed (costmap_2d's updateBounds)."""
-        (i0, i1), (j0, j1) = self.world_to_map(np.array([x0, x1]), np.array([y0, y1]))
-        self._touch_cells(int(i0), int(i1) + 1, int(j0), int(j1) + 1)
-
     def inflate_changed(self) -> np.ndarray:
         """Recompute ``cost`` where it may have changed since the last inflation (the windows of changed
         obstacle cells grown by the inflation reach, and the cells a rolling shift brought in or cut
@@ -287,8 +282,8 @@ class Costmap:
                                   np.ascontiguousarray(corners, dtype=np.float64), float(pose[0]), float(pose[1]),
                                   float(pose[2]), box))
         if wiped:  # obstacle cells hold FREE or LETHAL only: nothing else changed
-            i0, i1, j0, j1 = (int(v) for v in box)
-            self._touch_cells(max(0, i0 - 1), i1 + 2, max(0, j0 - 1), j1 + 2)
+            i0, i1, j0, j1 = (int(v) for v in box)  # inclusive bounds of every wiped cell
+            self._touch_cells(i0, i1 + 1, j0, j1 + 1)
         return wiped
 
     def inflate(self, window: tuple[int, int, int, int] | None = None) -> np.ndarray:

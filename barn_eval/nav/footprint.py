@@ -118,12 +118,20 @@ def fill_polygon(mask, ox, oy, res, corners, x, y, th):
     convexFillCells yields for the polygon ``corners`` (robot frame) at pose (x, y, th). Returns the
     number of cells marked, or -1 (nothing marked) when a corner lies off the map, as the source
     then fills nothing."""
+    return _fill_polygon(mask, ox, oy, res, corners, x, y, th, np.empty(4, dtype=np.int64))
+
+
+@njit(cache=True)
+def _fill_polygon(mask, ox, oy, res, corners, x, y, th, box):
+    """:func:`fill_polygon`, with the corner cells' bounds (i0, i1, j0, j1, inclusive: they hold every
+    marked cell) written to ``box`` when the corners lie on the map."""
     nx, ny = mask.shape
     n = corners.shape[0]
     mx = np.empty(n, dtype=np.int64)
     my = np.empty(n, dtype=np.int64)
     if not corner_cells(nx, ny, ox, oy, res, corners, x, y, th, mx, my):
         return -1
+    box[0], box[1], box[2], box[3] = mx.min(), mx.max(), my.min(), my.max()
     if n < 3:
         return 0
     cap = 0
@@ -182,14 +190,9 @@ def clear_polygon(obs, mask, ox, oy, res, corners, x, y, th, box):
     """Footprint clearing on an obstacle grid: :func:`fill_polygon` on the scratch ``mask`` (all 0), then
     obs = 0 on its cells and the mask reset there. ``box`` gets the corner cells' bounds (i0, i1, j0,
     j1, inclusive), which hold every marked cell. Returns how many cells of 254 or more it freed."""
-    if fill_polygon(mask, ox, oy, res, corners, x, y, th) <= 0:
+    if _fill_polygon(mask, ox, oy, res, corners, x, y, th, box) <= 0:
         return 0
-    n = corners.shape[0]
-    mx = np.empty(n, dtype=np.int64)
-    my = np.empty(n, dtype=np.int64)
-    corner_cells(mask.shape[0], mask.shape[1], ox, oy, res, corners, x, y, th, mx, my)
-    i0, i1, j0, j1 = mx.min(), mx.max(), my.min(), my.max()
-    box[0], box[1], box[2], box[3] = i0, i1, j0, j1
+    i0, i1, j0, j1 = box[0], box[1], box[2], box[3]
     wiped = 0
     for i in range(i0, i1 + 1):
         for j in range(j0, j1 + 1):

@@ -194,12 +194,9 @@ class NavFn:
             m = int(np.ceil(margin / costmap.resolution))
             x0, x1 = max(0, min(si, gi) - m), min(costmap.nx, max(si, gi) + m + 1)
             y0, y1 = max(0, min(sj, gj) - m), min(costmap.ny, max(sj, gj) + m + 1)
-        for name, (a, b) in (("start", (si, sj)), ("goal", (gi, gj))):
-            if not (x0 <= a < x1 and y0 <= b < y1):
-                raise ValueError(f"navfn: {name} cell {(a - x0, b - y0)} is off the map {(x1 - x0, y1 - y0)}")
         costs = window_costs(costmap.cost, x0, x1, y0, y1, self.table, si, sj)
-        on_border = gi in (x0, x1 - 1) or gj in (y0, y1 - 1)
-        goal_cost = COST_OBS if on_border else int(self.table[costmap.cost[gi, gj]])
+        inside = x0 < gi < x1 - 1 and y0 < gj < y1 - 1  # not on the window's (forbidden) border, nor off it
+        goal_cost = int(self.table[costmap.cost[gi, gj]]) if inside else COST_OBS  # _plan checks the bounds
         cells = self._plan(costs, x0, y0, (si, sj), (gi, gj), goal_cost)
         if cells is None:
             return None
