@@ -22,8 +22,7 @@ import numpy as np
 from barn_eval import protocol as P
 from barn_eval.bench.config import BenchmarkError, profile_text
 from barn_eval.plot_style import display_name, table_order
-from barn_eval.scoring import Results, load_results, summarize
-from barn_eval.world import atomic_write_text
+from barn_eval.scoring import Results, load_results, summarize, write_texts
 
 LEVELS = ("all",) + tuple(name for name, _lo, _hi in P.DYNABARN_LEVELS)
 DASH = "—"
@@ -200,11 +199,7 @@ def write_dynabarn_report(dirs: Sequence[str | Path], out: str | Path, *, plots:
     if bad:
         raise BenchmarkError(f"{', '.join(bad)}: not a --protocol dynabarn benchmark; report it separately")
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    written = []
-    for name, text in (("table.md", table_md(results)), ("dynabarn.csv", dynabarn_csv(results))):
-        atomic_write_text(out / name, text)
-        written.append(out / name)
+    written = write_texts(out, {"table.md": table_md(results), "dynabarn.csv": dynabarn_csv(results)})
     if plots:
         from barn_eval.plot_style import _save
         from barn_eval.plots import _traces

@@ -25,8 +25,15 @@ from barn_eval.paper_table import (  # speed_text: also used by plots.py
     paper_row,
     speed_text,
 )
-from barn_eval.scoring import Results, Summary, load_results, paired, per_world, summarize
-from barn_eval.world import atomic_write_text
+from barn_eval.scoring import (
+    Results,
+    Summary,
+    load_results,
+    paired,
+    per_world,
+    summarize,
+    write_texts,
+)
 
 NOT_RUN = "not run"
 FOCUS_PLANNER = "drl_nsuo"  # table.md lists its paired comparisons (the paper's method); paired.csv has all
@@ -351,18 +358,13 @@ def write_report(dirs: Sequence[str | Path], out: str | Path = "results", *, plo
     """Score the benchmark folders ``dirs`` and write tables (and plots) into ``out``."""
     results = load_results(dirs)
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    files = {
+    written = write_texts(out, {
         "table.md": table_md(results),
         "table.tex": table_tex(results),
         "table.csv": table_csv(results),
         "per_world.csv": per_world_csv(results),
         "paired.csv": paired_csv(results),
-    }
-    written = []
-    for name, text in files.items():
-        atomic_write_text(out / name, text)
-        written.append(out / name)
+    })
     if plots:
         from barn_eval.plots import make_plots
 

@@ -37,8 +37,8 @@ from barn_eval.scoring import (
     load_results,
     mcnemar_exact,
     wilson,
+    write_texts,
 )
-from barn_eval.world import atomic_write_text
 
 DASH = "—"
 SUITE_ORDER = ("corner", "crowd", "dynamic")
@@ -281,11 +281,7 @@ def write_safety_report(dirs: Sequence[str | Path], out: str | Path, *, plots: b
         raise BenchmarkError(f"{', '.join(bad)}: not a scenario protocol's benchmark ({', '.join(SCENARIO_PROTOCOLS)}); "
                              f"report the static protocols separately")
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    written = []
-    for name, text in (("table.md", table_md(results)), ("safety.csv", safety_csv(results))):
-        atomic_write_text(out / name, text)
-        written.append(out / name)
+    written = write_texts(out, {"table.md": table_md(results), "safety.csv": safety_csv(results)})
     if plots:
         from barn_eval.safety_plots import (
             _corner_traces,

@@ -145,6 +145,17 @@ class Results:
         return sorted({e.planner for e in self.episodes})
 
 
+def write_texts(out: str | Path, files: dict[str, str]) -> list[Path]:
+    """Write each ``name: text`` of ``files`` into folder ``out`` (made if missing), atomically; the paths."""
+    from barn_eval.world import atomic_write_text
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    for name, text in files.items():
+        atomic_write_text(out / name, text)
+    return [out / name for name in files]
+
+
 def load_results(dirs: Sequence[str | Path]) -> Results:
     """Read DIR/episodes.csv, DIR/run.json and DIR/worlds.csv of each folder; refuse mixing."""
     episodes, runs, planners, wm, counts = [], [], {}, {}, []
