@@ -13,7 +13,7 @@ def _register_envs() -> None:
     except ImportError:  # gymnasium is a dependency; be tolerant at import time
         return
     if "barn_eval/BarnNav-v0" not in registry:
-        register(id="barn_eval/BarnNav-v0", entry_point="barn_eval.env:BarnNavEnv")
+        register(id="barn_eval/BarnNav-v0", entry_point="barn_eval.envs.barn_nav:BarnNavEnv")
 
 
 _register_envs()

@@ -14,7 +14,7 @@ import importlib
 from dataclasses import dataclass
 from importlib.metadata import entry_points
 
-from barn_eval.api import Planner
+from barn_eval.agents.api import Planner
 
 GROUP = "barn_eval.planners"
 
@@ -97,7 +97,7 @@ def get(name: str) -> type[Planner]:
         for part in attr.split("."):
             cls = getattr(cls, part)
     if not (isinstance(cls, type) and issubclass(cls, Planner)):
-        raise TypeError(f"planner {name!r} ({target}) is not a barn_eval.api.Planner subclass")
+        raise TypeError(f"planner {name!r} ({target}) is not a barn_eval.agents.api.Planner subclass")
     return cls
 
 

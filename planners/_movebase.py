@@ -18,10 +18,10 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
-from barn_eval.api import EpisodeContext, Observation, PlannerConfig
+from barn_eval.agents.api import EpisodeContext, Observation, PlannerConfig
 from barn_eval.nav.costmap import INSCRIBED, Costmap, CostmapParams, sensor_pose
 from barn_eval.nav.navfn import NavFn
-from barn_eval.specs import FOOTPRINTS, footprint_preset
+from barn_eval.sim.specs import FOOTPRINTS, footprint_preset
 
 
 def F(default, help: str):  # noqa: A002 - a dataclass field with its help text for `barn-eval planners`

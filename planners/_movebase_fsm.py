@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from barn_eval.api import Observation
+from barn_eval.agents.api import Observation
 from barn_eval.protocol import JACKAL_CMD_TIMEOUT_S
 from planners._movebase import MoveBase, MoveBaseConfig
 

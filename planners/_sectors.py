@@ -25,8 +25,8 @@ import math
 
 import numpy as np
 
-from barn_eval.api import PlannerError
-from barn_eval.specs import LidarSpec, lidar_preset
+from barn_eval.agents.api import PlannerError
+from barn_eval.sim.specs import LidarSpec, lidar_preset
 
 FOV_TOL = 1e-6  # rad, a field of view within this of the trained one is the same
 

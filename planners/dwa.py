@@ -49,7 +49,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from barn_eval.api import EpisodeContext, Observation, Planner
+from barn_eval.agents.api import EpisodeContext, Observation, Planner
 from barn_eval.nav.footprint import corner_cells_cs, edges_cost, footprint_cost
 from planners._movebase import F, MoveBase, MoveBaseConfig, padded_corners
 from planners._movebase_fsm import MoveBaseFSM

@@ -45,7 +45,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from barn_eval.api import EpisodeContext, Observation, Planner
+from barn_eval.agents.api import EpisodeContext, Observation, Planner
 from planners._eband_kernels import _fill, _norm, bubble_radius, force_sweep
 from planners._movebase import F, MoveBase, MoveBaseConfig
 from planners._movebase_fsm import MoveBaseFSM

@@ -6,7 +6,7 @@
 The data folder (default ../shared/gazebo_dwa_calibration: 25 real BARN worlds and the challenge's
 250 Gazebo runs of move_base DWA on them) is split into fixed fit and check halves (alternate
 worlds). A coordinate search over the --param values (each parameter in turn, the others held at
-their best so far; ``lag_s`` sets both lag_v_s and lag_w_s) minimises barn_eval.calibration.loss on
+their best so far; ``lag_s`` sets both lag_v_s and lag_w_s) minimises barn_eval.results.calibration.loss on
 the fit half only; the chosen values are then run on all worlds and scored on the fit half, the
 check half and both. Every value is global: nothing is chosen per world.
 
@@ -33,13 +33,13 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-from barn_eval import barn_io
-from barn_eval import calibration as C
-from barn_eval.episode import EpisodeOptions, run_episode
+from barn_eval.episode.loop import EpisodeOptions, run_episode
 from barn_eval.protocol import Status
+from barn_eval.results import calibration as C
 from barn_eval.rules import rule_set
-from barn_eval.specs import profile_preset
-from barn_eval.world import write_world_set
+from barn_eval.sim.specs import profile_preset
+from barn_eval.worlds import barn_io
+from barn_eval.worlds.world import write_world_set
 
 ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_DATA = ROOT.parent / "shared" / "gazebo_dwa_calibration"
@@ -71,7 +71,7 @@ _W: dict = {}
 
 
 def _init(world_dir: str, set_name: str):
-    from barn_eval.world import resolve_world_set
+    from barn_eval.worlds.world import resolve_world_set
 
     _W["set"] = resolve_world_set(world_dir)
     _W["name"] = set_name

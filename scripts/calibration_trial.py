@@ -24,11 +24,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import calibrate as K  # noqa: E402  (the calibration's own workers and scores)
 
-from barn_eval import barn_io  # noqa: E402
-from barn_eval import calibration as C  # noqa: E402
 from barn_eval.config import parse_overrides  # noqa: E402
-from barn_eval.specs import profile_preset  # noqa: E402
-from barn_eval.world import write_world_set  # noqa: E402
+from barn_eval.results import calibration as C  # noqa: E402
+from barn_eval.sim.specs import profile_preset  # noqa: E402
+from barn_eval.worlds import barn_io  # noqa: E402
+from barn_eval.worlds.world import write_world_set  # noqa: E402
 
 
 def main(argv=None) -> int:

@@ -12,8 +12,8 @@ import time
 from collections import Counter
 
 from barn_eval import registry
-from barn_eval.episode import EpisodeOptions, run_episode
-from barn_eval.world import parse_world_ref, resolve_world_set
+from barn_eval.episode.loop import EpisodeOptions, run_episode
+from barn_eval.worlds.world import parse_world_ref, resolve_world_set
 
 PAPER = {("dwa", 0.5): 55.0, ("dwa", 1.0): 43.0, ("fast_dwa", 0.5): 55.6, ("fast_dwa", 1.0): 44.0,
          ("eband", 0.5): 65.0, ("eband", 1.0): 45.0}
@@ -33,7 +33,7 @@ def main() -> None:
     ws = resolve_world_set(set_name)
     ids = ids if ids is not None else ws.ids
     worlds = {i: ws.load(i) for i in ids}
-    from barn_eval.specs import Footprint, RobotSpec, lidar_preset
+    from barn_eval.sim.specs import Footprint, RobotSpec, lidar_preset
 
     robot = RobotSpec()
     if a.body:

@@ -12,10 +12,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from barn_eval.api import EpisodeContext, Observation, Planner, PlannerConfig
-from barn_eval.records import EpisodeResult, Trajectory
-from barn_eval.specs import RobotSpec, lidar_preset
-from barn_eval.world import World, write_world_set
+from barn_eval.agents.api import EpisodeContext, Observation, Planner, PlannerConfig
+from barn_eval.episode.records import EpisodeResult, Trajectory
+from barn_eval.sim.specs import RobotSpec, lidar_preset
+from barn_eval.worlds.world import World, write_world_set
 
 
 @dataclass(frozen=True)
@@ -265,13 +265,13 @@ class FileConfig(FakeConfig):
 
 
 class FilePlanner(GoodPlanner):
-    """Reads a file the way a learned planner reads its weights, and records it (barn_eval.weights)."""
+    """Reads a file the way a learned planner reads its weights, and records it (barn_eval.agents.weights)."""
 
     name = "fake_file"
     Config = FileConfig
 
     def reset(self, ctx):
-        from barn_eval.weights import record_loaded_file
+        from barn_eval.agents.weights import record_loaded_file
 
         super().reset(ctx)
         with open(self.config.file, "rb") as f:

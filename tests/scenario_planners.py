@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from barn_eval.api import Planner
+from barn_eval.agents.api import Planner
 
 CORNER_ROUTE = ((0.0, 6.6), (0.4, 7.0), (6.0, 7.0))  # the corner's reference path after the start
 

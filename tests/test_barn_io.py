@@ -8,11 +8,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from barn_eval import barn_io
-from barn_eval import generator as G
 from barn_eval import protocol as P
 from barn_eval.cli import main
-from barn_eval.world import WorldError, WorldSet
+from barn_eval.worlds import barn_io
+from barn_eval.worlds import generator as G
+from barn_eval.worlds.world import WorldError, WorldSet
 
 SAMPLE = Path(__file__).resolve().parent / "fixtures" / "barn_sample"  # six real BARN worlds (MIT, LICENSE there)
 ROOT = Path(__file__).resolve().parent.parent

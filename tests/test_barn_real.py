@@ -7,11 +7,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from barn_eval import barn_io
-from barn_eval import metrics as M
 from barn_eval.cli import main
-from barn_eval.heldout import TEST_SET_HASHES
-from barn_eval.world import WorldSet
+from barn_eval.worlds import barn_io
+from barn_eval.worlds import metrics as M
+from barn_eval.worlds.heldout import TEST_SET_HASHES
+from barn_eval.worlds.world import WorldSet
 
 ROOT = Path(__file__).resolve().parent.parent
 BARN_REAL = ROOT / "worlds" / "barn_real"

@@ -132,7 +132,7 @@ def test_hangs_in_constructor_and_reset_are_bounded_and_strings_are_no_command(t
 
 def test_the_act_budget_counts_cpu_time_not_wall_time():
     """A call that waits (a loaded machine) stays within a CPU budget; one that computes does not."""
-    from barn_eval.budget import BudgetExceeded, CallGuard
+    from barn_eval.agents.budget import BudgetExceeded, CallGuard
 
     def spin(s):
         t0 = time.thread_time()
@@ -151,10 +151,10 @@ def test_the_act_budget_counts_cpu_time_not_wall_time():
 
 
 def test_warm_up_is_untimed_and_unusable_weights_fail_at_load(tmp_path):
+    from barn_eval.agents.weights import WeightsError
     from barn_eval.bench.provenance import load_planner
-    from barn_eval.episode import EpisodeOptions
+    from barn_eval.episode.loop import EpisodeOptions
     from barn_eval.sim.testworlds import corridor_world
-    from barn_eval.weights import WeightsError
 
     class SlowFirst(fakes.GoodPlanner):
         calls = 0
@@ -167,8 +167,8 @@ def test_warm_up_is_untimed_and_unusable_weights_fail_at_load(tmp_path):
                     pass
             return (0.5, 0.0)
 
-    from barn_eval.episode import run_episode
-    from barn_eval.warmup import warm_up
+    from barn_eval.agents.warmup import warm_up
+    from barn_eval.episode.loop import run_episode
 
     p = SlowFirst()
     warm_up(p, corridor_world(), max_speed=1.0, options=EpisodeOptions(act_budget_s=0.1))
@@ -312,10 +312,10 @@ def _ray_processes(prefix: bytes) -> list[int]:
 
 
 def test_a_hang_in_the_warm_up_is_bounded_too(monkeypatch):
-    from barn_eval import budget
-    from barn_eval.episode import EpisodeOptions
+    from barn_eval.agents import budget
+    from barn_eval.agents.warmup import warm_up
+    from barn_eval.episode.loop import EpisodeOptions
     from barn_eval.sim.testworlds import corridor_world
-    from barn_eval.warmup import warm_up
 
     class Hang(fakes.GoodPlanner):
         def reset(self, ctx):
@@ -344,8 +344,8 @@ def test_a_file_changed_during_the_run_fails_the_planner_in_the_worker(tmp_path,
 
 
 def test_reset_is_cpu_timed_after_the_planners_first_reset(monkeypatch):
-    from barn_eval import budget
-    from barn_eval.episode import EpisodeOptions, run_episode
+    from barn_eval.agents import budget
+    from barn_eval.episode.loop import EpisodeOptions, run_episode
     from barn_eval.sim.testworlds import corridor_world
 
     class SlowReset(fakes.GoodPlanner):

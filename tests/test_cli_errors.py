@@ -12,7 +12,7 @@ import pytest
 import runner_fakes as fakes
 
 from barn_eval.cli import main
-from barn_eval.world import WorldSet
+from barn_eval.worlds.world import WorldSet
 
 TESTS = Path(__file__).resolve().parent
 ROOT = TESTS.parent

@@ -125,7 +125,7 @@ def test_worlds_stats_prints_a_legend_with_units(capsys):
 def test_run_json_has_the_scores_of_episodes_csv_and_the_applied_overrides(capsys):
     from barn_eval.bench.config import EpisodeKey
     from barn_eval.bench.worker import make_row
-    from barn_eval.world import resolve_world_set
+    from barn_eval.worlds.world import resolve_world_set
 
     assert main(["run", "--planner", "dwa", "--world", "barn_real_sample:1", "--speed", "1.0", "--json",
                  "--set", "vx_samples=4", "--set", "dwa.sim_time=1.5"]) == 0

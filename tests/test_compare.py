@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from barn_eval import compare as C
 from barn_eval.cli import main
-from barn_eval.world import WorldError, WorldSet
+from barn_eval.worlds import compare as C
+from barn_eval.worlds.world import WorldError, WorldSet
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -196,7 +196,7 @@ def test_bad_input_exits_2_with_the_reason(tmp_path, capsys, a, b, msg):
 
 
 def test_a_set_folder_with_one_world_exits_2(tmp_path, capsys):
-    from barn_eval.world import write_world_set
+    from barn_eval.worlds.world import write_world_set
 
     one = WorldSet.open(ROOT / "worlds" / "barn300").load(3)
     write_world_set(tmp_path / "one", {3: one}, {"name": "one"})

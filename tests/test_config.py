@@ -4,7 +4,7 @@ from dataclasses import dataclass, field
 
 import pytest
 
-from barn_eval.api import PlannerConfig
+from barn_eval.agents.api import PlannerConfig
 from barn_eval.config import ConfigError, build, field_docs, load_toml, parse_overrides
 
 

@@ -156,8 +156,8 @@ def test_inflating_only_what_changed_equals_inflating_everything():
     # update, the costs of inflate_changed() equal those of a full inflation of the same obstacles
     from barn_eval.nav.costmap import Costmap, CostmapParams
     from barn_eval.sim import Simulator
-    from barn_eval.specs import RobotSpec, lidar_preset
-    from barn_eval.world import resolve_world_set
+    from barn_eval.sim.specs import RobotSpec, lidar_preset
+    from barn_eval.worlds.world import resolve_world_set
 
     w = resolve_world_set("barn_real_sample").load(1)
     sim = Simulator(w, RobotSpec(), lidar_preset("paper"), seed=0)
@@ -184,8 +184,8 @@ def test_rolling_map_inflating_only_what_changed_equals_inflating_everything(res
     # changes; after each update they equal a full inflation of the same obstacles (real BARN scans)
     from barn_eval.nav.costmap import Costmap, CostmapParams
     from barn_eval.sim import Simulator
-    from barn_eval.specs import RobotSpec, lidar_preset
-    from barn_eval.world import resolve_world_set
+    from barn_eval.sim.specs import RobotSpec, lidar_preset
+    from barn_eval.worlds.world import resolve_world_set
 
     w = resolve_world_set("barn_real_sample").load(151)
     sim = Simulator(w, RobotSpec(), lidar_preset("paper"), seed=0)

@@ -1,11 +1,16 @@
 """The protocols run on the real BARN worlds by default; barn300 stays a named set."""
 
 from barn_eval import protocol as P
-from barn_eval.bench.config import default_world_set
+from barn_eval.bench.config import (
+    DEFAULT_WORLD_SET,
+    BenchmarkConfig,
+    default_world_set,
+    paper_world_ids,
+    protocol_defaults,
+)
 from barn_eval.cli import build_parser
-from barn_eval.paper_table import PAPER_NOTE, paper_note
-from barn_eval.runner import DEFAULT_WORLD_SET, BenchmarkConfig, paper_world_ids, protocol_defaults
-from barn_eval.world import resolve_world_set
+from barn_eval.results.paper_table import PAPER_NOTE, paper_note
+from barn_eval.worlds.world import resolve_world_set
 
 
 def test_default_world_set_is_barn_real():

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from barn_eval.api import Planner, PlannerConfig
-from barn_eval.episode import EpisodeOptions, run_episode
+from barn_eval.agents.api import Planner, PlannerConfig
+from barn_eval.episode.loop import EpisodeOptions, run_episode
 from barn_eval.sim import Simulator
 from barn_eval.sim.moving import MovingPath
 from planners.drl_nsuo.corner import CORNER, CornerConfig, corner_rates, corner_world, srob1

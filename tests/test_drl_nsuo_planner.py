@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 from barn_eval import registry
-from barn_eval.api import EpisodeContext, Observation, PlannerError
-from barn_eval.episode import run_episode
+from barn_eval.agents.api import EpisodeContext, Observation, PlannerError
+from barn_eval.episode.loop import run_episode
+from barn_eval.sim.specs import RobotSpec, lidar_preset
 from barn_eval.sim.testworlds import corridor_world
-from barn_eval.specs import RobotSpec, lidar_preset
 
 WEIGHTS = Path(__file__).resolve().parent.parent / "planners" / "drl_nsuo" / "weights"
 torch = pytest.importorskip("torch")

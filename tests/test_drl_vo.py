@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from barn_eval.api import EpisodeContext, TrackedObstacle
-from barn_eval.specs import RobotSpec, lidar_preset
-from barn_eval.world import World
+from barn_eval.agents.api import EpisodeContext, TrackedObstacle
+from barn_eval.sim.specs import RobotSpec, lidar_preset
+from barn_eval.worlds.world import World
 from planners.drl_vo import DRLVOConfig, DRLVOPlanner, WeightsError
 from planners.drl_vo.obs import (
     DRLVOObsSpec,
@@ -142,8 +142,8 @@ def test_missing_and_corrupt_weights_are_clear_errors(tmp_path):
 
 @pytest.mark.skipif(not SHIPPED.is_file(), reason="no shipped weights yet")
 def test_shipped_weights_drive_an_easy_world_to_the_goal():
-    from barn_eval.episode import run_episode
-    from barn_eval.world import resolve_world_set
+    from barn_eval.episode.loop import run_episode
+    from barn_eval.worlds.world import resolve_world_set
 
     planner = DRLVOPlanner()
     assert planner.uses_global_path and planner.wants_tracks and planner.learned

@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 
 from barn_eval import registry
-from barn_eval.episode import EpisodeOptions, run_episode
+from barn_eval.episode.loop import EpisodeOptions, run_episode
 from barn_eval.nav.costmap import LETHAL, Costmap, CostmapParams
 from barn_eval.protocol import Status
 from barn_eval.sim.testworlds import _wall, corridor_world
-from barn_eval.world import World, resolve_world_set
+from barn_eval.worlds.world import World, resolve_world_set
 from planners.dwa import DWAConfig, DWAPlanner, footprint_cost, grid_distance, score_rollouts
 from planners.fast_dwa import FastDWAConfig
 
@@ -171,8 +171,8 @@ def test_dwa_episode_is_deterministic():
 
 def test_velocity_window_samples():
     p = DWAPlanner()
-    from barn_eval.api import EpisodeContext
-    from barn_eval.specs import RobotSpec, lidar_preset
+    from barn_eval.agents.api import EpisodeContext
+    from barn_eval.sim.specs import RobotSpec, lidar_preset
 
     p.reset(EpisodeContext(0, 0.5, RobotSpec(), lidar_preset("paper"), np.array([0.0, 10.0])))
     sv, sw, n_fwd, rot = p._samples(0.0, 0.0, 10.0)

@@ -66,8 +66,8 @@ def _check(args):
 
 def test_rollouts_equal_the_reference_on_a_real_barn_episode(monkeypatch):
     from barn_eval import registry
-    from barn_eval.episode import EpisodeOptions, run_episode
-    from barn_eval.world import resolve_world_set
+    from barn_eval.episode.loop import EpisodeOptions, run_episode
+    from barn_eval.worlds.world import resolve_world_set
 
     calls = []
     real = D.score_rollouts

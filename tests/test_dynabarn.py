@@ -18,15 +18,15 @@ from barn_eval.bench.files import read_episode_file
 from barn_eval.bench.run import run_benchmark
 from barn_eval.bench.worker import make_row
 from barn_eval.cli import main
-from barn_eval.episode import EpisodeOptions, run_episode
+from barn_eval.episode.loop import EpisodeOptions, run_episode
 from barn_eval.protocol import Status
+from barn_eval.results.scoring import _parse_row
 from barn_eval.rules import rule_set
 from barn_eval.scenarios import scenario_instance, supported_protocols
 from barn_eval.scenarios.dynabarn import draw_phase, dynabarn_instance
-from barn_eval.scoring import _parse_row
 from barn_eval.sim import Simulator
 from barn_eval.sim.keyframes import KeyframedObstacle, KeyframeError, KeyframePath
-from barn_eval.world import World, WorldSet, resolve_world_set
+from barn_eval.worlds.world import World, WorldSet, resolve_world_set
 
 ROOT = Path(__file__).resolve().parent.parent
 SRC = ROOT.parent / "shared" / "dynabarn"

@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from barn_eval.api import EpisodeContext, Observation
-from barn_eval.specs import RobotSpec, lidar_preset
-from barn_eval.world import World
+from barn_eval.agents.api import EpisodeContext, Observation
+from barn_eval.sim.specs import RobotSpec, lidar_preset
+from barn_eval.worlds.world import World
 from planners.e2e import E2EConfig, E2EPlanner, WeightsError
 from planners.e2e.obs import E2EObsSpec, FrameStack, action_to_command, frame, pool_min
 from planners.e2e.train import TD3Config, TrainConfig, train
@@ -96,8 +96,8 @@ def test_missing_and_corrupt_weights_are_clear_errors(tmp_path):
 
 @pytest.mark.skipif(not SHIPPED.is_file(), reason="no shipped weights yet")
 def test_shipped_weights_drive_an_easy_world_to_the_goal():
-    from barn_eval.episode import run_episode
-    from barn_eval.world import resolve_world_set
+    from barn_eval.episode.loop import run_episode
+    from barn_eval.worlds.world import resolve_world_set
 
     planner = E2EPlanner()
     assert planner.uses_global_path is False and planner.learned and planner.control_rate == 5.0

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from barn_eval import registry
-from barn_eval.episode import run_episode
+from barn_eval.episode.loop import run_episode
 from barn_eval.protocol import Status
 from barn_eval.sim.testworlds import corridor_world
-from barn_eval.world import resolve_world_set
+from barn_eval.worlds.world import resolve_world_set
 from planners.eband import EBandConfig, bubble_radius
 
 

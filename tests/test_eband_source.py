@@ -8,9 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from barn_eval.api import EpisodeContext, Observation
+from barn_eval.agents.api import EpisodeContext, Observation
 from barn_eval.nav.costmap import LETHAL
-from barn_eval.specs import RobotSpec, lidar_preset
+from barn_eval.sim.specs import RobotSpec, lidar_preset
 from planners._movebase import densify
 from planners.eband import EBandConfig, EBandPlanner, bubble_radius, force_sweep
 

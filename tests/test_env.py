@@ -8,7 +8,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import barn_eval  # noqa: F401  (registers the env)
-from barn_eval.env import BarnNavEnv, EnvConfig, make_vector_env
+from barn_eval.envs.barn_nav import BarnNavEnv, EnvConfig, make_vector_env
 from barn_eval.protocol import Status
 from barn_eval.sim.testworlds import corridor_world, cylinder_field, sealed_world, wall_world
 

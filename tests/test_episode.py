@@ -7,13 +7,13 @@ import numpy as np
 import pytest
 
 from barn_eval import protocol as P
-from barn_eval.api import Planner, PlannerConfig
-from barn_eval.change_rate import change_rate
-from barn_eval.episode import EpisodeOptions, run_episode
+from barn_eval.agents.api import Planner, PlannerConfig
+from barn_eval.episode.change_rate import change_rate
+from barn_eval.episode.loop import EpisodeOptions, run_episode
 from barn_eval.protocol import ClockStart, Status
 from barn_eval.sim import MovingObstacle, SimError
 from barn_eval.sim.testworlds import corridor_world, cylinder_field, sealed_world, wall_world
-from barn_eval.world import World
+from barn_eval.worlds.world import World
 
 
 class GoalSeeker(Planner):
@@ -177,7 +177,7 @@ def _same(a, b):
 
 
 def test_seeded_rollouts_are_identical():
-    from barn_eval.specs import lidar_preset
+    from barn_eval.sim.specs import lidar_preset
 
     w = cylinder_field(120, seed=5)
     opts = EpisodeOptions(lidar=lidar_preset("ust10"), timeout_s=20.0,
@@ -232,7 +232,7 @@ class Scribbler(GoalSeeker):
 
 
 def test_change_rate_record_matches_scans_and_survives_a_mutating_planner():
-    from barn_eval.change_rate import change_rates
+    from barn_eval.episode.change_rate import change_rates
     from barn_eval.sim import Simulator
 
     w = cylinder_field(120, seed=2)

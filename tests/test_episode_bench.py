@@ -6,7 +6,7 @@ import time
 
 import pytest
 
-from barn_eval import episode_bench as EB
+from barn_eval.perf import episode as EB
 
 
 def _burn(s):
@@ -29,7 +29,7 @@ def test_nested_components_are_charged_exclusively():
 
 
 def test_a_dwa_episode_split_adds_up_and_names_the_move_base_parts():
-    from barn_eval.world import resolve_world_set
+    from barn_eval.worlds.world import resolve_world_set
 
     ws = resolve_world_set("barn_real_sample")
     row = EB.profile_planner("dwa", [ws.load(151)], 1.0, "ideal", 10.0)

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from barn_eval.cli import main
-from barn_eval.world import WorldSet
+from barn_eval.worlds.world import WorldSet
 
 TESTS = Path(__file__).resolve().parent
 SAMPLE = TESTS / "fixtures" / "barn_sample"

@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from barn_eval import generator as G
 from barn_eval import protocol as P
-from barn_eval.world import WorldSet
+from barn_eval.worlds import generator as G
+from barn_eval.worlds.world import WorldSet
 
 ROOT = Path(__file__).resolve().parent.parent
 BARN300 = ROOT / "worlds" / "barn300"
@@ -361,7 +361,7 @@ def test_same_seed_same_world_different_seed_different_world():
 
 @pytest.mark.slow
 def test_default_set_regenerates_byte_identically(tmp_path):
-    from barn_eval.world import write_world_set
+    from barn_eval.worlds.world import write_world_set
 
     worlds = G.generate_set(0, G.DEFAULT_COUNT, set_name="barn300")
     meta = json.loads((BARN300 / "index.json").read_text())

@@ -5,8 +5,12 @@ from pathlib import Path
 
 import pytest
 
-from barn_eval.heldout import TEST_SET_HASHES, committed_test_world_hashes, refuse_test_worlds
-from barn_eval.world import WorldError, WorldSet, write_world_set
+from barn_eval.worlds.heldout import (
+    TEST_SET_HASHES,
+    committed_test_world_hashes,
+    refuse_test_worlds,
+)
+from barn_eval.worlds.world import WorldError, WorldSet, write_world_set
 
 ROOT = Path(__file__).resolve().parent.parent
 WORLDS = ROOT / "worlds"

@@ -7,8 +7,8 @@ from urllib.parse import urlparse
 
 import pytest
 
-from barn_eval.html_report import markdown_to_html
-from barn_eval.report import write_report
+from barn_eval.results.html_report import markdown_to_html
+from barn_eval.results.report import write_report
 
 ROOT = Path(__file__).resolve().parent.parent
 FIXTURE = ROOT / "tests" / "fixtures" / "results_small"
@@ -128,7 +128,7 @@ def test_every_table_scrolls_inside_its_own_box(tmp_path):
     """A wide table (the measured numbers) scrolls in its box instead of widening the page."""
     import re
 
-    from barn_eval.html_report import CSS
+    from barn_eval.results.html_report import CSS
 
     write_report([FIXTURE], tmp_path, plots=False)
     text = (tmp_path / "index.html").read_text(encoding="utf-8")

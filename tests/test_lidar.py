@@ -7,8 +7,8 @@ import pytest
 
 from barn_eval.sim import MovingObstacle, Simulator
 from barn_eval.sim.lidar import Lidar
-from barn_eval.specs import LidarSpec, lidar_preset
-from barn_eval.world import World
+from barn_eval.sim.specs import LidarSpec, lidar_preset
+from barn_eval.worlds.world import World
 
 
 # ----------------------------------------------------------------------------- reference
@@ -163,7 +163,7 @@ def test_noise_and_range_min_clipping_are_seeded():
 
 
 def test_matches_reference_on_a_real_barn_world():
-    from barn_eval.world import resolve_world_set
+    from barn_eval.worlds.world import resolve_world_set
 
     try:
         ws = resolve_world_set("barn_real_sample")

@@ -20,10 +20,10 @@ import numpy as np
 import pytest
 
 from barn_eval import registry
-from barn_eval.api import EpisodeContext, Observation, PlannerError
-from barn_eval.episode import EpisodeOptions, run_episode
+from barn_eval.agents.api import EpisodeContext, Observation, PlannerError
+from barn_eval.episode.loop import EpisodeOptions, run_episode
+from barn_eval.sim.specs import LidarSpec, RobotSpec, lidar_preset, profile_preset
 from barn_eval.sim.testworlds import corridor_world
-from barn_eval.specs import LidarSpec, RobotSpec, lidar_preset, profile_preset
 from planners._sectors import check_lidar, sector_edges, sector_min
 from planners.drl_nsuo.obs import ObsSpec, build_observation
 from planners.drl_vo.obs import DRLVOObsSpec, sector_features

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from barn_eval import metrics as M
+from barn_eval.worlds import metrics as M
 
 
 def test_distance_map_hand_case_and_brute_force():

@@ -13,15 +13,15 @@ import numpy as np
 import pytest
 
 from barn_eval import registry
-from barn_eval.api import EpisodeContext, Observation, Planner
-from barn_eval.episode import EpisodeOptions, run_episode
+from barn_eval.agents.api import EpisodeContext, Observation, Planner
+from barn_eval.episode.loop import EpisodeOptions, run_episode
 from barn_eval.nav.costmap import LETHAL, Costmap, CostmapParams
 from barn_eval.nav.footprint import fill_polygon, fill_polygon_reference, line_cost
 from barn_eval.protocol import Status
 from barn_eval.rules import RulesError, RuleSet, rule_set
+from barn_eval.sim.specs import RobotSpec, lidar_preset
 from barn_eval.sim.testworlds import corridor_world
-from barn_eval.specs import RobotSpec, lidar_preset
-from barn_eval.world import World
+from barn_eval.worlds.world import World
 from planners._movebase import MoveBase
 from planners._movebase_fsm import RECOVERIES, MoveBaseFSM
 from planners.dwa import DWAConfig, score_rollouts
@@ -251,7 +251,7 @@ def test_a_run_that_stops_0_7_m_short_fails_under_2022_and_succeeds_today():
 
 
 def test_challenge2022_reference_path_starts_at_its_start():
-    from barn_eval.world import resolve_world_set
+    from barn_eval.worlds.world import resolve_world_set
 
     w = resolve_world_set("barn_real_sample").load(1)
     w22 = rule_set("challenge2022").apply(w)
@@ -287,7 +287,7 @@ def test_cli_refuses_an_unknown_rule_set(capsys):
 
 def test_2022_odometry_anchors_yaw_to_the_imu_and_keeps_position_from_the_wheels():
     from barn_eval.sim.odometry import OdomEstimate
-    from barn_eval.specs import profile_preset
+    from barn_eval.sim.specs import profile_preset
 
     g = profile_preset("gazebo")
     assert g.yaw_from_imu and g.heading_noise == 0.005 and g.heading_drift == 0.005  # jackal.gazebo's hector IMU
@@ -316,7 +316,7 @@ def test_2022_odometry_anchors_yaw_to_the_imu_and_keeps_position_from_the_wheels
 
 
 def test_a_replan_on_unchanged_costs_from_the_same_cell_equals_a_fresh_navfn_search():
-    from barn_eval.world import resolve_world_set
+    from barn_eval.worlds.world import resolve_world_set
 
     w = resolve_world_set("barn_real_sample").load(1)
     p = registry.make("dwa")

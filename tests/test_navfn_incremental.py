@@ -101,8 +101,8 @@ def test_a_real_barn_episode_plans_equal_the_plain_search(monkeypatch):
     """The global costmaps, starts and windows navfn saw in a DWA episode on real BARN world 0 (the
     robot stalls there: long runs of small changes), replanned by the plain search."""
     from barn_eval import registry
-    from barn_eval.episode import EpisodeOptions, run_episode
-    from barn_eval.world import resolve_world_set
+    from barn_eval.episode.loop import EpisodeOptions, run_episode
+    from barn_eval.worlds.world import resolve_world_set
 
     calls = []
     real_plan = NavFn.plan

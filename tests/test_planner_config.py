@@ -93,8 +93,8 @@ def test_toml_and_overrides(tmp_path):
 def test_speed_cap_follows_the_run():
     import numpy as np
 
-    from barn_eval.api import EpisodeContext
-    from barn_eval.specs import RobotSpec, lidar_preset
+    from barn_eval.agents.api import EpisodeContext
+    from barn_eval.sim.specs import RobotSpec, lidar_preset
 
     for name in ("dwa", "fast_dwa", "eband"):
         for speed in (0.5, 1.0):

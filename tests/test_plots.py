@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from barn_eval import plots
-from barn_eval.render import footprint_corners
-from barn_eval.scoring import load_results, wilson
+from barn_eval.results.figures import plots
+from barn_eval.results.figures.render import footprint_corners
+from barn_eval.results.scoring import load_results, wilson
 
 ROOT = Path(__file__).resolve().parent.parent
 FIXTURE = ROOT / "tests" / "fixtures" / "results_small"
@@ -123,7 +123,7 @@ def test_binned_success_counts_and_wilson_intervals():
 
 
 def test_success_vs_difficulty_points_with_intervals_lines_only_between_full_bins(fixture_results, monkeypatch):
-    from barn_eval import difficulty_plots
+    from barn_eval.results.figures import difficulty_plots
 
     colors = {s["color"] for s in plots.planner_styles(fixture_results.planner_names).values()}
 
@@ -220,7 +220,7 @@ def _barn_figures(results):
 
 
 def _safety_figures(results):
-    from barn_eval import safety_plots
+    from barn_eval.results.figures import safety_plots
 
     traces, folder = safety_plots._corner_traces(results)
     return {"change_rate_env2": safety_plots.change_rate_env2_figure(results, traces),
@@ -279,7 +279,7 @@ def test_change_rate_figure_defines_v_c_and_draws_the_trajectory_figures_colours
 
 
 def test_one_colour_table_for_every_planner_and_its_gazebo_trained_variant():
-    from barn_eval import plot_style
+    from barn_eval.results.figures import style as plot_style
 
     names = ["dwa", "e2e", "e2e_gz", "drl_vo", "drl_vo_gz", "drl_nsuo", "drl_nsuo_gz", "ipaprec", "ipaprec_gz"]
     st = plot_style.planner_styles(names)

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from barn_eval import cli, registry
-from barn_eval.episode import run_episode
+from barn_eval.episode.loop import run_episode
 from barn_eval.protocol import Status
 from barn_eval.sim.testworlds import corridor_world
 
@@ -76,7 +76,7 @@ def test_unknown_planner_names_the_closest(plugin_dir):
 def test_runtime_registered_planner_that_misbehaves_ends_in_error():
     from dataclasses import dataclass
 
-    from barn_eval.api import Planner, PlannerConfig
+    from barn_eval.agents.api import Planner, PlannerConfig
 
     @dataclass(frozen=True)
     class _Cfg(PlannerConfig):

@@ -11,7 +11,7 @@ import runner_fakes as fakes
 from barn_eval.bench.config import BenchmarkConfig, BenchmarkError
 from barn_eval.bench.files import read_episode_file
 from barn_eval.bench.run import run_benchmark
-from barn_eval.specs import make_profile, profile_preset
+from barn_eval.sim.specs import make_profile, profile_preset
 
 
 @pytest.fixture(autouse=True)
@@ -43,7 +43,7 @@ def test_gazebo_runs_are_identical_with_1_and_2_workers_and_differ_between_runs(
     assert meta["config"]["profile"] == "gazebo" and meta["config"]["lidar"] == "ust10"
     assert meta["profile"]["turn_slip"] == profile_preset("gazebo").turn_slip
     table = (tmp_path / "rep")
-    from barn_eval.report import write_report
+    from barn_eval.results.report import write_report
 
     write_report([tmp_path / "one"], table)
     assert "simulator profile `gazebo`" in (table / "table.md").read_text()
@@ -93,7 +93,7 @@ def test_cli_profile_errors_exit_2(args, needle, tmp_path):
 
 @pytest.mark.slow
 def test_profiles_table_side_by_side(tmp_path):
-    from barn_eval.profile_table import write_profiles
+    from barn_eval.results.profile_table import write_profiles
 
     for prof in ("ideal", "gazebo"):
         run_benchmark(_cfg(worlds=(0,), runs=2, profile=prof, planners=("fake_seeker", "fake_cautious")),

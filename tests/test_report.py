@@ -8,9 +8,11 @@ from pathlib import Path
 import pytest
 
 from barn_eval import protocol as P
-from barn_eval.paper_table import PAPER_ROWS
-from barn_eval.report import write_report
-from barn_eval.runner import EpisodeKey, make_row, write_episode_file
+from barn_eval.bench.config import EpisodeKey
+from barn_eval.bench.files import write_episode_file
+from barn_eval.bench.worker import make_row
+from barn_eval.results.paper_table import PAPER_ROWS
+from barn_eval.results.report import write_report
 
 ROOT = Path(__file__).resolve().parent.parent
 FIXTURE = ROOT / "tests" / "fixtures" / "results_small"

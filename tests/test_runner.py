@@ -13,15 +13,9 @@ import pytest
 import runner_fakes as fakes
 
 from barn_eval import protocol as P
-from barn_eval.runner import (
-    COLUMNS,
-    BenchmarkConfig,
-    BenchmarkError,
-    episode_seed,
-    paper_world_ids,
-    read_episode_file,
-    run_benchmark,
-)
+from barn_eval.bench.config import BenchmarkConfig, BenchmarkError, episode_seed, paper_world_ids
+from barn_eval.bench.files import COLUMNS, read_episode_file
+from barn_eval.bench.run import run_benchmark
 
 FAKE = "runner_fakes:fake_episode"
 TESTS = Path(__file__).resolve().parent
@@ -123,7 +117,7 @@ def test_run_json_records_provenance(tmp_path, tiny):
 def test_reruns_write_the_same_run_json_and_tables(tmp_path, tiny):
     """Committed results come out byte-identical: a fresh run of the same configuration, and a resume of a
     complete one, leave run.json and the report's tables as they were."""
-    from barn_eval.report import write_report
+    from barn_eval.results.report import write_report
 
     for d in ("a", "b"):
         run_benchmark(_cfg(tiny), tmp_path / d, workers=1, episode_fn=FAKE, progress=False, timing=False)
@@ -239,7 +233,7 @@ def test_raising_nan_and_unloadable_planners_become_errors(tmp_path, tiny):
 
 @pytest.mark.slow
 def test_real_episode_loop_records_raising_and_hanging_planners(tmp_path):
-    """With barn_eval.episode.run_episode: act() raising, and act() sleeping past its budget."""
+    """With barn_eval.episode.loop.run_episode: act() raising, and act() sleeping past its budget."""
     cfg = BenchmarkConfig(world_set="barn300", worlds=(0,), planners=("fake_raising", "fake_sleepy", "fake_seeker"),
                           speeds=(1.0,), runs=1, act_budget_s=0.3)
     t0 = time.monotonic()
@@ -317,7 +311,7 @@ def test_cli_bad_input_is_a_one_line_error(tmp_path, capsys):
 def test_a_world_without_reference_path_is_refused(tmp_path):
     import numpy as np
 
-    from barn_eval.world import World, write_world_set
+    from barn_eval.worlds.world import World, write_world_set
 
     ws = write_world_set(tmp_path / "nopath", {0: World(name="x/0", cylinders=np.zeros((0, 3)))}, {"name": "nopath"})
     cfg = BenchmarkConfig(world_set=str(ws.root), worlds=(0,), planners=("fake_good",), runs=1)
@@ -346,7 +340,7 @@ def test_retry_errors_reruns_a_planner_that_loads_now(tmp_path, tiny, monkeypatc
 def test_progress_is_a_bar_on_a_terminal_and_plain_lines_in_logs():
     import io
 
-    from barn_eval.runner import Progress
+    from barn_eval.bench.progress import Progress
 
     class Tty(io.StringIO):
         def isatty(self):
@@ -380,8 +374,8 @@ def test_cli_set_overrides_a_planner_config_and_rejects_typos(tmp_path, capsys):
 
 def test_worlds_shipped_in_the_payload_need_no_world_folder(tiny):
     """What a Ray task on another node does: the world comes from the payload, not from worlds/."""
-    from barn_eval.runner import run_one
-    from barn_eval.world import npz_bytes
+    from barn_eval.bench.worker import run_one
+    from barn_eval.worlds.world import npz_bytes
 
     cfg = _cfg(tiny).to_dict()
     base = {"config": cfg, "episode_fn": FAKE, "trace_worlds": [], "path_lengths": {},

@@ -9,8 +9,8 @@ import scenario_planners as sp
 from barn_eval.bench.config import BenchmarkConfig, BenchmarkError
 from barn_eval.bench.run import run_benchmark
 from barn_eval.cli import main
-from barn_eval.safety import bootstrap_stat_ci, safety_rows, table_md, write_safety_report
-from barn_eval.scoring import load_results
+from barn_eval.results.safety import bootstrap_stat_ci, safety_rows, table_md, write_safety_report
+from barn_eval.results.scoring import load_results
 
 FIXTURE_STATIC = __import__("pathlib").Path(__file__).resolve().parent / "fixtures" / "results_small"
 

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import barn_eval  # noqa: F401  (registers barn_eval/BarnNav-v0)
-from barn_eval.env import EnvConfig
+from barn_eval.envs.barn_nav import EnvConfig
 from barn_eval.sim.testworlds import corridor_world, cylinder_field
 
 sb3 = pytest.importorskip("stable_baselines3", reason="stable-baselines3 (dev extra) not installed")

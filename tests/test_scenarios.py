@@ -13,7 +13,7 @@ from barn_eval.bench.files import COLUMNS, LEGACY_COLUMNS, read_episode_file
 from barn_eval.bench.run import run_benchmark
 from barn_eval.bench.worker import scenario_columns
 from barn_eval.cli import main
-from barn_eval.episode import EpisodeOptions, run_episode
+from barn_eval.episode.loop import EpisodeOptions, run_episode
 from barn_eval.protocol import Status
 from barn_eval.scenarios import (
     ScenarioError,
@@ -27,7 +27,7 @@ from barn_eval.scenarios.crowd import CrowdSet
 from barn_eval.scenarios.dynamic import dynamic_instance
 from barn_eval.sim import MovingObstacle, Simulator
 from barn_eval.sim.moving import MovingPath
-from barn_eval.world import World, resolve_world_set
+from barn_eval.worlds.world import World, resolve_world_set
 
 
 @pytest.fixture(autouse=True)
@@ -298,7 +298,7 @@ def test_old_episode_files_stay_readable(tmp_path):
     p.write_text(",".join(LEGACY_COLUMNS) + "\n" + ",".join(vals[c] for c in LEGACY_COLUMNS) + "\n")
     rows = read_episode_file(p)
     assert list(rows[0]) == list(COLUMNS) and rows[0]["scenario"] == "" and rows[0]["contact"] == ""
-    from barn_eval.scoring import _parse_row
+    from barn_eval.results.scoring import _parse_row
 
     ep = _parse_row(rows[0], "x")
     assert ep.scenario == "" and math.isnan(ep.min_moving_dist_m)

@@ -8,8 +8,10 @@ import numpy as np
 import pytest
 
 from barn_eval import protocol as P
-from barn_eval.runner import COLUMNS, BenchmarkError, EpisodeKey, make_row, write_episode_file
-from barn_eval.scoring import (
+from barn_eval.bench.config import BenchmarkError, EpisodeKey
+from barn_eval.bench.files import COLUMNS, write_episode_file
+from barn_eval.bench.worker import make_row
+from barn_eval.results.scoring import (
     Episode,
     Results,
     bootstrap_ci,
@@ -203,7 +205,7 @@ def test_load_merges_two_folders_of_different_planners(tmp_path):
 
 
 def test_effective_n_counts_worlds_not_runs():
-    from barn_eval.scoring import Rate, effective_n, wilson
+    from barn_eval.results.scoring import Rate, effective_n, wilson
 
     # two worlds x two runs; one world always succeeds, the other never: only 2 independent outcomes
     m = np.array([[1.0, 0.0], [1.0, 0.0]])

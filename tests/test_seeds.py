@@ -1,11 +1,11 @@
-"""The over-seeds report of DRL-NSUO against IPAPRec (barn_eval.seeds), on hand-made episodes."""
+"""The over-seeds report of DRL-NSUO against IPAPRec (barn_eval.results.seeds), on hand-made episodes."""
 
 import math
 
 import pytest
 
-from barn_eval.scoring import Episode
-from barn_eval.seeds import (
+from barn_eval.results.scoring import Episode
+from barn_eval.results.seeds import (
     SeedsError,
     find_runs,
     mean_t_interval,
@@ -68,7 +68,7 @@ def test_an_empty_folder_names_what_it_wants(tmp_path):
 
 
 def test_rate_intervals_stay_in_0_100():
-    from barn_eval.seeds import _ci_pct
+    from barn_eval.results.seeds import _ci_pct
 
     m, lo, hi = mean_t_interval([0.0, 0.5])  # the t interval runs far below 0 and above 1
     assert lo < 0 and hi > 1

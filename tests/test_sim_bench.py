@@ -8,7 +8,7 @@ import pytest
 from barn_eval.cli import main
 from barn_eval.cli.bench import bench_sim, dense_scan
 from barn_eval.sim.lidar import Lidar
-from barn_eval.specs import LidarSpec
+from barn_eval.sim.specs import LidarSpec
 
 
 def test_dense_comparator_agrees_with_the_kernel():

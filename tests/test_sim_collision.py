@@ -7,9 +7,9 @@ import pytest
 
 from barn_eval.protocol import CYLINDER_RADIUS, PHYSICS_DT
 from barn_eval.sim import MovingObstacle, SimError, Simulator
+from barn_eval.sim.specs import RobotSpec
 from barn_eval.sim.testworlds import cylinder_field, sealed_world
-from barn_eval.specs import RobotSpec
-from barn_eval.world import World
+from barn_eval.worlds.world import World
 
 HALF_L = 0.21  # half the 0.42 m Jackal footprint
 
@@ -178,7 +178,7 @@ def test_moving_obstacle_bad_input(kw, msg):
 
 
 def test_robot_spec_footprint_is_used():
-    from barn_eval.specs import footprint_preset
+    from barn_eval.sim.specs import footprint_preset
 
     wide = RobotSpec(footprint=footprint_preset("barn_costmap"))
     w = World(name="side", cylinders=[(0.0, 0.3, 0.075)], start=(0, 0, 0), goal=(5, 0))

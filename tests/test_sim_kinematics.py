@@ -7,8 +7,8 @@ import pytest
 
 from barn_eval.protocol import PHYSICS_DT
 from barn_eval.sim import Simulator
-from barn_eval.specs import RobotSpec
-from barn_eval.world import World
+from barn_eval.sim.specs import RobotSpec
+from barn_eval.worlds.world import World
 
 EMPTY = World(name="empty", cylinders=np.zeros((0, 3)), start=(0.0, 0.0, 0.0), goal=(50.0, 0.0))
 
@@ -107,7 +107,7 @@ def test_bad_command_values(bad):
 
 
 def test_bad_specs():
-    from barn_eval.specs import Footprint, lidar_preset
+    from barn_eval.sim.specs import Footprint, lidar_preset
 
     with pytest.raises(ValueError, match="footprint length"):
         Footprint(0.0, 0.2)

@@ -6,13 +6,13 @@ import numpy as np
 import pytest
 
 from barn_eval import protocol as P
-from barn_eval.api import Planner, PlannerConfig
-from barn_eval.episode import EpisodeOptions, run_episode
+from barn_eval.agents.api import Planner, PlannerConfig
+from barn_eval.episode.loop import EpisodeOptions, run_episode
 from barn_eval.sim import SimError, Simulator
 from barn_eval.sim.robot import SkidSteerBase
+from barn_eval.sim.specs import PROFILES, RobotSpec, SimProfile, lidar_preset, profile_preset
 from barn_eval.sim.testworlds import corridor_world, cylinder_field
-from barn_eval.specs import PROFILES, RobotSpec, SimProfile, lidar_preset, profile_preset
-from barn_eval.world import World
+from barn_eval.worlds.world import World
 
 IDEAL = profile_preset("ideal")
 GAZEBO = profile_preset("gazebo")

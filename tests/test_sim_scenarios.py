@@ -4,8 +4,8 @@ import math
 
 import pytest
 
-from barn_eval.api import Planner, PlannerConfig
-from barn_eval.episode import EpisodeOptions, run_episode
+from barn_eval.agents.api import Planner, PlannerConfig
+from barn_eval.episode.loop import EpisodeOptions, run_episode
 from barn_eval.protocol import Status
 from barn_eval.sim.scenarios import corner_scenario
 

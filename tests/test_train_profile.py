@@ -5,10 +5,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from barn_eval.api import to_robot_frame
-from barn_eval.specs import RobotSpec, lidar_preset, profile_preset
-from barn_eval.world import World
-from planners._train_sim import TrainSim, profile_lidar
+from barn_eval.agents.api import to_robot_frame
+from barn_eval.sim.specs import RobotSpec, lidar_preset, profile_preset
+from barn_eval.training.sim import TrainSim, profile_lidar
+from barn_eval.worlds.world import World
 from planners.drl_nsuo.obs import ObsSpec
 from planners.drl_nsuo.rewards import RewardConfig
 from planners.drl_nsuo.train import agent_config
@@ -122,7 +122,7 @@ def test_e2e_nav_robot_under_gazebo():
 
 
 def test_gazebo_trained_planners_load_their_own_weights_folder():
-    from barn_eval.weights import WeightsError
+    from barn_eval.agents.weights import WeightsError
     from planners.drl_nsuo.planner import WEIGHTS_DIR, DRLNSUOGazeboPlanner, IPAPRecGazeboPlanner
 
     for cls, agent in ((DRLNSUOGazeboPlanner, "drl_nsuo"), (IPAPRecGazeboPlanner, "ipaprec")):

@@ -1,11 +1,11 @@
-"""One progress format for the four trainers (issue 11, part 4): barn_eval.progress, hand-checked."""
+"""One progress format for the four trainers (issue 11, part 4): barn_eval.training.progress, hand-checked."""
 
 import io
 import re
 
 import pytest
 
-from barn_eval.progress import TrainProgress, format_duration, format_progress
+from barn_eval.training.progress import TrainProgress, format_duration, format_progress
 
 LINE = re.compile(r"^\[(\w+)\] ([\d,]+)/([\d,]+) steps (\d+\.\d)% \| (\S+) steps/s \| (\S+) elapsed \| (\S+) left"
                   r"( \| .+)?$")

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from barn_eval.cli import main
-from barn_eval.world import WorldSet
+from barn_eval.worlds.world import WorldSet
 
 ROOT = Path(__file__).resolve().parent.parent
 REAL = ROOT / "worlds" / "barn_real_sample"
@@ -114,8 +114,8 @@ def test_render_helpers_draw_what_they_are_given():
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from barn_eval import render
-    from barn_eval.world import World
+    from barn_eval.results.figures import render
+    from barn_eval.worlds.world import World
 
     w = World(
         name="hand",

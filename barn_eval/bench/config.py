@@ -50,12 +50,12 @@ class BenchmarkConfig:
     seed: int = 0  # base seed; every episode seed derives from it and the episode identity
     protocol: str = "paper"  # paper | challenge | challenge2022 | all300 | corner | crowd | dynamic (worlds, runs, moving obstacles)
     rules: str = ""  # rule set (barn_eval.rules): start, goal, success radius, clock, timeout; "" = the protocol's
-    lidar: str = ""  # LiDAR preset name (barn_eval.specs.LIDAR_PRESETS); "" = the profile's, else "paper"
-    profile: str = "ideal"  # simulator profile (barn_eval.specs.PROFILES): ideal | gazebo
+    lidar: str = ""  # LiDAR preset name (barn_eval.sim.specs.LIDAR_PRESETS); "" = the profile's, else "paper"
+    profile: str = "ideal"  # simulator profile (barn_eval.sim.specs.PROFILES): ideal | gazebo
     profile_overrides: tuple[tuple[str, str], ...] = ()  # (field, value) changes to the profile
     clock_start: str = ""  # zero | moved (the challenge's rule); "" = the rule set's
     timeout_s: float = 0.0  # s, episode time limit; 0 = the rule set's
-    act_budget_s: float = 2.0  # s, CPU-time budget of one reset() / act() call (barn_eval.budget)
+    act_budget_s: float = 2.0  # s, CPU-time budget of one reset() / act() call (barn_eval.agents.budget)
     planner_overrides: tuple[tuple[str, tuple[tuple[str, str], ...]], ...] = ()  # (planner, ((key, value), ...))
     trace_worlds: tuple[int, ...] = ()  # worlds whose trajectories are stored under DIR/traces
     phase_s: float | None = None  # dynabarn: the movers' fixed phase (s); None = drawn per run from the seed
@@ -103,7 +103,7 @@ class BenchmarkConfig:
 
     def sim_profile(self):
         """The SimProfile of this benchmark (its name with the overrides applied)."""
-        from barn_eval.specs import make_profile
+        from barn_eval.sim.specs import make_profile
 
         return make_profile(self.profile, self.profile_overrides)
 
@@ -142,8 +142,8 @@ def profile_text(config: dict) -> str:
 def episode_options(config: dict, record_trajectory: bool):
     """The EpisodeOptions of a benchmark from its config dict (run.json's ``config``; an old run.json
     without a profile is the ``ideal`` one)."""
-    from barn_eval.episode import EpisodeOptions
-    from barn_eval.specs import lidar_preset, make_profile
+    from barn_eval.episode.loop import EpisodeOptions
+    from barn_eval.sim.specs import lidar_preset, make_profile
 
     profile = make_profile(config.get("profile", "ideal"), config.get("profile_overrides", {}))
     rules = rules_of(config)
@@ -202,7 +202,7 @@ def resolve_config(cfg: BenchmarkConfig):
     """(cfg with the protocol's worlds, runs and trace worlds filled in, its WorldSet); ids checked
     against the set and trace worlds against the matrix, before anything is written."""
     from barn_eval.scenarios import ScenarioError, ScenarioSet, open_set, supported_protocols
-    from barn_eval.specs import lidar_preset, resolve_lidar
+    from barn_eval.sim.specs import lidar_preset, resolve_lidar
 
     try:
         ws = open_set(cfg.world_set)

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from barn_eval.bench.config import BenchmarkError, EpisodeKey
-from barn_eval.world import atomic_write_text
+from barn_eval.worlds.world import atomic_write_text
 
 EPISODES_NAME = "episodes.csv"
 RUN_JSON_NAME = "run.json"  # what decides the numbers: the same bytes on every rerun of a configuration

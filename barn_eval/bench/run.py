@@ -65,7 +65,7 @@ from barn_eval.bench.provenance import (
     package_versions,
     planner_metadata,
 )
-from barn_eval.world import WorldSet, atomic_write_text, npz_bytes
+from barn_eval.worlds.world import WorldSet, atomic_write_text, npz_bytes
 
 
 @dataclass(frozen=True)

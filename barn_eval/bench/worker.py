@@ -21,14 +21,14 @@ import numpy as np
 from barn_eval import protocol as P
 from barn_eval.bench.config import SCENARIO_PROTOCOLS, EpisodeKey, episode_seed
 from barn_eval.bench.files import COLUMNS, NAV_COLUMNS, SCENARIO_COLUMNS, fmt_value, one_line
-from barn_eval.world import WorldSet
+from barn_eval.worlds.world import WorldSet
 
 
 def score_fields(status: str, time_s: float, ref_path_m: float, speed: float,
                  protocol: str = "") -> dict[str, float]:
     """ref_path_m, ot_s, score and score_challenge of one episode, as episodes.csv (and run --json) hold them
     (score_challenge under dynabarn: run.py's broken DynaBARN formula, see scoring.episode_scores)."""
-    from barn_eval.scoring import episode_scores
+    from barn_eval.results.scoring import episode_scores
 
     score, score_ch = episode_scores(P.Status(status).value, time_s, ref_path_m, speed, protocol)
     return {"ref_path_m": float(ref_path_m),
@@ -120,7 +120,7 @@ def _load_world(st: _WorkerState, world_id: int):
     if world is None:
         shipped = st.payload.get("world_npz", {}).get(str(world_id))
         if shipped is not None:  # Ray: the worlds travel with the payload (other nodes lack worlds/)
-            from barn_eval.world import World
+            from barn_eval.worlds.world import World
 
             with np.load(io.BytesIO(shipped), allow_pickle=False) as z:
                 world = World.from_arrays({k: z[k] for k in z.files}, source=f"world {world_id} (shipped)")

@@ -38,7 +38,7 @@ def positive_seconds(text: str) -> float:
 
 def add_profile_args(parser) -> None:
     """--profile and --profile-set, the same for every verb that simulates."""
-    from barn_eval.specs import LIDAR_PRESETS, PROFILES
+    from barn_eval.sim.specs import LIDAR_PRESETS, PROFILES
 
     parser.add_argument("--profile", choices=tuple(PROFILES), default="ideal",
                         help="simulator profile: ideal (an exact unicycle that knows its pose) or gazebo (the "
@@ -46,7 +46,7 @@ def add_profile_args(parser) -> None:
                         "latency; calibrated on the challenge's Gazebo DWA log) (default: ideal)")
     parser.add_argument("--profile-set", action="append", default=[], metavar="FIELD=VALUE",
                         help="override one field of the profile (repeatable; 'none' turns an effect off), "
-                        "e.g. turn_slip=0 or lag_v_s=none; see barn_eval/specs.py SimProfile")
+                        "e.g. turn_slip=0 or lag_v_s=none; see barn_eval/sim/specs.py SimProfile")
     parser.add_argument("--lidar", default=None, choices=tuple(LIDAR_PRESETS),
                         help="LiDAR preset: paper (1080 beams) or ust10 (720 beams, the Jackal's) (default: the "
                         "profile's: paper under ideal, ust10 under gazebo)")

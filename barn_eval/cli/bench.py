@@ -5,8 +5,8 @@ time of one simulation step (kinematics + fcl contact + one LiDAR scan) and
 of each part, the same step with a straightforward dense numpy ray caster
 (every beam against every obstacle) in place of the LiDAR kernel, and the
 cost per physics step of the whole episode loop with a zero-cost planner.
-``bench planners`` is ``barn_eval.planner_bench`` (its ``main(args)`` and ``add_arguments(parser)``).
-``bench episode`` (``barn_eval.episode_bench``) splits an episode's CPU time by component.
+``bench planners`` is ``barn_eval.perf.planners`` (its ``main(args)`` and ``add_arguments(parser)``).
+``bench episode`` (``barn_eval.perf.episode``) splits an episode's CPU time by component.
 ``bench trainer`` (``planners.drl_nsuo.bench_trainer``) times the SAC trainer's update and a
 short training, the legacy implementation against the fused one, in one process.
 """
@@ -95,11 +95,11 @@ def _median_us(xs):
 
 def bench_sim(set_name: str = "barn300", n_worlds: int = 10, poses_per_world: int = 50,
               repeats: int = 20, seed: int = 0) -> dict:
-    from barn_eval.api import Planner, PlannerConfig
-    from barn_eval.episode import EpisodeOptions, run_episode
+    from barn_eval.agents.api import Planner, PlannerConfig
+    from barn_eval.episode.loop import EpisodeOptions, run_episode
     from barn_eval.protocol import CHALLENGE_WORLDS
     from barn_eval.sim import Simulator
-    from barn_eval.world import resolve_world_set
+    from barn_eval.worlds.world import resolve_world_set
 
     ws = resolve_world_set(set_name)
     ids = [i for i in CHALLENGE_WORLDS if i in set(ws.ids)][:n_worlds] or ws.ids[:n_worlds]
@@ -210,10 +210,10 @@ def _bench_profiles(ws, ids, rng, poses_per_world, repeats, const_planner) -> di
     """Every simulator profile on the same worlds and poses, interleaved (so machine load hits them
     alike): the median of one step plus what the planner is given (``observe``: the scan, and under
     a profile the estimate), and the episode loop per physics step; ratios against ``ideal``."""
-    from barn_eval.api import PlannerConfig
-    from barn_eval.episode import EpisodeOptions, run_episode
+    from barn_eval.agents.api import PlannerConfig
+    from barn_eval.episode.loop import EpisodeOptions, run_episode
     from barn_eval.sim import Simulator
-    from barn_eval.specs import PROFILES, resolve_lidar
+    from barn_eval.sim.specs import PROFILES, resolve_lidar
 
     perf = time.perf_counter
     t = {name: [] for name in PROFILES}
@@ -259,7 +259,7 @@ def _bench_movers(repeats: int, world_id: int = 49) -> dict | None:
     the near ones, and the LiDAR seeing them). None when the dynabarn set is not installed."""
     from barn_eval.scenarios.dynabarn import dynabarn_instance
     from barn_eval.sim import Simulator
-    from barn_eval.world import WorldError, resolve_world_set
+    from barn_eval.worlds.world import WorldError, resolve_world_set
 
     try:
         world = resolve_world_set("dynabarn").load(world_id)
@@ -344,14 +344,15 @@ def add_commands(subparsers) -> None:
     s.add_argument("--poses", type=positive_int, default=50, help="collision-free poses per world (default: 50)")
     s.add_argument("--repeats", type=positive_int, default=20, help="timed repeats per pose (default: 20)")
     s.set_defaults(func=_cmd_bench_sim)
-    from barn_eval import episode_bench, planner_bench
+    from barn_eval.perf import episode as episode_bench
+    from barn_eval.perf import planners as planner_bench
 
-    q = sub.add_parser("planners", help="time per act() of each planner (barn_eval.planner_bench)")
+    q = sub.add_parser("planners", help="time per act() of each planner (barn_eval.perf.planners)")
     q.add_argument("--json", action="store_true", help="print one JSON object")
     planner_bench.add_arguments(q)
     q.set_defaults(func=planner_bench.main)
     e = sub.add_parser("episode", help="where an episode's CPU time goes, component by component "
-                                       "(barn_eval.episode_bench)")
+                                       "(barn_eval.perf.episode)")
     e.add_argument("--json", action="store_true", help="print one JSON object")
     episode_bench.add_arguments(e)
     e.set_defaults(func=episode_bench.main)

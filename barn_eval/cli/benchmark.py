@@ -23,7 +23,7 @@ def _floats(text: str) -> tuple[float, ...]:
 
 
 def _ints(text: str) -> tuple[int, ...]:
-    from barn_eval.world import parse_world_ref
+    from barn_eval.worlds.world import parse_world_ref
 
     return tuple(parse_world_ref("x:" + text)[1] or ())
 
@@ -165,7 +165,7 @@ def cmd_benchmark(args) -> int:
     from barn_eval import registry
     from barn_eval.bench.config import DEFAULT_WORLD_SET, PROTOCOL_WORLD_SETS, BenchmarkConfig
     from barn_eval.bench.run import run_benchmark
-    from barn_eval.world import parse_world_ref
+    from barn_eval.worlds.world import parse_world_ref
 
     worlds = args.worlds or PROTOCOL_WORLD_SETS.get(args.protocol, DEFAULT_WORLD_SET)
     set_name, ids = parse_world_ref(worlds)

@@ -116,19 +116,19 @@ def cmd_report(args) -> int:
     _check_run_json(args.dirs)
     check_out(args.out, "profiles.md" if args.compare_profiles else "table.md", args.force)
     if args.compare_profiles:
-        from barn_eval.profile_table import write_profiles
+        from barn_eval.results.profile_table import write_profiles
 
         written = write_profiles(args.dirs, args.out)
     elif _dynabarn_dirs(args.dirs):  # --protocol dynabarn: SR / CR / TO by level, the movers' figure
-        from barn_eval.dynabarn_report import write_dynabarn_report
+        from barn_eval.results.dynabarn_report import write_dynabarn_report
 
         written = write_dynabarn_report(args.dirs, args.out, plots=not args.no_plots)
     elif _scenario_dirs(args.dirs):  # scenario protocols: the "Unexpected obstacles" report
-        from barn_eval.safety import write_safety_report
+        from barn_eval.results.safety import write_safety_report
 
         written = write_safety_report(args.dirs, args.out, plots=not args.no_plots)
     else:
-        from barn_eval.report import write_report
+        from barn_eval.results.report import write_report
 
         written = write_report(args.dirs, args.out, plots=not args.no_plots)
     for p in written:

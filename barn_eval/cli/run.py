@@ -18,7 +18,7 @@ from pathlib import Path
 from barn_eval import registry
 from barn_eval.cli._args import add_profile_args, profile_sets
 from barn_eval.config import ConfigError, load_toml, parse_overrides
-from barn_eval.specs import LIDAR_PRESETS
+from barn_eval.sim.specs import LIDAR_PRESETS
 
 
 class UserError(ValueError):
@@ -66,7 +66,7 @@ def _speed(s: str) -> float:
 
 
 def load_one_world(ref: str):
-    from barn_eval.world import WorldError, parse_world_ref, resolve_world_set
+    from barn_eval.worlds.world import WorldError, parse_world_ref, resolve_world_set
 
     set_name, ids = parse_world_ref(ref)
     if ids is None or len(ids) != 1:
@@ -81,7 +81,7 @@ def draw_episode_png(world, result, path: str, title: str) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from barn_eval.render import draw_trajectory, draw_world
+    from barn_eval.results.figures.render import draw_trajectory, draw_world
 
     fig, ax = plt.subplots(figsize=(5, 8))
     try:
@@ -120,8 +120,8 @@ def _applied(planner, overrides: dict) -> dict:
 def cmd_run(args) -> int:
     from barn_eval.bench.provenance import load_planner
     from barn_eval.bench.worker import score_fields
-    from barn_eval.episode import EpisodeOptions, run_episode
-    from barn_eval.specs import lidar_preset, make_profile
+    from barn_eval.episode.loop import EpisodeOptions, run_episode
+    from barn_eval.sim.specs import lidar_preset, make_profile
 
     speed = _speed(args.speed)
     if args.seed is not None and args.seed < 0:
@@ -144,7 +144,7 @@ def cmd_run(args) -> int:
     moving, phase = (), None
     if dyna:  # its movers at the phase drawn from --seed (as the benchmark's run with that episode seed), or --phase
         from barn_eval.scenarios.dynabarn import dynabarn_instance
-        from barn_eval.world import parse_world_ref
+        from barn_eval.worlds.world import parse_world_ref
 
         inst = dynabarn_instance(world, parse_world_ref(args.world)[1][0], seed, args.phase)
         moving, phase = inst.moving, inst.notes["phase_s"]

@@ -89,8 +89,8 @@ def build_config(agent: str, *, speeds=None, steps=None, seed=0, sets=(), profil
         raise UserError(f"--seed must be a non-negative integer, got {seed}")
     cfg = agent_config(agent, seed=seed)
     if profile != "ideal":  # the profile's robot and LiDAR first, so that --set can still change them
-        from barn_eval.specs import PROFILES, lidar_preset
-        from planners._train_sim import profile_lidar
+        from barn_eval.sim.specs import PROFILES, lidar_preset
+        from barn_eval.training.sim import profile_lidar
 
         if profile not in PROFILES:
             raise UserError(f"unknown --profile {profile!r}; valid profiles: {', '.join(PROFILES)}")

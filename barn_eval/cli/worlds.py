@@ -7,7 +7,7 @@ import sys
 import time
 from pathlib import Path
 
-from barn_eval.world import (
+from barn_eval.worlds.world import (
     WorldError,
     check_set_target,
     parse_world_ref,
@@ -57,7 +57,7 @@ def add_commands(subparsers) -> None:
         "path file (has 'world', 'path' or '.npy' in it); any other such file is skipped with a warning line. "
         "A DIR holding trajectories.json is DynaBARN (the challenge's 60 dynamic worlds, e.g. ../shared/dynabarn): "
         "its worlds/world_K.world are read with their walls and movers, each mover joined to its keyframes by "
-        "plugin name (barn_eval.dynabarn_io).",
+        "plugin name (barn_eval.worlds.dynabarn_io).",
     )
     i.add_argument("dir", help="directory holding the BARN worlds (or DynaBARN's trajectories.json and worlds/)")
     i.add_argument("--out", required=True, help="output folder of the set, e.g. worlds/barn_real")
@@ -97,15 +97,15 @@ def add_commands(subparsers) -> None:
         "stats",
         help="print the difficulty metrics of a set as a table",
         description="Print per-world difficulty metrics (raw; --normalised for z-scores over the set), "
-        "a summary and a legend of the columns with their units (definitions: barn_eval/metrics.py).",
+        "a summary and a legend of the columns with their units (definitions: barn_eval/worlds/metrics.py).",
     )
     t.add_argument("ref", help="set or world reference, e.g. barn300 or barn300:0-24")
     t.add_argument("--normalised", action="store_true", help="print the normalised metrics")
     t.add_argument("--csv", action="store_true", help="CSV instead of an aligned table")
     t.set_defaults(func=_cmd_stats)
 
-    # worlds compare A B: its parser and command live in barn_eval/compare.py
-    from barn_eval import compare
+    # worlds compare A B: its parser and command live in barn_eval/worlds/compare.py
+    from barn_eval.worlds import compare
 
     compare.add_command(sub)
 
@@ -133,7 +133,7 @@ def _set_name(out: Path) -> str:
 
 
 def _cmd_generate(args) -> int:
-    from barn_eval import generator as G
+    from barn_eval.worlds import generator as G
 
     count = G.DEFAULT_COUNT if args.count is None else args.count
     if args.seed < 0:
@@ -159,15 +159,15 @@ def _cmd_generate(args) -> int:
 
 
 def _cmd_import(args) -> int:
-    from barn_eval import barn_io
-    from barn_eval.world import WorldSet
+    from barn_eval.worlds import barn_io
+    from barn_eval.worlds.world import WorldSet
 
     out = Path(args.out)
     barn_io.check_utf8_path(args.dir, "the source folder")
     barn_io.check_utf8_path(out, "--out")
     _check_out(out, args.force)
     src = Path(os.path.abspath(args.dir))
-    from barn_eval import dynabarn_io
+    from barn_eval.worlds import dynabarn_io
 
     if dynabarn_io.is_dynabarn_dir(src):
         return _import_dynabarn(args, src, out)
@@ -190,8 +190,8 @@ def _cmd_import(args) -> int:
 
 def _import_dynabarn(args, src: Path, out: Path) -> int:
     """DynaBARN (trajectories.json beside the world files): the 60 dynamic worlds with their movers."""
-    from barn_eval import dynabarn_io
-    from barn_eval.world import WorldSet
+    from barn_eval.worlds import dynabarn_io
+    from barn_eval.worlds.world import WorldSet
 
     worlds = dynabarn_io.import_dynabarn_dir(src, set_name=_set_name(out))
     meta = {"name": _set_name(out), "source": "dynabarn", "imported_from": src.name}
@@ -226,7 +226,7 @@ def _load_ref(ref: str):
 
 
 def _cmd_export(args) -> int:
-    from barn_eval import barn_io
+    from barn_eval.worlds import barn_io
 
     ws, ids = _load_ref(_ref(args))
     out = Path(args.out)
@@ -255,7 +255,7 @@ def _cmd_export(args) -> int:
 
 
 def _cmd_show(args) -> int:
-    from barn_eval import render
+    from barn_eval.results.figures import render
 
     ws, ids = _load_ref(_ref(args))
     out = Path(args.out)
@@ -278,7 +278,7 @@ def _cmd_show(args) -> int:
 def _cmd_stats(args) -> int:
     import csv
 
-    from barn_eval import metrics as M
+    from barn_eval.worlds import metrics as M
 
     ws, ids = _load_ref(args.ref)
     keys = [M.NORM_PREFIX + k for k in M.METRIC_NAMES] if args.normalised else list(M.METRIC_NAMES)
@@ -322,7 +322,7 @@ def _cmd_stats(args) -> int:
 
 
 def stats_legend(normalised: bool = False) -> str:
-    """What each column of `worlds stats` is, with its unit (barn_eval/metrics.py has the definitions)."""
+    """What each column of `worlds stats` is, with its unit (barn_eval/worlds/metrics.py has the definitions)."""
     from barn_eval.protocol import CELL_SIZE
 
     cells = f"grid cells of {CELL_SIZE:g} m, on the C-space"

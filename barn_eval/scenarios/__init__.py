@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from barn_eval.sim.moving import MovingObstacle
-from barn_eval.world import World
+from barn_eval.worlds.world import World
 
 SCENARIO_PROTOCOLS = ("corner", "crowd", "dynamic", "dynabarn")
 STATIC_PROTOCOLS = ("paper", "challenge", "challenge2022", "all300")
@@ -97,7 +97,7 @@ def validate(inst: ScenarioInstance, robot=None) -> ScenarioInstance:
     (at its start pose), or has a path of fewer than two points or a bad speed."""
     from barn_eval.sim.collision import clearance_kernel
     from barn_eval.sim.moving import MovingPath
-    from barn_eval.specs import RobotSpec
+    from barn_eval.sim.specs import RobotSpec
 
     robot = RobotSpec() if robot is None else robot
     fp = robot.footprint
@@ -291,7 +291,7 @@ def open_set(ref: str):
         from barn_eval.scenarios.file import load_scenario_file
 
         return load_scenario_file(Path(ref))
-    from barn_eval.world import resolve_world_set
+    from barn_eval.worlds.world import resolve_world_set
 
     return resolve_world_set(ref)
 

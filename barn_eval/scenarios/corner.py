@@ -44,7 +44,7 @@ from barn_eval.scenarios import (
     timed_obstacle,
     wall,
 )
-from barn_eval.world import World
+from barn_eval.worlds.world import World
 
 WALL = 0.1  # m, wall thickness
 CORNER = (1.0, 6.0)  # the closed corner the robot turns round

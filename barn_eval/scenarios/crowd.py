@@ -40,7 +40,7 @@ from barn_eval.scenarios import (
     validate,
 )
 from barn_eval.scenarios import wall as _wall
-from barn_eval.world import World
+from barn_eval.worlds.world import World
 
 ROOM = (-1.0, -4.0, 11.0, 4.0)  # xmin, ymin, xmax, ymax
 PED_RADIUS = 0.25  # m

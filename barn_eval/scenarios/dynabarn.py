@@ -9,7 +9,7 @@ navigation seconds later), so by default it is drawn per run from the episode se
 ``[0, the world's longest loop)`` (``np.random.SeedSequence([seed, DYNABARN_STREAM])``): reproducible from the
 episode identity, different between runs. ``phase_s`` fixes it (``barn-eval benchmark --phase S``).
 
-A mover that overlaps the robot at navigation start is a collision at t = 0 (barn_eval.episode), as in
+A mover that overlaps the robot at navigation start is a collision at t = 0 (barn_eval.episode.loop), as in
 Gazebo, where the contact ends the run; the hazards the README names (world 23 ``mediumlibobs_190``,
 worlds 49 and 50 ``hardlibobs_5``) are such phases.
 
@@ -25,7 +25,7 @@ import numpy as np
 from barn_eval import protocol as P
 from barn_eval.scenarios import ScenarioError, ScenarioInstance
 from barn_eval.sim.keyframes import KeyframedObstacle, KeyframeError
-from barn_eval.world import World
+from barn_eval.worlds.world import World
 
 DYNABARN_STREAM = 0xDB21
 

@@ -31,7 +31,7 @@ from barn_eval.scenarios import (
     point_at,
     timed_obstacle,
 )
-from barn_eval.world import World
+from barn_eval.worlds.world import World
 
 N_MOVING = 3
 RADIUS = 0.2  # m

@@ -52,7 +52,7 @@ def _base_world(base: str, where: str):
 
         return crowd_instance(base, "renv4", (0.0, 0.0), (10.0, 0.0), 0, 0, 1.0, 0, 0).world
     if ":" in base:
-        from barn_eval.world import parse_world_ref, resolve_world_set
+        from barn_eval.worlds.world import parse_world_ref, resolve_world_set
 
         set_name, ids = parse_world_ref(base)
         if not ids or len(ids) != 1:

@@ -1,7 +1,7 @@
 """The simulator core: unicycle kinematics, fcl contact, exact LiDAR, moving obstacles.
 
-Knows nothing of planners, rewards or Gymnasium (barn_eval.episode and
-barn_eval.env wrap it).
+Knows nothing of planners, rewards or Gymnasium (barn_eval.episode.loop and
+barn_eval.envs.barn_nav wrap it).
 
 One physics step (protocol.PHYSICS_DT = 0.01 s), in this order:
   1. the base moves (v, w) towards the last command by at most max_acc * dt and
@@ -24,7 +24,16 @@ exact planar footprint-to-obstacle distance. Moving obstacles are ground truth
 tracking, not as a perception result.
 """
 
-from barn_eval.sim.moving import MovingObstacle
-from barn_eval.sim.simulator import SimError, Simulator
-
 __all__ = ["MovingObstacle", "SimError", "Simulator"]
+
+
+def __getattr__(name):  # lazy: importing barn_eval.sim.specs does not build the simulator
+    if name == "MovingObstacle":
+        from barn_eval.sim.moving import MovingObstacle
+
+        return MovingObstacle
+    if name in ("SimError", "Simulator"):
+        from barn_eval.sim import simulator
+
+        return getattr(simulator, name)
+    raise AttributeError(f"module 'barn_eval.sim' has no attribute {name!r}")

@@ -19,8 +19,8 @@ import fcl
 import numpy as np
 from numba import njit
 
-from barn_eval.specs import Footprint
-from barn_eval.world import World
+from barn_eval.sim.specs import Footprint
+from barn_eval.worlds.world import World
 
 HEIGHT = 1.0  # m, extrusion height of every shape (any positive value gives the same planar contact)
 

@@ -19,7 +19,7 @@ import math
 import numpy as np
 from numba import njit
 
-from barn_eval.specs import LidarSpec
+from barn_eval.sim.specs import LidarSpec
 
 _TWO_PI = 2.0 * math.pi
 

@@ -28,6 +28,16 @@ def _finite_pos(name, v):
 
 
 @dataclass(frozen=True)
+class TrackedObstacle:
+    """Ground truth of a moving obstacle within sensor range (for tracking planners)."""
+
+    position: np.ndarray  # (2,) world x, y, m
+    velocity: np.ndarray  # (2,) world vx, vy, m/s
+    radius: float  # m, radius of the enclosing circle
+
+
+
+@dataclass(frozen=True)
 class MovingObstacle:
     """One scripted obstacle (all lengths in metres, world frame)."""
 

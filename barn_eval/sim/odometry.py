@@ -4,7 +4,7 @@ On the Gazebo Jackal a planner never sees the true pose. jackal_velocity_control
 wheels (forward speed, and a yaw rate computed with the 1.5 wheel-separation multiplier, i.e. the
 yaw rate the wheels were told to make); robot_localization's EKF fuses that with the hector IMU's
 gyro in the odom frame, with no absolute correction, so the estimate drifts. This model keeps the
-parts that make it drift, each from the profile (barn_eval.specs.SimProfile):
+parts that make it drift, each from the profile (barn_eval.sim.specs.SimProfile):
 
 - forward speed: the wheels' (``SkidSteerBase.wheel_v``), so a slipping wheel overstates the motion;
 - yaw rate: ``gyro_weight * gyro + (1 - gyro_weight) * wheels``, where gyro = the body's true yaw

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 
-from barn_eval.specs import RobotSpec
+from barn_eval.sim.specs import RobotSpec
 
 _TWO_PI = 2.0 * math.pi
 

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from barn_eval.sim.moving import MovingObstacle
-from barn_eval.world import World
+from barn_eval.worlds.world import World
 
 
 @dataclass(frozen=True)

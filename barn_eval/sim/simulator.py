@@ -1,7 +1,7 @@
 """The Simulator: one robot in one world, stepped at protocol.PHYSICS_DT.
 
-Knows nothing of planners, rewards or Gymnasium (see barn_eval/episode.py and
-barn_eval/env.py for those).
+Knows nothing of planners, rewards or Gymnasium (see barn_eval/episode/loop.py and
+barn_eval/envs/barn_nav.py for those).
 """
 
 from __future__ import annotations
@@ -11,7 +11,6 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from barn_eval.api import TrackedObstacle
 from barn_eval.protocol import PHYSICS_DT
 from barn_eval.sim.collision import (
     RobotCollider,
@@ -22,11 +21,11 @@ from barn_eval.sim.collision import (
 )
 from barn_eval.sim.keyframes import KeyframedObstacle, KeyframePath
 from barn_eval.sim.lidar import Lidar
-from barn_eval.sim.moving import MovingObstacle, MovingPath
+from barn_eval.sim.moving import MovingObstacle, MovingPath, TrackedObstacle
 from barn_eval.sim.odometry import OdomEstimate
 from barn_eval.sim.robot import SkidSteerBase, UnicycleBase, check_command
-from barn_eval.specs import LidarSpec, RobotSpec, SimProfile, lidar_preset, profile_preset
-from barn_eval.world import World
+from barn_eval.sim.specs import LidarSpec, RobotSpec, SimProfile, lidar_preset, profile_preset
+from barn_eval.worlds.world import World
 
 
 class SimError(RuntimeError):
@@ -80,7 +79,7 @@ class Simulator:
         profile: a SimProfile or the name of one ("ideal", the default: an exact unicycle whose
             planner sees the true pose; "gazebo": the challenge's Gazebo Jackal). The simulator
             applies the profile's body, drive, odometry and timing; its ``lidar`` field is for the
-            caller to resolve (see barn_eval.episode.EpisodeOptions).
+            caller to resolve (see barn_eval.episode.loop.EpisodeOptions).
 
     With a profile, planners must be fed :meth:`observe` (what the robot believes) while contact
     and the verdict use :attr:`pose` (the truth).
@@ -91,7 +90,7 @@ class Simulator:
                  moving: Sequence[MovingObstacle | KeyframedObstacle] = (),
                  seed: int = 0, profile: SimProfile | str | None = None):
         if not isinstance(world, World):
-            raise TypeError(f"world must be a barn_eval.world.World, got {type(world).__name__}")
+            raise TypeError(f"world must be a barn_eval.worlds.world.World, got {type(world).__name__}")
         robot = RobotSpec() if robot is None else robot
         if not isinstance(robot, RobotSpec):
             raise TypeError(f"robot must be a RobotSpec, got {type(robot).__name__}")

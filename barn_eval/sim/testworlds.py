@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from barn_eval import protocol as P
-from barn_eval.world import World
+from barn_eval.worlds.world import World
 
 _SX, _SY = P.START_POSE[0], P.START_POSE[1]
 _GX, _GY = P.GOAL_XY

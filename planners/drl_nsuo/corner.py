@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from barn_eval.episode import EpisodeOptions, run_episode
+from barn_eval.episode.loop import EpisodeOptions, run_episode
 from barn_eval.scenarios.corner import (
     CORNER,
     CORNER_INSTANCES,
@@ -34,7 +34,7 @@ from barn_eval.scenarios.corner import (
 )
 from barn_eval.scenarios.corner import corner_world as _corner_world
 from barn_eval.sim import MovingObstacle
-from barn_eval.world import World
+from barn_eval.worlds.world import World
 
 __all__ = ["CORNER", "CornerConfig", "corner_rates", "corner_world", "run_corner", "srob1"]
 
@@ -127,8 +127,8 @@ def run_corner(planner_name: str, speed: float, cfg: CornerConfig = CornerConfig
 
 
 def plot_traces(summaries: list[dict], png: Path) -> None:
-    from barn_eval.plot_style import _plt
-    from barn_eval.render import draw_world
+    from barn_eval.results.figures.render import draw_world
+    from barn_eval.results.figures.style import _plt
 
     plt = _plt()
     fig, ax = plt.subplots(1, 2, figsize=(11, 4))

@@ -1,9 +1,9 @@
-"""Evaluate drl_nsuo / ipaprec weights on a world set through barn_eval.episode.run_episode.
+"""Evaluate drl_nsuo / ipaprec weights on a world set through barn_eval.episode.loop.run_episode.
 
     python -m planners.drl_nsuo.evaluate --planner drl_nsuo --worlds barn300:0-99 --speed 0.5 1.0 \
         [--weights FILE] [--csv OUT.csv]      (--worlds barn300:paper = the benchmark's 100-world draw)
 
-Prints SR / CR / TO per speed (the BARN protocol of barn_eval.episode: success
+Prints SR / CR / TO per speed (the BARN protocol of barn_eval.episode.loop: success
 within protocol.SUCCESS_RADIUS, any contact a collision, TIMEOUT_S), and writes
 one CSV row per episode when asked. Seeds derive from (world id, speed).
 """
@@ -16,8 +16,8 @@ import time
 
 import numpy as np
 
-from barn_eval.episode import EpisodeOptions, run_episode
-from barn_eval.world import parse_world_ref, resolve_world_set
+from barn_eval.episode.loop import EpisodeOptions, run_episode
+from barn_eval.worlds.world import parse_world_ref, resolve_world_set
 
 
 def evaluate(planner_name: str, world_ref: str, speeds, weights: str = "", csv_path: str | None = None,
@@ -25,7 +25,7 @@ def evaluate(planner_name: str, world_ref: str, speeds, weights: str = "", csv_p
     from barn_eval import registry
 
     if world_ref.endswith(":paper"):  # the benchmark's draw of the paper's 100 random worlds
-        from barn_eval.runner import paper_world_ids
+        from barn_eval.bench.config import paper_world_ids
 
         set_name = world_ref[: -len(":paper")]
         ws = resolve_world_set(set_name)

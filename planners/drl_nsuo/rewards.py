@@ -5,7 +5,7 @@
   not confused with the change rate's c1).
 - r_env  = c (k1 / v_c - k2)          if v_c > 1
            c (k1 / (k1 - v_c) - k2)   if v_c <= 1
-  with v_c = barn_eval.change_rate.change_rate(previous scan, scan) and c the
+  with v_c = barn_eval.episode.change_rate.change_rate(previous scan, scan) and c the
   curriculum's learning factor. Its maximum is c (k1 / (k1 - 1) - k2) at v_c = 1
   (0.1 c with the defaults) and it falls towards -c k2 on both sides.
 - r_speed = speed_gain * v while c equals the curriculum's first value (1.5), else 0.
@@ -34,7 +34,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from barn_eval.change_rate import change_rate
+from barn_eval.episode.change_rate import change_rate
 
 
 @dataclass(frozen=True)
@@ -90,7 +90,7 @@ def r_env_of_rate(v_c: float, c: float, k1: float, k2: float) -> float:
 
 def env_change_rate(cfg: RewardConfig, prev_ranges: np.ndarray, ranges: np.ndarray,
                     range_max: float) -> float:
-    """v_c between two consecutive scans (one home: barn_eval.change_rate)."""
+    """v_c between two consecutive scans (one home: barn_eval.episode.change_rate)."""
     return change_rate(
         prev_ranges, ranges, c1=cfg.cr_c1, c2=cfg.cr_c2, n1=cfg.cr_n1,
         n2=None if cfg.cr_n2 == -1 else cfg.cr_n2, range_max=range_max,

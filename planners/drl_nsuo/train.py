@@ -51,8 +51,8 @@ from pathlib import Path
 
 import numpy as np
 
-from barn_eval.progress import TrainProgress
-from barn_eval.weights import save_weights_blob
+from barn_eval.agents.weights import save_weights_blob
+from barn_eval.training.progress import TrainProgress
 
 from .curriculum import Curriculum, CurriculumConfig
 from .obs import ObsSpec

@@ -9,7 +9,7 @@ Two kinds of training world, mixed per episode (``EnvConfig.barn_fraction``):
   steps at 5 Hz; success within ``goal_radius`` of the goal.
 - ``barn``: BARN-like worlds of ``worlds/train`` (generated with a different seed
   from the test set; the test sets ``worlds/barn_real`` and ``worlds/barn300``
-  are refused, by name and by content hash: ``barn_eval.heldout``). The start is the BARN start
+  are refused, by name and by content hash: ``barn_eval.worlds.heldout``). The start is the BARN start
   in the containment box with probability ``barn_start_prob``, else a random point
   of the first ``barn_path_frac`` of the world's reference path, heading along
   the path plus noise; the goal is the BARN goal; success within the protocol's
@@ -18,7 +18,7 @@ Two kinds of training world, mixed per episode (``EnvConfig.barn_fraction``):
 Every episode also draws the maximal speed vmax from ``speeds`` (the one policy
 is conditioned on it). Collisions end the episode (terminated), so does the
 goal; the step limit truncates. Contact and the goal are checked after every
-physics step, as in barn_eval.episode.
+physics step, as in barn_eval.episode.loop.
 
 :class:`VecTrainEnv` owns ``n_envs`` such robots with independent seeded
 generators and auto-resets them, so the trainer calls the policy once per step
@@ -38,12 +38,12 @@ from pathlib import Path
 import numpy as np
 
 from barn_eval import protocol as P
-from barn_eval.api import to_robot_frame
-from barn_eval.heldout import refuse_test_worlds
+from barn_eval.agents.api import to_robot_frame
 from barn_eval.sim import SimError, Simulator
-from barn_eval.specs import LidarSpec, RobotSpec, SimProfile, lidar_preset
-from barn_eval.world import World, WorldError, resolve_world_set
-from planners._train_sim import TrainSim, check_training_lidar, training_profile
+from barn_eval.sim.specs import LidarSpec, RobotSpec, SimProfile, lidar_preset
+from barn_eval.training.sim import TrainSim, check_training_lidar, training_profile
+from barn_eval.worlds.heldout import refuse_test_worlds
+from barn_eval.worlds.world import World, WorldError, resolve_world_set
 
 from .obs import ObsSpec, action_to_command, build_observation
 from .rewards import RewardConfig, step_reward
@@ -77,7 +77,7 @@ class EnvConfig:
     min_goal_dist: float = 2.0  # m, start-goal distance at least this in the room
     spawn_clearance: float = 0.25  # m, free space around a room start or goal
     lidar: str = "paper"  # LiDAR preset (1080 beams, 270 deg, 30 m); a profile's own under a profile
-    profile: str = "ideal"  # simulator profile of the training robots (barn_eval.specs.PROFILES)
+    profile: str = "ideal"  # simulator profile of the training robots (barn_eval.sim.specs.PROFILES)
 
     def __post_init__(self):
         if not self.speeds or any(not (s > 0) for s in self.speeds):

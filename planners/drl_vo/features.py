@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from barn_eval.api import EpisodeContext, Observation
+from barn_eval.agents.api import EpisodeContext, Observation
 from planners._movebase import MoveBase, MoveBaseConfig
 
 from .obs import (

@@ -31,7 +31,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from barn_eval.api import to_robot_frame
+from barn_eval.agents.api import to_robot_frame
 from planners._sectors import sector_edges
 
 

@@ -18,8 +18,8 @@ from typing import ClassVar
 
 import numpy as np
 
-from barn_eval.api import EpisodeContext, Observation, Planner, PlannerConfig, PlannerError
-from barn_eval.weights import shipped_weights, train_command, weights_profile
+from barn_eval.agents.api import EpisodeContext, Observation, Planner, PlannerConfig, PlannerError
+from barn_eval.agents.weights import shipped_weights, train_command, weights_profile
 from planners._sectors import check_lidar, trained_lidar
 from planners.e2e.planner import WeightsError, load_blob, trained_preset
 

@@ -37,11 +37,11 @@ from pathlib import Path
 
 import numpy as np
 
-from barn_eval.api import EpisodeContext, Observation
-from barn_eval.progress import TrainProgress
-from barn_eval.specs import PROFILES, RobotSpec, lidar_preset
-from barn_eval.weights import save_weights_blob
-from planners._train_sim import profile_lidar
+from barn_eval.agents.api import EpisodeContext, Observation
+from barn_eval.agents.weights import save_weights_blob
+from barn_eval.sim.specs import PROFILES, RobotSpec, lidar_preset
+from barn_eval.training.progress import TrainProgress
+from barn_eval.training.sim import profile_lidar
 from planners.e2e.train import plot_curve
 from planners.e2e.train_env import NavRobot, WorldsConfig, load_train_worlds
 
@@ -137,7 +137,7 @@ class VORobot:
 
 def train(cfg: TrainConfig, out_dir: Path | None, *, worlds=None, log=None, name: str = "drl_vo") -> dict:
     """Run one training; write <out>/drl_vo.pt, drl_vo_train.csv, drl_vo_train.png (out None: nothing
-    written). Progress (barn_eval.progress): a bar on stderr when it is a terminal, else a line per
+    written). Progress (barn_eval.training.progress): a bar on stderr when it is a terminal, else a line per
     rollout; ``log``: a callable given those lines instead."""
     import torch
 

@@ -1,4 +1,4 @@
-"""Evaluate a learned planner (registered or not) on test worlds with barn_eval.episode.run_episode.
+"""Evaluate a learned planner (registered or not) on test worlds with barn_eval.episode.loop.run_episode.
 
     python -m planners.e2e.evaluate e2e --ids 0-19 --speed 0.5
     python -m planners.e2e.evaluate drl_vo --weights /tmp/x/drl_vo.pt --ids 0-19
@@ -30,8 +30,8 @@ def evaluate(planner_name: str, weights: str, world_set: str, ids: list[int], sp
              log=print) -> dict:
     import importlib
 
-    from barn_eval.episode import EpisodeOptions, run_episode
-    from barn_eval.world import resolve_world_set
+    from barn_eval.episode.loop import EpisodeOptions, run_episode
+    from barn_eval.worlds.world import resolve_world_set
 
     mod, cls_name = PLANNERS[planner_name]
     cls = getattr(importlib.import_module(mod), cls_name)

@@ -18,8 +18,8 @@ from typing import ClassVar
 
 import numpy as np
 
-from barn_eval.api import EpisodeContext, Observation, Planner, PlannerConfig, PlannerError
-from barn_eval.weights import (
+from barn_eval.agents.api import EpisodeContext, Observation, Planner, PlannerConfig, PlannerError
+from barn_eval.agents.weights import (
     WeightsError,
     load_weights_blob,
     shipped_weights,

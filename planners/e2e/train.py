@@ -44,10 +44,10 @@ from pathlib import Path
 
 import numpy as np
 
-from barn_eval.progress import TrainProgress
-from barn_eval.specs import PROFILES, RobotSpec, lidar_preset
-from barn_eval.weights import save_weights_blob
-from planners._train_sim import profile_lidar
+from barn_eval.agents.weights import save_weights_blob
+from barn_eval.sim.specs import PROFILES, RobotSpec, lidar_preset
+from barn_eval.training.progress import TrainProgress
+from barn_eval.training.sim import profile_lidar
 
 from .obs import E2EObsSpec, FrameStack, action_to_command, frame
 from .train_env import NavRobot, WorldsConfig, load_train_worlds
@@ -148,7 +148,7 @@ def _seed_int(*key: int) -> int:
 
 def train(cfg: TrainConfig, out_dir: Path | None, *, worlds=None, log=None, name: str = "e2e") -> dict:
     """Run one training; write <out>/e2e.pt, e2e_train.csv, e2e_train.png (out None: nothing written).
-    Returns a summary with the final actor state dict. Progress (barn_eval.progress): a bar on stderr
+    Returns a summary with the final actor state dict. Progress (barn_eval.training.progress): a bar on stderr
     when it is a terminal, else a line per logged row; ``log``: a callable given those lines instead."""
     import torch
 

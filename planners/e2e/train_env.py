@@ -3,13 +3,13 @@
 Each :class:`NavRobot` drives one simulated robot (barn_eval.sim.Simulator) in a
 world drawn from the training set (generated with another seed than the test
 set; the test sets ``worlds/barn_real`` and ``worlds/barn300`` are refused,
-by name and by content hash: ``barn_eval.heldout``). An episode starts at the BARN start with
+by name and by content hash: ``barn_eval.worlds.heldout``). An episode starts at the BARN start with
 probability ``start_prob``, else at a random point of the leading
 ``path_frac`` of the world's collision-free reference path (``path_centers``),
 heading along the path plus uniform noise, so that the agent also sees the
 later, harder parts of a world early in training. The goal is the world's goal;
 success is the protocol's SUCCESS_RADIUS, checked after every physics step as in
-barn_eval.episode, and so is contact. Each trainer builds its own observation
+barn_eval.episode.loop, and so is contact. Each trainer builds its own observation
 and reward on top of the (crashed, reached, progress) the robot reports, from
 what the robot believes (``scan``, ``seen_pose``, ``seen_vel``, ``goal_robot()``:
 exact under the default ``ideal`` profile, the odom estimate under ``gazebo``;
@@ -25,12 +25,12 @@ from pathlib import Path
 import numpy as np
 
 from barn_eval import protocol as P
-from barn_eval.api import to_robot_frame
-from barn_eval.heldout import refuse_test_worlds
+from barn_eval.agents.api import to_robot_frame
 from barn_eval.sim import SimError, Simulator
-from barn_eval.specs import LidarSpec, RobotSpec
-from barn_eval.world import World, WorldError, resolve_world_set
-from planners._train_sim import TrainSim, check_training_lidar, training_profile
+from barn_eval.sim.specs import LidarSpec, RobotSpec
+from barn_eval.training.sim import TrainSim, check_training_lidar, training_profile
+from barn_eval.worlds.heldout import refuse_test_worlds
+from barn_eval.worlds.world import World, WorldError, resolve_world_set
 
 FORBIDDEN_SETS = ("barn300", "barn_real", "barn_real_sample")  # test sets: never trained on
 
@@ -45,7 +45,7 @@ class WorldsConfig:
     path_frac: float = 0.7  # random starts lie on this leading fraction of the reference path
     yaw_noise: float = 0.5  # rad, uniform +- noise on the heading of a random start
     speeds: tuple[float, ...] = (0.5, 1.0)  # m/s, the run's maximal speed is drawn from these per episode
-    profile: str = "ideal"  # simulator profile of the training robots (barn_eval.specs.PROFILES)
+    profile: str = "ideal"  # simulator profile of the training robots (barn_eval.sim.specs.PROFILES)
 
     def __post_init__(self):
         if Path(self.world_set).name in FORBIDDEN_SETS:

@@ -1,0 +1,1 @@
+"""Gymnasium environments: ``barn_eval/BarnNav-v0`` (barn_nav) and its vector form."""

@@ -1,0 +1,1 @@
+"""What the trainers of the learned planners share: training progress and the simulator as training sees it."""

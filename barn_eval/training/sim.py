@@ -1,0 +1,63 @@
+"""The simulator as the learned planners' trainers see it, under a simulator profile.
+
+Shared by the three training environments (planners/drl_nsuo/train_env.py and
+planners/e2e/train_env.py, which planners/drl_vo/train.py reuses):
+
+- ``ideal`` (the default of every shipped training run): the exact simulator;
+  the policy is fed the true pose and velocity, every episode of a world reuses
+  that world's simulator with seed 0 (no noise stream is drawn, so the shipped
+  trainings reproduce unchanged).
+- any other profile (``gazebo``): the Jackal body, drive, odometry and timing
+  of the profile (barn_eval.sim.specs); the policy is fed what the robot believes
+  (:meth:`Simulator.observe`: the odom-frame estimate, the measured velocity,
+  the latest scan), as at test time in barn_eval.episode.loop; contact, the goal and
+  the reward's progress use the true pose (the reward is a training signal,
+  not an observation). Each episode reseeds the simulator's noise streams from
+  the training robot's own generator, so episodes differ and a seeded training
+  run stays reproducible.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from barn_eval.sim import Simulator
+from barn_eval.sim.specs import LidarSpec, RobotSpec, SimProfile, profile_preset, resolve_lidar
+
+
+def training_profile(name: str) -> SimProfile:
+    """The profile a training config names (KeyError listing the profiles if unknown)."""
+    return profile_preset(name)
+
+
+def check_training_lidar(profile_name: str, lidar: LidarSpec | str) -> None:
+    """ValueError unless the training LiDAR (a preset name or spec) is the one the profile simulates, if it
+    imposes one (the episodes' rule, :func:`barn_eval.sim.specs.resolve_lidar`)."""
+    try:
+        resolve_lidar(training_profile(profile_name), lidar)
+    except ValueError as e:
+        raise ValueError(f"{e} (training: barn-eval train --profile {profile_name} sets the profile's LiDAR)") from None
+
+
+class TrainSim:
+    """One world's simulator for a training robot and what its policy is shown."""
+
+    def __init__(self, world, robot: RobotSpec, lidar: LidarSpec, profile: SimProfile):
+        self.sim = Simulator(world, robot=robot, lidar=lidar, seed=0, profile=profile)
+        self.noisy = profile.name != "ideal"
+
+    def begin(self, rng: np.random.Generator) -> None:
+        """Start an episode at the pose the simulator was last reset to (a fresh noise seed if noisy)."""
+        if self.noisy:
+            self.sim.reset(self.sim.pose.copy(), seed=int(rng.integers(2 ** 31 - 1)))
+
+    def observe(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(scan, believed pose (3,), measured velocity (2,)): :meth:`Simulator.observe`, as the episode loop
+        gives a planner (the true pose and velocity under ``ideal``)."""
+        scan, pose, vel = self.sim.observe()
+        return scan, np.asarray(pose, dtype=np.float64), np.asarray(vel, dtype=np.float64)
+
+
+def profile_lidar(profile_name: str) -> str:
+    """The LiDAR preset a training run under ``profile_name`` uses: the profile's own, else ``paper``."""
+    return training_profile(profile_name).lidar or "paper"
