@@ -167,8 +167,8 @@ def test_warm_up_is_untimed_and_unusable_weights_fail_at_load(tmp_path):
                     pass
             return (0.5, 0.0)
 
-    from barn_eval.agents.warmup import warm_up
     from barn_eval.episode.loop import run_episode
+    from barn_eval.episode.warmup import warm_up
 
     p = SlowFirst()
     warm_up(p, corridor_world(), max_speed=1.0, options=EpisodeOptions(act_budget_s=0.1))
@@ -313,8 +313,8 @@ def _ray_processes(prefix: bytes) -> list[int]:
 
 def test_a_hang_in_the_warm_up_is_bounded_too(monkeypatch):
     from barn_eval.agents import budget
-    from barn_eval.agents.warmup import warm_up
     from barn_eval.episode.loop import EpisodeOptions
+    from barn_eval.episode.warmup import warm_up
     from barn_eval.sim.testworlds import corridor_world
 
     class Hang(fakes.GoodPlanner):

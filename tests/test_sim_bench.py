@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from barn_eval.cli import main
-from barn_eval.cli.bench import bench_sim, dense_scan
+from barn_eval.perf.sim import bench_sim, dense_scan
 from barn_eval.sim.lidar import Lidar
 from barn_eval.sim.specs import LidarSpec
 

@@ -57,14 +57,14 @@ def display_path(path: str) -> str:
 def load_planner(name: str, overrides: dict, *, world, max_speed: float, options,
                  act: bool = True) -> tuple[object, dict]:
     """(planner, {file: sha256}): constructed (a hang bounded by the per-call budget's wall-clock
-    limit) and warmed up (barn_eval.agents.warmup.warm_up; without ``act`` only its reset(), which loads the
+    limit) and warmed up (barn_eval.episode.warmup.warm_up; without ``act`` only its reset(), which loads the
     weights: what the runner's own process does, so that a planner crashing its process in act()
     cannot take the runner down). Raises what construction raises, BudgetExceeded for a hang,
     WeightsError for unusable weights; other warm-up failures are left to the episode."""
     from barn_eval import registry
     from barn_eval.agents.budget import BudgetExceeded, bounded_call
-    from barn_eval.agents.warmup import warm_up
     from barn_eval.agents.weights import WeightsError, tracking_loads
+    from barn_eval.episode.warmup import warm_up
 
     with tracking_loads() as files:
         planner = bounded_call("constructor", registry.make, name, overrides, budget_s=options.act_budget_s,

@@ -28,8 +28,8 @@ from pathlib import Path
 import numpy as np
 
 from barn_eval import protocol as P
-from barn_eval.sim.keyframes import KeyframeError, check_keyframes
 from barn_eval.worlds.barn_io import readme_verbatim
+from barn_eval.worlds.keyframes import KeyframeError, check_keyframes
 from barn_eval.worlds.world import World, WorldError
 
 TRAJECTORIES_NAME = "trajectories.json"
