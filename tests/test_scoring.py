@@ -11,6 +11,7 @@ from barn_eval import protocol as P
 from barn_eval.bench.config import BenchmarkError, EpisodeKey
 from barn_eval.bench.files import COLUMNS, write_episode_file
 from barn_eval.bench.worker import make_row
+from barn_eval.episode.score import ScoreError
 from barn_eval.results.scoring import (
     Episode,
     Results,
@@ -47,7 +48,7 @@ def test_episode_scores_match_hand_computation(status, t, speed, paper, challeng
 
 
 def test_success_without_a_finite_time_is_refused():
-    with pytest.raises(BenchmarkError, match="finite time"):
+    with pytest.raises(ScoreError, match="finite time"):
         episode_scores("success", float("nan"), 10.0, 0.5)
 
 

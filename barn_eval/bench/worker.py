@@ -28,7 +28,7 @@ def score_fields(status: str, time_s: float, ref_path_m: float, speed: float,
                  protocol: str = "") -> dict[str, float]:
     """ref_path_m, ot_s, score and score_challenge of one episode, as episodes.csv (and run --json) hold them
     (score_challenge under dynabarn: run.py's broken DynaBARN formula, see scoring.episode_scores)."""
-    from barn_eval.results.scoring import episode_scores
+    from barn_eval.episode.score import episode_scores
 
     score, score_ch = episode_scores(P.Status(status).value, time_s, ref_path_m, speed, protocol)
     return {"ref_path_m": float(ref_path_m),

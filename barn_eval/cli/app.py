@@ -31,7 +31,7 @@ _COMMAND_MODULES = [
 
 # Exceptions whose message is a complete, user-facing explanation.
 _USER_ERRORS = ("WorldError", "ConfigError", "KeyError", "BenchmarkError", "WeightsError", "UserError",
-                "SimError", "BudgetExceeded", "ScenarioError", "RulesError")
+                "SimError", "BudgetExceeded", "ScenarioError", "RulesError", "ScoreError")
 # Exception classes that, escaping a command, come from the user's input (files, numbers, text).
 _INPUT_ERRORS = (OSError, UnicodeDecodeError, OverflowError, ValueError)
 

@@ -28,7 +28,10 @@ def add_commands(subparsers) -> None:
     from barn_eval.perf import planners as planner_bench
     from barn_eval.perf import sim as sim_bench
 
-    sim_bench.add_arguments(s)
+    s.add_argument("--worlds", default="barn300", help="world set (name under worlds/ or a folder) (default: barn300)")
+    s.add_argument("--n-worlds", type=positive_int, default=10, help="how many worlds of the set, challenge ids first (default: 10)")
+    s.add_argument("--poses", type=positive_int, default=50, help="collision-free poses per world (default: 50)")
+    s.add_argument("--repeats", type=positive_int, default=20, help="timed repeats per pose (default: 20)")
     s.set_defaults(func=sim_bench.main)
 
     q = sub.add_parser("planners", help="time per act() of each planner (barn_eval.perf.planners)")

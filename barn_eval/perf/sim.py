@@ -18,8 +18,6 @@ import time
 
 import numpy as np
 
-from barn_eval.cli._args import positive_int
-
 TARGET_STEP_US = 50.0  # issue 3: <= 50 us per step median on the 2-core machine
 
 
@@ -294,7 +292,7 @@ def _irsim_note():
 
 
 def main(args) -> int:
-    """``barn-eval bench sim`` (its options: :func:`add_arguments`)."""
+    """``barn-eval bench sim`` (its options: barn_eval/cli/bench.py)."""
     out = bench_sim(args.worlds, args.n_worlds, args.poses, args.repeats)
     if args.json:
         print(json.dumps(out, indent=1))
@@ -323,9 +321,3 @@ def main(args) -> int:
           f"IR-SIM: {out['irsim']}")
     return 0
 
-
-def add_arguments(s) -> None:
-    s.add_argument("--worlds", default="barn300", help="world set (name under worlds/ or a folder) (default: barn300)")
-    s.add_argument("--n-worlds", type=positive_int, default=10, help="how many worlds of the set, challenge ids first (default: 10)")
-    s.add_argument("--poses", type=positive_int, default=50, help="collision-free poses per world (default: 50)")
-    s.add_argument("--repeats", type=positive_int, default=20, help="timed repeats per pose (default: 20)")
