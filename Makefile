@@ -227,7 +227,7 @@ seeds: $(STAMP)
 	      --out $(BENCH_OUT)/seeds/$$a/seed$$s/$$p --resume --retry-errors --no-timing --quiet || exit 1; \
 	  done; done; done
 	$(call install_run,$(BENCH_OUT)/seeds,results/seeds/runs)
-	$(BIN)/python -m barn_eval.results.seeds results/seeds/runs --out results/seeds
+	$(BIN)/barn-eval seeds results/seeds/runs --out results/seeds
 
 clean-venv:
 	rm -rf $(VENV)

@@ -1,6 +1,6 @@
 """The paper's safety claim over training seeds: DRL-NSUO against IPAPRec, every network of each.
 
-    python -m barn_eval.results.seeds results/seeds/runs --out results/seeds      # make seeds writes this
+    barn-eval seeds results/seeds/runs --out results/seeds      # make seeds writes this
 
 The folder holds one benchmark folder per (agent, training seed, protocol):
 ``ROOT/<agent>/seed<N>/<protocol>/`` (``barn-eval benchmark --set AGENT.weights=...``), the protocols
@@ -22,10 +22,8 @@ A pure function of the folders (fixed bootstrap state), so a rerun is byte-ident
 
 from __future__ import annotations
 
-import argparse
 import math
 import re
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -34,7 +32,6 @@ import numpy as np
 from barn_eval.results.paper_table import speed_text
 from barn_eval.results.safety import DASH, bootstrap_stat_ci, fmt_num
 from barn_eval.results.scoring import Episode, load_results, mcnemar_exact, wilson
-from barn_eval.worlds.world import atomic_write_text
 
 AGENTS = ("drl_nsuo", "ipaprec")
 PROTOCOLS = ("corner", "paper")
@@ -162,7 +159,7 @@ def table_md(eps) -> str:
     out = ["# DRL-NSUO and IPAPRec over training seeds", "",
            "Every shipped network of each agent (seed 0: `planners/drl_nsuo/weights/AGENT.pt`; seeds 1 and up: "
            "`planners/drl_nsuo/weights/seeds/seedN/AGENT.pt`), on the closed-corner suite (`--protocol corner`, "
-           "ideal profile) and the paper protocol (100 real BARN worlds). Written by `python -m barn_eval.results.seeds` "
+           "ideal profile) and the paper protocol (100 real BARN worlds). Written by `barn-eval seeds` "
            "(`make seeds`).", "",
            "## Per seed", "",
            "| agent | seed | speed | corner instances | moving-obstacle collisions | corner SR % | corner v_c | "
@@ -220,23 +217,3 @@ def table_md(eps) -> str:
         out += ["", "In plain words:", "", *answers]
     return "\n".join(out) + "\n"
 
-
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m barn_eval.results.seeds", description=__doc__.split("\n\n")[0])
-    ap.add_argument("root", help="folder of <agent>/seed<N>/<protocol>/ benchmark folders")
-    ap.add_argument("--out", required=True, help="folder for table.md")
-    args = ap.parse_args(argv)
-    try:
-        text = table_md(load(args.root))
-    except (SeedsError, ValueError, OSError) as e:
-        print(f"barn_eval.results.seeds: {e}", file=sys.stderr)
-        return 2
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(out / "table.md", text)
-    print(f"wrote {out / 'table.md'}")
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
