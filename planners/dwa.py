@@ -3,7 +3,7 @@
 Each control step (20 Hz):
 
 1. The scan is folded into the rolling local and the global costmaps
-   (:class:`planners._movebase.MoveBase`); navfn replans at ``planner_rate``.
+   (:class:`barn_eval.nav.movebase.MoveBase`); navfn replans at ``planner_rate``.
 2. The plan within ``plan_horizon`` (5 m) becomes the target cells of the
    path-distance grid and its last point inside the local map the target of the
    goal-distance grid; both are 4-connected breadth-first distances in cells
@@ -51,8 +51,8 @@ from numba import njit
 
 from barn_eval.agents.api import EpisodeContext, Observation, Planner
 from barn_eval.nav.footprint import corner_cells_cs, edges_cost, footprint_cost
-from planners._movebase import F, MoveBase, MoveBaseConfig, padded_corners
-from planners._movebase_fsm import MoveBaseFSM
+from barn_eval.nav.movebase import F, MoveBase, MoveBaseConfig, padded_corners
+from barn_eval.nav.movebase_fsm import MoveBaseFSM
 
 
 @dataclass(frozen=True)

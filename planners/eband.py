@@ -1,7 +1,7 @@
 """E-Band: eband_local_planner 0.4.0 (ros-melodic-eband-local-planner) as the challenge's move_base runs it.
 
 The challenge loads no EBandPlannerROS parameters, so the cfg/EBandPlanner.cfg defaults apply; the
-costmaps are the shared ones (planners._movebase). Source: utexas-bwi/eband_local_planner tag 0.4.0
+costmaps are the shared ones (barn_eval.nav.movebase). Source: utexas-bwi/eband_local_planner tag 0.4.0
 (eefda44); file:line references are in planners/CLASSICAL.md.
 
 Bubbles are poses (x, y, yaw) with an expansion read from the local costmap cost c at the centre:
@@ -46,9 +46,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from barn_eval.agents.api import EpisodeContext, Observation, Planner
+from barn_eval.nav.movebase import F, MoveBase, MoveBaseConfig
+from barn_eval.nav.movebase_fsm import MoveBaseFSM
 from planners._eband_kernels import _fill, _norm, bubble_radius, force_sweep
-from planners._movebase import F, MoveBase, MoveBaseConfig
-from planners._movebase_fsm import MoveBaseFSM
 
 CTRL_SCALE = 0.7  # getTwistDifferentialDrive's fixed bubble scaling (eband_trajectory_controller.cpp:284, 312)
 

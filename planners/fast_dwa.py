@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from planners._movebase import F
+from barn_eval.nav.movebase import F
 from planners.dwa import DWAConfig, DWAPlanner
 
 

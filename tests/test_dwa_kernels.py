@@ -122,7 +122,7 @@ def _densify_reference(path, step):
 
 
 def test_densify_equals_the_numpy_reference_bit_for_bit():
-    from planners._movebase import densify
+    from barn_eval.nav.movebase import densify
 
     rng = np.random.default_rng(0)
     for k in range(500):

@@ -10,8 +10,8 @@ import pytest
 
 from barn_eval.agents.api import EpisodeContext, Observation
 from barn_eval.nav.costmap import LETHAL
+from barn_eval.nav.movebase import densify
 from barn_eval.sim.specs import RobotSpec, lidar_preset
-from planners._movebase import densify
 from planners.eband import EBandConfig, EBandPlanner, bubble_radius, force_sweep
 
 RFREE = -math.log(1 / 252) / 10  # the expansion of a free cell: 0.553 m

@@ -17,13 +17,13 @@ from barn_eval.agents.api import EpisodeContext, Observation, Planner
 from barn_eval.episode.loop import EpisodeOptions, run_episode
 from barn_eval.nav.costmap import LETHAL, Costmap, CostmapParams
 from barn_eval.nav.footprint import fill_polygon, fill_polygon_reference, line_cost
+from barn_eval.nav.movebase import MoveBase
+from barn_eval.nav.movebase_fsm import RECOVERIES, MoveBaseFSM
 from barn_eval.protocol import Status
 from barn_eval.rules import RulesError, RuleSet, rule_set
 from barn_eval.sim.specs import RobotSpec, lidar_preset
 from barn_eval.sim.testworlds import corridor_world
 from barn_eval.worlds.world import World
-from planners._movebase import MoveBase
-from planners._movebase_fsm import RECOVERIES, MoveBaseFSM
 from planners.dwa import DWAConfig, score_rollouts
 
 PADDED = np.array([[0.31, 0.265], [-0.31, 0.265], [-0.31, -0.265], [0.31, -0.265]])
@@ -114,7 +114,7 @@ def test_a_point_with_no_path_to_the_goal_is_impossible_at_once():
 
 # ---------------------------------------------------------------- the escape and move_base
 def _dwa_at_origin(overrides=None):
-    from planners._movebase import densify
+    from barn_eval.nav.movebase import densify
 
     p = registry.make("dwa", overrides or {})
     p.reset(EpisodeContext(0, 0.5, RobotSpec(), lidar_preset("paper"), np.array([5.0, 0.0])))
@@ -197,7 +197,7 @@ def test_rotate_recovery_stops_at_a_lethal_cell_under_the_turning_outline():
     i, j = stub.local.world_to_map(0.2, 0.37)  # inside the circle the padded corners sweep (r = 0.408)
     stub.local.obs[i, j] = LETHAL
     stub.local.inflate()
-    from planners._movebase_fsm import RotateRecovery
+    from barn_eval.nav.movebase_fsm import RotateRecovery
 
     assert RotateRecovery(cfg, 0.0).step(stub, np.zeros(3)) is None
     j2 = stub.local.world_to_map(0.2, 0.7)[1]  # beyond the swept circle: the turn goes ahead

@@ -46,7 +46,7 @@ def test_every_field_is_documented_and_frozen(cls):
 
 
 def test_inscribed_radius_from_padded_barn_footprint():
-    from planners._movebase import padded_corners
+    from barn_eval.nav.movebase import padded_corners
 
     corners = padded_corners(DWAConfig())
     assert corners.max(axis=0).tolist() == pytest.approx([0.31, 0.265])  # +-0.21 x +-0.165 plus 0.1

@@ -1,7 +1,7 @@
 """What the DRL-VO-style agent perceives each step, shared by the planner and its trainer.
 
 A :class:`Perception` owns the episode's move_base machinery
-(planners._movebase.MoveBase: scan-built local and global costmaps and a navfn
+(barn_eval.nav.movebase.MoveBase: scan-built local and global costmaps and a navfn
 global plan, replanned at ``planner_rate``), the scan history and the
 velocity-obstacle heading, and turns one step's raw inputs into the flat
 observation of planners.drl_vo.obs.
@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from barn_eval.agents.api import EpisodeContext, Observation
-from planners._movebase import MoveBase, MoveBaseConfig
+from barn_eval.nav.movebase import MoveBase, MoveBaseConfig
 
 from .obs import (
     DRLVOObsSpec,

@@ -7,8 +7,8 @@ import math
 import numpy as np
 
 from barn_eval.agents.api import Observation
+from barn_eval.nav.movebase import MoveBase, MoveBaseConfig
 from barn_eval.protocol import JACKAL_CMD_TIMEOUT_S
-from planners._movebase import MoveBase, MoveBaseConfig
 
 PLANNING, CONTROLLING, CLEARING = "planning", "controlling", "clearing"
 PLANNING_R, CONTROLLING_R = "planning", "controlling"  # recovery triggers (oscillation_timeout 0: no third)

@@ -7,7 +7,7 @@ global costmap (at ``global_update_rate``), both built from the scans only, with
 costmap_2d's footprint clearing, and the navfn global plan. When navfn finds no
 path the previous plan is kept (move_base keeps following its last plan). The
 state machine around them (planning, controlling, recoveries, abort) is
-:class:`planners._movebase_fsm.MoveBaseFSM`.
+:class:`barn_eval.nav.movebase_fsm.MoveBaseFSM`.
 """
 
 from __future__ import annotations
