@@ -170,7 +170,8 @@ def test_kill_9_mid_run_then_resume_loses_and_doubles_nothing(tmp_path, tiny):
               f"planners=('fake_good', 'fake_bad'), runs=6)")
     script = (
         "import runner_fakes as f; f.register_fakes()\n"
-        "from barn_eval.runner import BenchmarkConfig, run_benchmark\n"
+        "from barn_eval.bench.config import BenchmarkConfig\n"
+        "from barn_eval.bench.run import run_benchmark\n"
         f"run_benchmark({cfg_py}, {str(tmp_path / 'k')!r}, resume=True, workers=2, episode_fn={FAKE!r},"
         " progress=False)\n"
     )
