@@ -191,7 +191,7 @@ dynabarn-report: $(STAMP)
 # (0.15 s) was chosen by a first pass over lag_s=0.05,0.15,0.3 (results/calibration/first_pass.log).
 CALIB_DATA ?= ../shared/gazebo_dwa_calibration
 calibrate: $(STAMP)
-	$(BIN)/python scripts/calibrate.py --data $(CALIB_DATA) --out results/calibration --force \
+	$(BIN)/barn-eval calibrate --data $(CALIB_DATA) --out results/calibration --force \
 	  --param icr_offset_m=0.15,0,0.05,0.1 --fixed lag_s=0.15 --fixed turn_slip=0.2 --fixed plan_latency_s=0 \
 	  --search-runs 2 --runs 10 | tee results/calibration/search.log
 

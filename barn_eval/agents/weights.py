@@ -146,3 +146,29 @@ def train_command(agent: str, profile: str = "ideal") -> str:
     if profile == "ideal":
         return f"'barn-eval train {agent}' (or 'make train')"
     return f"'barn-eval train {agent} --profile {profile} --out <weights folder>/{profile}' (or 'make train-{profile}')"
+
+
+def trained_config(blob: dict) -> dict:
+    """The training config stored in a weights blob: ``train_config`` (JSON text, the one schema written by
+    barn_eval.training.harness.save_weights), or, in e2e/drl_vo files written before it, ``meta``'s
+    ``config``; {} when the blob has neither."""
+    import json
+
+    for raw, key in ((blob.get("train_config"), None), (blob.get("meta"), "config")):
+        try:
+            cfg = json.loads(raw) if isinstance(raw, str) else raw
+            cfg = cfg[key] if key else cfg
+        except (TypeError, ValueError, KeyError):
+            continue
+        if isinstance(cfg, dict):
+            return cfg
+    return {}
+
+
+def trained_lidar_preset(blob: dict) -> str | None:
+    """The LiDAR preset the weights were trained with (its config's ``lidar`` or ``env.lidar``; None if
+    it names none: the paper's)."""
+    cfg = trained_config(blob)
+    env = cfg.get("env")
+    preset = cfg.get("lidar", env.get("lidar") if isinstance(env, dict) else None)
+    return preset if isinstance(preset, str) else None

@@ -27,11 +27,12 @@ _COMMAND_MODULES = [
     "barn_eval.cli.benchmark",  # benchmark
     "barn_eval.cli.report",  # report
     "barn_eval.cli.train",  # train
+    "barn_eval.cli.calibrate",  # calibrate
 ]
 
 # Exceptions whose message is a complete, user-facing explanation.
 _USER_ERRORS = ("WorldError", "ConfigError", "KeyError", "BenchmarkError", "WeightsError", "UserError",
-                "SimError", "BudgetExceeded", "ScenarioError", "RulesError")
+                "SimError", "BudgetExceeded", "ScenarioError", "RulesError", "TrainError")
 # Exception classes that, escaping a command, come from the user's input (files, numbers, text).
 _INPUT_ERRORS = (OSError, UnicodeDecodeError, OverflowError, ValueError)
 

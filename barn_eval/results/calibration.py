@@ -6,7 +6,8 @@ nav_metric``. This module reads and checks it, and scores a simulated run of the
 against it, world by world: the per-world success fraction (mean absolute difference and Pearson
 r), SR, CR, TO and the mean time of successful runs.
 
-Only global values are ever fitted (never per world): see ``scripts/calibrate.py``.
+Only global values are ever fitted (never per world): see barn_eval.results.calibration_search
+(``barn-eval calibrate``).
 """
 
 from __future__ import annotations

@@ -25,6 +25,7 @@ from barn_eval.agents.weights import (
     load_weights_blob,
     shipped_weights,
     train_command,
+    trained_lidar_preset,
     weights_profile,
 )
 from planners._sectors import check_lidar, trained_lidar
@@ -57,16 +58,6 @@ def load_weights(path: Path, agent: str, profile: str = "ideal") -> dict:
     the regen command of the file's profile, e.g. --profile gazebo for weights/gazebo/AGENT.pt)."""
     return load_weights_blob(path, WEIGHTS_FORMAT, ("actor", "net", "obs", "speeds", "wmax", "control_rate"),
                              train_command(agent, weights_profile(path, profile)))
-
-
-def _trained_preset(blob: dict) -> str | None:
-    """The LiDAR preset named in the blob's training config (None if it names none: the paper's)."""
-    cfg = blob.get("train_config")
-    try:
-        cfg = json.loads(cfg) if isinstance(cfg, str) else cfg
-        return cfg["env"]["lidar"]
-    except (TypeError, ValueError, KeyError):
-        return None
 
 
 class DRLNSUOPlanner(Planner):
@@ -116,7 +107,7 @@ class DRLNSUOPlanner(Planner):
         self._torch = torch
         self._actor, self._obs_spec, self._blob = actor, obs_spec, blob
         self.trained_speeds = tuple(float(s) for s in blob["speeds"])
-        self._trained_lidar = trained_lidar(_trained_preset(blob))
+        self._trained_lidar = trained_lidar(trained_lidar_preset(blob))
 
     def reset(self, ctx: EpisodeContext) -> None:
         super().reset(ctx)

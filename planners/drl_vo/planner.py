@@ -19,9 +19,14 @@ from typing import ClassVar
 import numpy as np
 
 from barn_eval.agents.api import EpisodeContext, Observation, Planner, PlannerConfig, PlannerError
-from barn_eval.agents.weights import shipped_weights, train_command, weights_profile
+from barn_eval.agents.weights import (
+    shipped_weights,
+    train_command,
+    trained_lidar_preset,
+    weights_profile,
+)
 from planners._sectors import check_lidar, trained_lidar
-from planners.e2e.planner import WeightsError, load_blob, trained_preset
+from planners.e2e.planner import WeightsError, load_blob
 
 from .features import Perception
 from .obs import DRLVOObsSpec, action_to_command
@@ -87,7 +92,7 @@ class DRLVOPlanner(Planner):
         model.eval()
         torch.set_num_threads(1)
         self._torch, self._model, self._spec, self._blob = torch, model, spec, blob
-        self._trained_lidar = trained_lidar(trained_preset(blob))
+        self._trained_lidar = trained_lidar(trained_lidar_preset(blob))
 
     def reset(self, ctx: EpisodeContext) -> None:
         super().reset(ctx)

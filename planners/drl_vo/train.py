@@ -1,7 +1,7 @@
 """Train the DRL-VO-style agent: PPO (Schulman et al. 2017) in one file, read top to bottom.
 
-    python -m planners.drl_vo.train                 # the shipped weights (defaults below)
-    python -m planners.drl_vo.train --steps 20000 --out /tmp/drl_vo --seed 3
+    barn-eval train drl_vo                          # the shipped weights (defaults below)
+    barn-eval train drl_vo --steps 20000 --out /tmp/drl_vo --seed 3 --set reward.heading_penalty_only=false
 
 What happens:
 1. ``n_envs`` robots (planners.e2e.train_env.NavRobot, BARN-like worlds of
@@ -16,7 +16,8 @@ What happens:
    passes of clipped-surrogate PPO over minibatches of ``batch_size``
    (normalised advantages, value loss, gradient-norm clip).
 5. A CSV row every rollout; checkpoints every ``save_every`` transitions and at
-   the end: the weights file (network + configs), the CSV and the curve PNG.
+   the end: the weights file (barn_eval.training.harness.save_weights: network + configs),
+   ``drl_vo_log.csv`` and the curve ``drl_vo_curve.png``.
 
 DRL-VO: 20 Hz, n_steps 512, batch 128, 10 epochs, lr 1e-3 from scratch. Here
 5 Hz (four times fewer costmap updates per simulated second), n_steps 128 x 8
@@ -25,25 +26,30 @@ robots, lr 3e-4.
 
 from __future__ import annotations
 
-import argparse
-import csv
-import json
-import platform
-import sys
 import time
 from collections import deque
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
 from barn_eval.agents.api import EpisodeContext, Observation
-from barn_eval.agents.weights import save_weights_blob
-from barn_eval.sim.specs import PROFILES, RobotSpec, lidar_preset
+from barn_eval.sim.specs import RobotSpec, lidar_preset
+from barn_eval.training.harness import (
+    TrainLog,
+    curve_path,
+    log_path,
+    plot_curve,
+    prepare_out,
+    save_weights,
+    seed_int,
+)
 from barn_eval.training.progress import TrainProgress
-from barn_eval.training.sim import profile_lidar
-from planners.e2e.train import plot_curve
-from planners.e2e.train_env import NavRobot, WorldsConfig, load_train_worlds
+from planners.e2e.train_env import (  # the shared robot of worlds/train
+    NavRobot,
+    WorldsConfig,
+    load_train_worlds,
+)
 
 from .features import PLANNER_RATE, Perception
 from .obs import DRLVOObsSpec, action_to_command
@@ -86,10 +92,6 @@ class TrainConfig:
     lidar: str = "paper"  # LiDAR preset
     seed: int = 0  # training seed
     save_every: int = 10_000  # transitions between checkpoints (0 = only at the end)
-
-
-def _seed_int(*key: int) -> int:
-    return int(np.random.SeedSequence(list(key)).generate_state(1, np.uint32)[0])
 
 
 class VORobot:
@@ -136,7 +138,7 @@ class VORobot:
 
 
 def train(cfg: TrainConfig, out_dir: Path | None, *, worlds=None, log=None, name: str = "drl_vo") -> dict:
-    """Run one training; write <out>/drl_vo.pt, drl_vo_train.csv, drl_vo_train.png (out None: nothing
+    """Run one training; write <out>/drl_vo.pt, drl_vo_log.csv, drl_vo_curve.png (out None: nothing
     written). Progress (barn_eval.training.progress): a bar on stderr when it is a terminal, else a line per
     rollout; ``log``: a callable given those lines instead."""
     import torch
@@ -152,10 +154,10 @@ def train(cfg: TrainConfig, out_dir: Path | None, *, worlds=None, log=None, name
                                robot, lidar, CONTROL_RATE, p.max_steps), spec, cfg.reward)
               for i in range(p.n_envs)]
     rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, 0x990]))
-    gen = torch.Generator().manual_seed(_seed_int(cfg.seed, 0x990, 1))
+    gen = torch.Generator().manual_seed(seed_int(cfg.seed, 0x990, 1))
     net = DRLVONetSpec(hidden=cfg.hidden)
     with torch.random.fork_rng():
-        torch.manual_seed(_seed_int(cfg.seed, 0x990, 2))
+        torch.manual_seed(seed_int(cfg.seed, 0x990, 2))
         model = ActorCritic(spec, net)
     opt = torch.optim.Adam(model.parameters(), lr=p.lr, eps=1e-5)
     obs = np.stack([rb.reset() for rb in robots])
@@ -260,56 +262,41 @@ def _summary(model, rows, episodes, net, t0) -> dict:
 
 
 def save_outputs(cfg: TrainConfig, summary: dict, out: Path, name: str) -> None:
-    import torch
-
-    out.mkdir(parents=True, exist_ok=True)
-    meta = {"config": json.loads(json.dumps(asdict(cfg))), "wall_s": round(summary["wall_s"], 1),
-            "steps": summary["steps"], "episodes": len(summary["episodes"]),
-            "python": platform.python_version(), "torch": torch.__version__, "numpy": np.__version__,
-            "trained_on": cfg.worlds.world_set, "planner_rate": PLANNER_RATE,
-            "command": "python -m planners.drl_vo.train " + " ".join(sys.argv[1:])}
-    blob = {"format": WEIGHTS_FORMAT, "model": summary["model"], "net": summary["net"].to_dict(),
-            "obs": cfg.obs.to_dict(), "control_rate": CONTROL_RATE, "planner_rate": PLANNER_RATE,
-            "speeds": [float(s) for s in cfg.worlds.speeds], "meta": json.dumps(meta)}
-    save_weights_blob(out / f"{name}.pt", blob)
+    """The weights file (harness.save_weights: the one schema), the CSV log and its curve."""
+    meta = {"wall_s": round(summary["wall_s"], 1), "steps": summary["steps"], "episodes": len(summary["episodes"]),
+            "trained_on": cfg.worlds.world_set, "planner_rate": PLANNER_RATE}
+    save_weights(out / f"{name}.pt", WEIGHTS_FORMAT, cfg, meta, model=summary["model"],
+                 net=summary["net"].to_dict(), obs=cfg.obs.to_dict(), control_rate=CONTROL_RATE,
+                 planner_rate=PLANNER_RATE, speeds=[float(s) for s in cfg.worlds.speeds])
     rows = summary["rows"]
     if rows:
-        with open(out / f"{name}_train.csv", "w", newline="") as f:
-            wr = csv.DictWriter(f, fieldnames=list(rows[0]))
-            wr.writeheader()
-            wr.writerows(rows)
-        plot_curve(rows, out / f"{name}_train.png", f"{name}: PPO on worlds/{cfg.worlds.world_set}")
+        with TrainLog(log_path(out, name), list(rows[0])) as log:
+            for row in rows:
+                log.write(row)
+        plot_curve(rows, curve_path(out, name), f"{name}: PPO on worlds/{cfg.worlds.world_set}")
 
 
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m planners.drl_vo.train", description=__doc__.splitlines()[0])
-    d = PPOConfig()
-    ap.add_argument("--steps", type=int, default=d.total_steps, help="environment transitions")
-    ap.add_argument("--seed", type=int, default=0, help="training seed")
-    ap.add_argument("--n-envs", type=int, default=d.n_envs, help="robots stepped together")
-    ap.add_argument("--world-set", default="train", help="training world set (never a test set: barn_real, barn300)")
-    ap.add_argument("--out", default=str(DEFAULT_OUT), help="folder for drl_vo.pt, drl_vo_train.csv/png")
-    ap.add_argument("--heading-positive", action="store_true",
-                    help="DRL-VO's unclipped heading term (default: clipped at 0, see planners.drl_vo.rewards)")
-    ap.add_argument("--profile", default="ideal",
-                    help="simulator profile of the training robots (ideal, gazebo; its LiDAR is used)")
-    ap.add_argument("--force", action="store_true", help="replace drl_vo.pt if --out holds one (default: refused)")
-    ap.add_argument("--quiet", action="store_true", help="no progress output")
-    a = ap.parse_args(argv)
-    if a.profile not in PROFILES:
-        ap.error(f"unknown --profile {a.profile!r}; valid profiles: {', '.join(PROFILES)}")
-    if a.seed < 0:
-        ap.error("--seed must be >= 0")
-    if (Path(a.out) / "drl_vo.pt").exists() and not a.force:
-        ap.error(f"{Path(a.out) / 'drl_vo.pt'} exists; pass --force to replace it or choose another --out")
-    cfg = TrainConfig(ppo=PPOConfig(total_steps=a.steps, n_envs=a.n_envs),
-                      worlds=WorldsConfig(world_set=a.world_set, profile=a.profile), seed=a.seed,
-                      lidar=profile_lidar(a.profile),
-                      reward=RewardConfig(heading_penalty_only=not a.heading_positive))
-    train(cfg, Path(a.out), log=(lambda s: None) if a.quiet else None)
-    print(f"wrote {Path(a.out) / 'drl_vo.pt'}", flush=True)
-    return 0
+class DRLVOTrainer:
+    """``barn-eval train drl_vo`` (barn_eval.training.trainers)."""
+
+    name = "drl_vo"
+    summary = "DRL-VO-style: PPO on worlds/train following a navfn path, 100,352 steps"
+    Config = TrainConfig
+    default_out = DEFAULT_OUT
+
+    def config(self, *, profile: str = "ideal", speeds=None) -> TrainConfig:
+        from barn_eval.training.sim import profile_lidar
+
+        worlds = replace(WorldsConfig(), profile=profile, **({"speeds": tuple(speeds)} if speeds else {}))
+        return TrainConfig(worlds=worlds, lidar=profile_lidar(profile))
+
+    def train(self, config: TrainConfig, out, *, seed: int, steps: int | None, force: bool, quiet: bool) -> dict:
+        cfg = replace(config, seed=seed)
+        if steps is not None:
+            cfg = replace(cfg, ppo=replace(cfg.ppo, total_steps=steps))
+        out = prepare_out(out, self.name, force, shipped=Path(out).resolve() == DEFAULT_OUT)
+        s = train(cfg, out, log=(lambda _: None) if quiet else None, name=self.name)
+        return {"weights": str(out / f"{self.name}.pt"), "steps": s["steps"], "wall_s": round(s["wall_s"], 1)}
 
 
-if __name__ == "__main__":
-    sys.exit(main())
+DRL_VO = DRLVOTrainer()

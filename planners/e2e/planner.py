@@ -24,6 +24,7 @@ from barn_eval.agents.weights import (
     load_weights_blob,
     shipped_weights,
     train_command,
+    trained_lidar_preset,
     weights_profile,
 )
 from planners._sectors import check_lidar, trained_lidar
@@ -49,14 +50,6 @@ class E2EConfig(PlannerConfig):
 def load_blob(path: Path, fmt: str, keys: tuple[str, ...], regen: str) -> dict:
     """The checked weights dict at ``path`` or WeightsError naming ``regen``, the command that remakes it."""
     return load_weights_blob(path, fmt, keys, regen)
-
-
-def trained_preset(blob: dict) -> str | None:
-    """The LiDAR preset named in the blob's meta training config (None if it names none: the paper's)."""
-    try:
-        return json.loads(blob.get("meta", "{}"))["config"]["lidar"]
-    except (TypeError, ValueError, KeyError):
-        return None
 
 
 class E2EPlanner(Planner):
@@ -109,7 +102,7 @@ class E2EPlanner(Planner):
         actor.eval()
         torch.set_num_threads(1)
         self._torch, self._actor, self._spec, self._blob = torch, actor, obs_spec, blob
-        self._trained_lidar = trained_lidar(trained_preset(blob))
+        self._trained_lidar = trained_lidar(trained_lidar_preset(blob))
 
     def reset(self, ctx: EpisodeContext) -> None:
         super().reset(ctx)

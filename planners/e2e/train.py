@@ -1,7 +1,7 @@
 """Train the E2E baseline: TD3 (Fujimoto et al. 2018) in one file, read top to bottom.
 
-    python -m planners.e2e.train                 # the shipped weights (defaults below)
-    python -m planners.e2e.train --steps 20000 --out /tmp/e2e --seed 3
+    barn-eval train e2e                          # the shipped weights (defaults below)
+    barn-eval train e2e --steps 20000 --out /tmp/e2e --seed 3 --set td3.n_envs=4
 
 The challenge's E2E agent was trained with TD3 on the BARN worlds themselves
 (the test set). Here it is trained on ``worlds/train`` (BARN-like worlds of the
@@ -16,12 +16,14 @@ What happens:
    +20 at the goal (the challenge's terms).
 3. The first ``learning_starts`` transitions use uniform random actions, then
    the actor's action plus Gaussian noise ``expl_noise``.
-4. ``n_step`` (4) step returns go to a replay buffer; one TD3 update per
+4. ``n_step`` (4) step returns go to the replay buffer (barn_eval.training.replay, the
+   bootstrap discount in its last column); one TD3 update per
    ``update_every`` transitions: twin critics regressed on
    R + gamma^n min(Q1', Q2')(s', clip(pi'(s') + clip(N(0, 0.2), -0.5, 0.5))),
    the actor (and the Polyak targets) updated every ``policy_delay`` (2) updates.
-5. A CSV row every ``log_every`` transitions; at the end the weights file (actor
-   + configs), the CSV and the curve PNG.
+5. A CSV row every ``log_every`` transitions; checkpoints every ``save_every`` and at the
+   end: the weights file (barn_eval.training.harness.save_weights: actor + configs),
+   ``e2e_log.csv`` and the curve ``e2e_curve.png``.
 
 Budget choices (2 shared CPU cores, one thread, nice 19): 36 range sectors
 instead of 720 beams, 2 x 256 units instead of 512-512 + 512-512, learning
@@ -31,23 +33,26 @@ rates 3e-4 instead of 1e-5 / 2e-5 and exploration 0.2 instead of 0.1 (for
 
 from __future__ import annotations
 
-import argparse
-import csv
-import json
 import math
-import platform
-import sys
 import time
 from collections import deque
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
-from barn_eval.agents.weights import save_weights_blob
-from barn_eval.sim.specs import PROFILES, RobotSpec, lidar_preset
+from barn_eval.sim.specs import RobotSpec, lidar_preset
+from barn_eval.training.harness import (
+    TrainLog,
+    curve_path,
+    log_path,
+    plot_curve,
+    prepare_out,
+    save_weights,
+    seed_int,
+)
 from barn_eval.training.progress import TrainProgress
-from barn_eval.training.sim import profile_lidar
+from barn_eval.training.replay import ReplayBuffer
 
 from .obs import E2EObsSpec, FrameStack, action_to_command, frame
 from .train_env import NavRobot, WorldsConfig, load_train_worlds
@@ -98,26 +103,6 @@ class TrainConfig:
     save_every: int = 10_000  # transitions between checkpoints (the outputs, overwritten; 0 = only at the end)
 
 
-class Replay:
-    def __init__(self, cap: int, obs_dim: int, act_dim: int):
-        self.o = np.zeros((cap, obs_dim), np.float32)
-        self.a = np.zeros((cap, act_dim), np.float32)
-        self.r = np.zeros(cap, np.float32)
-        self.o2 = np.zeros((cap, obs_dim), np.float32)
-        self.disc = np.zeros(cap, np.float32)
-        self.cap, self.n, self.i = cap, 0, 0
-
-    def add(self, o, a, r, o2, disc):
-        k = self.i
-        self.o[k], self.a[k], self.r[k], self.o2[k], self.disc[k] = o, a, r, o2, disc
-        self.i = (k + 1) % self.cap
-        self.n = min(self.n + 1, self.cap)
-
-    def sample(self, rng: np.random.Generator, b: int):
-        idx = rng.integers(0, self.n, b)
-        return self.o[idx], self.a[idx], self.r[idx], self.o2[idx], self.disc[idx]
-
-
 class NStep:
     """Per-robot pending transitions -> n-step returns with their bootstrap discount."""
 
@@ -125,7 +110,7 @@ class NStep:
         self.n, self.gamma = n, gamma
         self.q: deque = deque()
 
-    def push(self, o, a, r, o2, terminated: bool, ended: bool, out: Replay) -> None:
+    def push(self, o, a, r, o2, terminated: bool, ended: bool, out: ReplayBuffer) -> None:
         self.q.append((o, a, r))
         if ended:
             while self.q:
@@ -133,21 +118,17 @@ class NStep:
         elif len(self.q) >= self.n:
             self._emit(o2, False, out)
 
-    def _emit(self, o2, terminated: bool, out: Replay) -> None:
+    def _emit(self, o2, terminated: bool, out: ReplayBuffer) -> None:
         ret, g = 0.0, 1.0
         for _, _, r in self.q:
             ret += g * r
             g *= self.gamma
         o, a, _ = self.q.popleft()
-        out.add(o, a, ret, o2, 0.0 if terminated else g)
-
-
-def _seed_int(*key: int) -> int:
-    return int(np.random.SeedSequence(list(key)).generate_state(1, np.uint32)[0])
+        out.add(o[None], a[None], np.array([ret]), o2[None], np.array([0.0 if terminated else g]))
 
 
 def train(cfg: TrainConfig, out_dir: Path | None, *, worlds=None, log=None, name: str = "e2e") -> dict:
-    """Run one training; write <out>/e2e.pt, e2e_train.csv, e2e_train.png (out None: nothing written).
+    """Run one training; write <out>/e2e.pt, e2e_log.csv, e2e_curve.png (out None: nothing written).
     Returns a summary with the final actor state dict. Progress (barn_eval.training.progress): a bar on stderr
     when it is a terminal, else a line per logged row; ``log``: a callable given those lines instead."""
     import torch
@@ -162,17 +143,17 @@ def train(cfg: TrainConfig, out_dir: Path | None, *, worlds=None, log=None, name
     robots = [NavRobot(cfg.worlds, worlds, np.random.default_rng(np.random.SeedSequence([cfg.seed, i, 0xE2E])),
                        robot, lidar, CONTROL_RATE, t_cfg.max_steps) for i in range(t_cfg.n_envs)]
     rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, 0x7D3]))
-    gen = torch.Generator().manual_seed(_seed_int(cfg.seed, 0x7D3, 1))
+    gen = torch.Generator().manual_seed(seed_int(cfg.seed, 0x7D3, 1))
     net = E2ENetSpec(obs_dim=spec.dim, act_dim=2, hidden=tuple(t_cfg.hidden))
     with torch.random.fork_rng():
-        torch.manual_seed(_seed_int(cfg.seed, 0x7D3, 2))
+        torch.manual_seed(seed_int(cfg.seed, 0x7D3, 2))
         actor, critic = Actor(net), Critic(net)
         actor_t, critic_t = Actor(net), Critic(net)
     actor_t.load_state_dict(actor.state_dict())
     critic_t.load_state_dict(critic.state_dict())
     opt_a = torch.optim.Adam(actor.parameters(), lr=t_cfg.actor_lr)
     opt_c = torch.optim.Adam(critic.parameters(), lr=t_cfg.critic_lr)
-    buf = Replay(t_cfg.buffer_size, spec.dim, 2)
+    buf = ReplayBuffer(t_cfg.buffer_size, spec.dim, 2, rng)  # sampled with rng, as the exploration noise
     nsteps = [NStep(t_cfg.n_step, t_cfg.gamma) for _ in robots]
     stacks = [FrameStack(spec) for _ in robots]
     w_limit = robot.max_w
@@ -223,9 +204,9 @@ def train(cfg: TrainConfig, out_dir: Path | None, *, worlds=None, log=None, name
             new_obs[k] = o2
         obs = new_obs
         step += len(robots)
-        if step >= t_cfg.learning_starts and buf.n >= t_cfg.batch_size:
+        if step >= t_cfg.learning_starts and len(buf) >= t_cfg.batch_size:
             for _ in range(max(1, len(robots) // t_cfg.update_every)):
-                o, a, r, o2, disc = (torch.from_numpy(x) for x in buf.sample(rng, t_cfg.batch_size))
+                o, a, r, o2, disc = (x.contiguous() for x in buf.sample(t_cfg.batch_size))
                 with torch.no_grad():
                     noise = (torch.randn(a.shape, generator=gen) * t_cfg.target_noise).clamp(
                         -t_cfg.noise_clip, t_cfg.noise_clip)
@@ -293,80 +274,43 @@ def _summary(actor, rows, episodes, net, t0, n_updates) -> dict:
             "steps": rows[-1]["step"] if rows else 0}
 
 
-def _cfg_dict(cfg: TrainConfig) -> dict:
-    return json.loads(json.dumps(asdict(cfg)))
-
-
 def save_outputs(cfg: TrainConfig, summary: dict, out: Path, name: str) -> None:
-    import torch
-
-    out.mkdir(parents=True, exist_ok=True)
-    meta = {"config": _cfg_dict(cfg), "wall_s": round(summary["wall_s"], 1), "updates": summary["updates"],
-            "episodes": len(summary["episodes"]), "steps": summary["steps"], "python": platform.python_version(),
-            "torch": torch.__version__, "numpy": np.__version__, "trained_on": cfg.worlds.world_set,
-            "command": "python -m planners.e2e.train " + " ".join(sys.argv[1:])}
-    blob = {"format": WEIGHTS_FORMAT, "actor": summary["actor"], "net": summary["net"].to_dict(),
-            "obs": cfg.obs.to_dict(), "control_rate": CONTROL_RATE,
-            "speeds": [float(s) for s in cfg.worlds.speeds], "meta": json.dumps(meta)}
-    save_weights_blob(out / f"{name}.pt", blob)
+    """The weights file (harness.save_weights: the one schema), the CSV log and its curve."""
+    meta = {"wall_s": round(summary["wall_s"], 1), "updates": summary["updates"],
+            "episodes": len(summary["episodes"]), "steps": summary["steps"], "trained_on": cfg.worlds.world_set}
+    save_weights(out / f"{name}.pt", WEIGHTS_FORMAT, cfg, meta, actor=summary["actor"],
+                 net=summary["net"].to_dict(), obs=cfg.obs.to_dict(), control_rate=CONTROL_RATE,
+                 speeds=[float(s) for s in cfg.worlds.speeds])
     rows = summary["rows"]
     if rows:
-        with open(out / f"{name}_train.csv", "w", newline="") as f:
-            wr = csv.DictWriter(f, fieldnames=list(rows[0]))
-            wr.writeheader()
-            wr.writerows(rows)
-        plot_curve(rows, out / f"{name}_train.png", f"{name}: TD3 on worlds/{cfg.worlds.world_set}")
+        with TrainLog(log_path(out, name), list(rows[0])) as log:
+            for row in rows:
+                log.write(row)
+        plot_curve(rows, curve_path(out, name), f"{name}: TD3 on worlds/{cfg.worlds.world_set}")
 
 
-def plot_curve(rows: list[dict], png: Path, title: str) -> None:
-    import matplotlib
+class E2ETrainer:
+    """``barn-eval train e2e`` (barn_eval.training.trainers)."""
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    name = "e2e"
+    summary = "E2E: TD3 on worlds/train, 70,000 steps"
+    Config = TrainConfig
+    default_out = DEFAULT_OUT
 
-    s = [r["step"] for r in rows]
-    fig, ax = plt.subplots(1, 2, figsize=(10, 3.6))
-    ax[0].plot(s, [r["return_mean"] for r in rows])
-    ax[0].set_xlabel("transitions")
-    ax[0].set_ylabel("episode return (last 50)")
-    for key in ("success", "collision", "timeout", "success_from_start"):
-        ax[1].plot(s, [r[key] for r in rows], label=key)
-    ax[1].set_xlabel("transitions")
-    ax[1].set_ylabel("rate (last 50 episodes)")
-    ax[1].set_ylim(-0.02, 1.02)
-    ax[1].legend(fontsize=7)
-    fig.suptitle(title)
-    fig.tight_layout()
-    fig.savefig(png, dpi=80)
-    plt.close(fig)
+    def config(self, *, profile: str = "ideal", speeds=None) -> TrainConfig:
+        from barn_eval.training.sim import profile_lidar
 
+        worlds = replace(WorldsConfig(), profile=profile, **({"speeds": tuple(speeds)} if speeds else {}))
+        return TrainConfig(worlds=worlds, lidar=profile_lidar(profile))
 
-def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m planners.e2e.train", description=__doc__.splitlines()[0])
-    d = TD3Config()
-    p.add_argument("--steps", type=int, default=d.total_steps, help="environment transitions")
-    p.add_argument("--seed", type=int, default=0, help="training seed")
-    p.add_argument("--n-envs", type=int, default=d.n_envs, help="robots stepped together")
-    p.add_argument("--world-set", default="train", help="training world set (never a test set: barn_real, barn300)")
-    p.add_argument("--out", default=str(DEFAULT_OUT), help="folder for e2e.pt, e2e_train.csv, e2e_train.png")
-    p.add_argument("--profile", default="ideal",
-                    help="simulator profile of the training robots (ideal, gazebo; its LiDAR is used)")
-    p.add_argument("--force", action="store_true", help="replace e2e.pt if --out holds one (default: refused)")
-    p.add_argument("--quiet", action="store_true", help="no progress output")
-    a = p.parse_args(argv)
-    if a.profile not in PROFILES:
-        p.error(f"unknown --profile {a.profile!r}; valid profiles: {', '.join(PROFILES)}")
-    if a.seed < 0:
-        p.error("--seed must be >= 0")
-    if (Path(a.out) / "e2e.pt").exists() and not a.force:
-        p.error(f"{Path(a.out) / 'e2e.pt'} exists; pass --force to replace it or choose another --out")
-    cfg = TrainConfig(td3=TD3Config(total_steps=a.steps, n_envs=a.n_envs),
-                      worlds=WorldsConfig(world_set=a.world_set, profile=a.profile), seed=a.seed,
-                      lidar=profile_lidar(a.profile))
-    train(cfg, Path(a.out), log=(lambda s: None) if a.quiet else None)
-    print(f"wrote {Path(a.out) / 'e2e.pt'}", flush=True)
-    return 0
+    def train(self, config: TrainConfig, out, *, seed: int, steps: int | None, force: bool, quiet: bool) -> dict:
+        cfg = replace(config, seed=seed)
+        if steps is not None:
+            cfg = replace(cfg, td3=replace(cfg.td3, total_steps=steps))
+        out = prepare_out(out, self.name, force, shipped=Path(out).resolve() == DEFAULT_OUT)
+        s = train(cfg, out, log=(lambda _: None) if quiet else None, name=self.name)
+        return {"weights": str(out / f"{self.name}.pt"), "steps": s["steps"], "updates": s["updates"],
+                "wall_s": round(s["wall_s"], 1)}
 
 
-if __name__ == "__main__":
-    sys.exit(main())
+E2E = E2ETrainer()

@@ -1,7 +1,5 @@
-"""Fit the few global values of a simulator profile that no source gives, on the Gazebo DWA log.
-
-    python scripts/calibrate.py --out results/calibration            # the committed search
-    python scripts/calibrate.py --param lag_s=0.05,0.1,0.2 --param plan_latency_s=0,0.05 ...
+"""The search of ``barn-eval calibrate``: fit the few global values of a simulator profile that no
+source gives, on the Gazebo DWA log (``make calibrate``: the committed search, results/calibration).
 
 The data folder (default ../shared/gazebo_dwa_calibration: 25 real BARN worlds and the challenge's
 250 Gazebo runs of move_base DWA on them) is split into fixed fit and check halves (alternate
@@ -22,17 +20,15 @@ ours against Gazebo's, with the diagonal).
 
 from __future__ import annotations
 
-import argparse
 import csv
 import json
 import math
-import os
-import sys
 import tempfile
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
+from barn_eval.cli.calibrate import DEFAULT_PARAMS  # one list, shown in --help
 from barn_eval.episode.loop import EpisodeOptions, run_episode
 from barn_eval.protocol import Status
 from barn_eval.results import calibration as C
@@ -41,21 +37,19 @@ from barn_eval.sim.specs import profile_preset
 from barn_eval.worlds import barn_io
 from barn_eval.worlds.world import write_world_set
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parent.parent.parent
 DEFAULT_DATA = ROOT.parent / "shared" / "gazebo_dwa_calibration"
 CALIBRATION_RULES = "challenge2022"  # the log was written under the March 2022 run.py (barn_eval.rules)
-DEFAULT_PARAMS = ("lag_s=0.05,0.1,0.2", "turn_slip=0,0.1,0.2", "plan_latency_s=0,0.05,0.1",
-                  "period_jitter_s=0,0.01")
 
 
 def parse_param(text: str) -> tuple[str, list[float]]:
     name, _, vals = text.partition("=")
     if not vals:
-        raise SystemExit(f"calibrate: --param must be NAME=V1,V2,..., got {text!r}")
+        raise C.CalibrationDataError(f"--param must be NAME=V1,V2,..., got {text!r}")
     try:
         return name.strip(), [float(v) for v in vals.split(",")]
     except ValueError:
-        raise SystemExit(f"calibrate: --param {text!r}: values must be numbers") from None
+        raise C.CalibrationDataError(f"--param {text!r}: values must be numbers") from None
 
 
 def expand(values: dict[str, float]) -> dict[str, float]:
@@ -142,35 +136,14 @@ def scatter(path: Path, sim_runs, ref_runs, fit, check):
     plt.close(fig)
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--data", default=str(DEFAULT_DATA), help="calibration folder (worlds + dwa_gazebo_log.txt)")
-    ap.add_argument("--out", default=None, help="output folder (required; refused if it exists, unless --force)")
-    ap.add_argument("--force", action="store_true", help="replace --out")
-    ap.add_argument("--param", action="append", default=None,
-                    help="NAME=V1,V2,... searched in turn (repeatable; default: " + " ".join(DEFAULT_PARAMS) + ")")
-    ap.add_argument("--fixed", action="append", default=[], help="NAME=VALUE held fixed (repeatable)")
-    ap.add_argument("--passes", type=int, default=1, help="coordinate-search passes (default 1)")
-    ap.add_argument("--planner", default="dwa")
-    ap.add_argument("--speed", type=float, default=0.5)
-    ap.add_argument("--runs", type=int, default=10, help="runs per world of the final evaluation (default 10, as the log)")
-    ap.add_argument("--search-runs", type=int, default=4,
-                    help="runs per world while searching (default 4: the search ranks candidates, the final "
-                         "evaluation scores the chosen one with --runs)")
-    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
-    ap.add_argument("--set-name", default="barn_real", help="world set name the seeds derive from")
-    ap.add_argument("--worlds", default=None, help="only these world ids (comma list; for quick trials)")
-    args = ap.parse_args(argv)
-    if args.out is None:
-        ap.error("--out is required")
+def calibrate(args) -> int:
+    """The search and the final evaluation of ``barn-eval calibrate`` (its options: barn_eval/cli/calibrate.py);
+    writes the files of --out. Bad input raises CalibrationDataError (exit 2)."""
     out = Path(args.out)
     if out.exists() and not args.force:
-        print(f"calibrate: {out} exists; pass --force to replace it", file=sys.stderr)
-        return 2
+        raise C.CalibrationDataError(f"{out} exists; pass --force to replace it")
     if min(args.workers, args.runs, args.search_runs, args.passes) < 1:
-        print("calibrate: --workers, --runs, --search-runs and --passes must be >= 1", file=sys.stderr)
-        return 2
+        raise C.CalibrationDataError("--workers, --runs, --search-runs and --passes must be >= 1")
     try:
         worlds_map = barn_io.import_barn_dir(args.data, set_name=args.set_name)
         ref = C.read_log(args.data, worlds_map.keys())
@@ -182,9 +155,8 @@ def main(argv=None) -> int:
         for name, vals in params:  # validate every candidate value before running anything
             for v in vals:
                 profile_preset("gazebo").replace(**expand({**fixed, name: v}))
-    except (C.CalibrationDataError, ValueError, OSError) as e:
-        print(f"calibrate: {e}", file=sys.stderr)
-        return 2
+    except (ValueError, OSError) as e:
+        raise C.CalibrationDataError(str(e)) from None
     logged = sorted({r.world for r in ref})
     if args.worlds:
         keep = {int(w) for w in args.worlds.split(",")}
@@ -273,6 +245,3 @@ def _write(out: Path, result: dict, rows, sweep_rows) -> None:
               ", ".join(f"{k} {'yes' if v else 'NO'}" for k, v in result["all"]["targets"].items()), ""]
     (out / "scores.md").write_text("\n".join(lines))
 
-
-if __name__ == "__main__":
-    sys.exit(main())
