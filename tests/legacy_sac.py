@@ -1,9 +1,8 @@
 """The SAC update as it was before the fused trainer (issue 11, part 4), frozen as a reference.
 
-``scripts/bench_trainer.py`` times it against the trainer's update in the same process, and the
-tests check that the two agree (the same initial weights, replay batches and random draws give the
-same networks after many updates, to float32 rounding). Nothing here is used by a default training:
-``train(cfg, out, legacy=True)`` runs the whole trainer with it.
+tests/test_drl_nsuo_fast.py checks that the trainer's update (planners.drl_nsuo.sac) agrees with it (the
+same initial weights, replay batches and random draws give the same networks after many updates, to
+float32 rounding). It lives under tests/: no trainer can select it.
 
 The network classes below are network.py's at commit 97f3b6a, verbatim (an actor saved from them
 has the same state_dict keys); ``LegacySAC.update`` is that commit's update loop of train.py, and
@@ -20,7 +19,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from .network import NetSpec
+from planners.drl_nsuo.network import NetSpec
 
 
 class InversePerception(nn.Module):

@@ -1,18 +1,18 @@
 """The Gazebo-log calibration: the log reader's checks, the scores by hand, the command end to end."""
 
 import json
+import shlex
 import shutil
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from barn_eval.cli import main
 from barn_eval.results import calibration as C
 
 ROOT = Path(__file__).resolve().parent.parent
 SAMPLE = Path(__file__).resolve().parent / "fixtures" / "barn_sample"
-sys.path.insert(0, str(ROOT / "scripts"))
 
 
 def _runs(spec):
@@ -60,19 +60,15 @@ def test_bad_log_lines_are_named(tmp_path, line, needle):
 
 
 def test_calibrate_bad_log_exits_2_and_writes_nothing(tmp_path, capsys):
-    import calibrate
-
     ids = sorted(int(p.stem.split("_")[1]) for p in (SAMPLE / "worlds").glob("world_*.world"))
     d = _data(tmp_path, [f"{ids[0]} 1 0 0 22.3 4.18", "12345 1 0 0 22.3 4.1"])
-    assert calibrate.main(["--data", str(d), "--out", str(tmp_path / "out")]) == 2
+    assert main(["calibrate", "--data", str(d), "--out", str(tmp_path / "out")]) == 2
     assert "world 12345 is not in the data folder" in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
 
 
 @pytest.mark.slow
 def test_calibrate_end_to_end_on_two_worlds(tmp_path):
-    import calibrate
-
     ids = sorted(int(p.stem.split("_")[1]) for p in (SAMPLE / "worlds").glob("world_*.world"))[:2]
     d = _data(tmp_path, [f"{ids[0]} 1 0 0 30.0 4.0", f"{ids[0]} 0 0 1 100.0 0",
                          f"{ids[1]} 1 0 0 25.0 3.0", f"{ids[1]} 1 0 0 27.0 3.2"])
@@ -81,7 +77,7 @@ def test_calibrate_end_to_end_on_two_worlds(tmp_path):
             p.unlink()
             (d / "path_files" / f"path_{p.stem.split('_')[1]}.npy").unlink()
     out = tmp_path / "out"
-    rc = calibrate.main(["--data", str(d), "--out", str(out), "--planner", "eband", "--runs", "1",
+    rc = main(["calibrate", "--data", str(d), "--out", str(out), "--planner", "eband", "--runs", "1",
                          "--search-runs", "1", "--workers", "1", "--param", "lag_s=0.05,0.3"])
     assert rc == 0
     chosen = json.loads((out / "chosen.json").read_text())
@@ -93,25 +89,19 @@ def test_calibrate_end_to_end_on_two_worlds(tmp_path):
     assert len(sweep) == 3  # header + the two candidates
     assert "| fit (1) |" in (out / "scores.md").read_text()
     # refuses an existing --out
-    assert calibrate.main(["--data", str(d), "--out", str(out)]) == 2
+    assert main(["calibrate", "--data", str(d), "--out", str(out)]) == 2
 
 
-@pytest.mark.slow
-def test_calibration_trial_on_two_worlds_and_its_bad_input(tmp_path, capsys):
-    import calibration_trial
 
-    ids = sorted(int(p.stem.split("_")[1]) for p in (SAMPLE / "worlds").glob("world_*.world"))[:2]
-    d = _data(tmp_path, [f"{ids[0]} 1 0 0 30.0 4.0", f"{ids[1]} 1 0 0 25.0 3.0"])
-    for p in (d / "worlds").glob("world_*.world"):
-        if int(p.stem.split("_")[1]) not in ids:
-            p.unlink()
-            (d / "path_files" / f"path_{p.stem.split('_')[1]}.npy").unlink()
-    log = tmp_path / "trials.log"
-    rc = calibration_trial.main(["--data", str(d), "--planner", "eband", "--runs", "1", "--workers", "1",
-                                 "--profile-set", "icr_offset_m=0.05", "--log", str(log)])
-    assert rc == 0
-    line = log.read_text().strip()
-    assert line.startswith("icr_offset_m=0.05 (2 worlds x 1 runs") and "Gazebo 100.0" in line
-    assert f" {ids[0]}:" in line and f" {ids[1]}:" in line
-    assert calibration_trial.main(["--data", str(d), "--profile-set", "icr_offset_m=0.5"]) == 2
-    assert "icr_offset_m must be in [-0.2, 0.2]" in capsys.readouterr().err
+
+def test_make_calibrate_arguments_parse_as_the_script_did():
+    """`make calibrate` calls the verb with the script's arguments; they parse to the same values."""
+    from barn_eval.cli import build_parser
+
+    text = (ROOT / "Makefile").read_text().split("\ncalibrate:", 1)[1].split("| tee", 1)[0]
+    argv = shlex.split(text.replace("\\\n", " ").replace("$(CALIB_DATA)", "DATA"))
+    assert argv[:3] == ["$(STAMP)", "$(BIN)/barn-eval", "calibrate"]
+    a = build_parser().parse_args(argv[2:])
+    assert (a.data, a.out, a.force, a.planner, a.speed, a.passes) == ("DATA", "results/calibration", True, "dwa", 0.5, 1)
+    assert a.param == ["icr_offset_m=0.15,0,0.05,0.1"] and a.search_runs == 2 and a.runs == 10
+    assert a.fixed == ["lag_s=0.15", "turn_slip=0.2", "plan_latency_s=0"] and a.set_name == "barn_real"

@@ -1,4 +1,4 @@
-"""The fast SAC trainer (issue 11, part 4) against the reference it replaced (legacy_sac.py):
+"""The fast SAC trainer (issue 11, part 4) against the frozen reference it replaced (tests/legacy_sac.py):
 the fused twin critic is two critics, one update is the old update, training stays seeded."""
 
 import csv
@@ -11,17 +11,13 @@ import pytest
 
 torch = pytest.importorskip("torch")
 
-from planners.drl_nsuo import legacy_sac as legacy  # noqa: E402
+import legacy_sac as legacy  # noqa: E402 - tests/legacy_sac.py, the frozen reference
+
+from barn_eval.training.replay import ReplayBuffer  # noqa: E402
+from planners.drl_nsuo.config import SACConfig, agent_config  # noqa: E402
 from planners.drl_nsuo.network import Actor, FusedTwinCritic, NetSpec, TwinCritic  # noqa: E402
-from planners.drl_nsuo.train import (  # noqa: E402
-    SAC,
-    FlatAdam,
-    FlatParams,
-    ReplayBuffer,
-    SACConfig,
-    agent_config,
-    train,
-)
+from planners.drl_nsuo.sac import SAC, FlatAdam, FlatParams  # noqa: E402
+from planners.drl_nsuo.train import train  # noqa: E402
 
 WEIGHTS = Path(__file__).resolve().parent.parent / "planners" / "drl_nsuo" / "weights"
 
@@ -242,26 +238,16 @@ def test_seeded_short_trainings_are_identical(tmp_path):
     assert ea["events"] == eb["events"] and ea["updates"] == eb["updates"]
 
 
-@pytest.mark.slow
-def test_legacy_training_still_runs_and_saves_the_same_format(tmp_path):
-    _, wl, ll = _run(tmp_path, "legacy", legacy=True)
-    _, wn, ln = _run(tmp_path, "new")
-    assert list(wl) == list(wn)  # the planner loads either
-    assert [r["step"] for r in ll] == [r["step"] for r in ln]
-    # the warm-up (uniform random actions, no update yet) is the same run
-    assert ll[0] == ln[0]
-
-
 def test_bench_trainer_updates_only(capsys, tmp_path):
     from barn_eval.cli import main
 
     out = tmp_path / "bench_trainer.json"
     assert main(["bench", "trainer", "--blocks", "2", "--block", "2", "--steps", "0", "--out", str(out)]) == 0
     text = capsys.readouterr().out
-    assert "SAC update (4 x 128, batch 256, one thread): legacy" in text and "load average" in text
+    assert "SAC update (4 x 128, batch 256, one thread): " in text and "load average" in text
     rec = json.loads(out.read_text())
-    assert rec["training"] is None and len(rec["updates"]["legacy"]["block_ms"]) == 2
-    assert rec["updates"]["speedup_paired_median"] > 0 and rec["machine"]["torch_threads"] == 1
+    assert rec["training"] is None and len(rec["updates"]["fused"]["block_ms"]) == 2
+    assert rec["updates"]["fused"]["median_ms"] > 0 and rec["machine"]["torch_threads"] == 1
     assert main(["bench", "trainer", "--steps", "100"]) == 2  # not past learning_starts: nothing to time
     assert "more than sac.learning_starts (5000)" in capsys.readouterr().err
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from barn_eval.config import ConfigError
-from planners.drl_nsuo.train import agent_config, config_from_dict
+from planners.drl_nsuo.config import agent_config, config_from_dict
 from planners.drl_nsuo.train_env import EnvConfig, VecTrainEnv
 
 torch = pytest.importorskip("torch")
@@ -99,26 +99,25 @@ def test_smoke_training_improves_return(tmp_path):
 
 def test_train_cli_builds_configs():
     from barn_eval.cli.train import UserError, build_config
+    from barn_eval.training.trainers import get
 
-    c = build_config("ipaprec", speeds=["0.5"], steps=1000, seed=2,
-                     sets=["env.barn_fraction=0.25", "hidden=64", "sac.batch_size=128"])
-    assert c.env.speeds == (0.5,) and c.sac.total_steps == 1000 and c.seed == 2
-    assert c.env.barn_fraction == 0.25 and c.hidden == 64 and c.sac.batch_size == 128
+    c = build_config(get("ipaprec"), speeds=["0.5"], sets=["env.barn_fraction=0.25", "hidden=64", "sac.batch_size=128"])
+    assert c.env.speeds == (0.5,) and c.env.barn_fraction == 0.25 and c.hidden == 64 and c.sac.batch_size == 128
     assert not c.reward.use_env
-    assert build_config("drl_nsuo") == agent_config("drl_nsuo")  # defaults = the shipped run
+    assert build_config(get("drl_nsuo")) == agent_config("drl_nsuo")  # defaults = the shipped run
     with pytest.raises(ConfigError, match="barn_fracton"):
-        build_config("drl_nsuo", sets=["env.barn_fracton=1"])
-    with pytest.raises(UserError, match="unknown section"):
-        build_config("drl_nsuo", sets=["nope.x=1"])
+        build_config(get("drl_nsuo"), sets=["env.barn_fracton=1"])
+    with pytest.raises(ValueError, match="unknown section"):
+        build_config(get("drl_nsuo"), sets=["nope.x=1"])
     with pytest.raises(UserError, match="--speed"):
-        build_config("drl_nsuo", speeds=["fast"])
+        build_config(get("drl_nsuo"), speeds=["fast"])
 
 
 def test_train_cli_registered():
     from barn_eval.cli import build_parser
 
     args = build_parser().parse_args(["train", "ipaprec", "--steps", "10", "--seed", "1"])
-    assert args.agent == "ipaprec" and args.steps == 10 and args.seed == 1
+    assert args.trainer == "ipaprec" and args.steps == 10 and args.seed == 1
 
 
 @pytest.mark.slow
@@ -138,7 +137,7 @@ def test_progress_lines_say_warming_up_before_learning_not_q_nan(tmp_path, capsy
 
 
 def test_no_updates_0_in_the_closing_report():
-    from barn_eval.cli.train import train_report
+    from planners.drl_nsuo.train import train_report
     from planners.e2e.train import progress_status
 
     cfg = _tiny()

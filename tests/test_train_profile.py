@@ -96,12 +96,15 @@ def test_a_profile_with_its_own_lidar_refuses_another():
 
 def test_train_cli_profile_sets_the_profile_and_its_lidar():
     from barn_eval.cli.train import UserError, build_config
+    from barn_eval.training.trainers import get
 
-    cfg = build_config("ipaprec", profile="gazebo")
+    cfg = build_config(get("ipaprec"), profile="gazebo")
     assert cfg.env.profile == "gazebo" and cfg.env.lidar == "ust10" and cfg.obs.n_beams == 720
-    assert build_config("ipaprec").env.profile == "ideal"
+    assert build_config(get("ipaprec")).env.profile == "ideal"
     with pytest.raises(UserError, match="valid profiles"):
-        build_config("ipaprec", profile="mujoco")
+        build_config(get("ipaprec"), profile="mujoco")
+    e2e = build_config(get("e2e"), profile="gazebo")
+    assert e2e.worlds.profile == "gazebo" and e2e.lidar == "ust10"
 
 
 def test_e2e_nav_robot_under_gazebo():

@@ -360,7 +360,7 @@ def add_commands(subparsers) -> None:
     m.add_argument("--json", action="store_true", help="print one JSON object")
     episode_bench.add_memory_arguments(m)
     m.set_defaults(func=episode_bench.memory_main)
-    t = sub.add_parser("trainer", help="the SAC trainer's update and training speed, legacy against fused "
+    t = sub.add_parser("trainer", help="the SAC trainer's update and training speed "
                                        "(planners.drl_nsuo.bench_trainer)")
     t.add_argument("--json", action="store_true", help="print one JSON object")
     t.add_argument("--blocks", type=positive_int, default=20, help="timed blocks per implementation (default: 20)")

@@ -1,20 +1,16 @@
-"""``barn-eval bench trainer``: the SAC trainer's speed before and after issue 11 (part 4), in one process.
+"""``barn-eval bench trainer``: the SAC trainer's speed, in one process.
 
-1. **Updates**: the legacy update (legacy_sac.LegacySAC: two critics, torch.optim.Adam per
-   parameter tensor, numpy replay) and the trainer's (train.SAC: fused twin critic, flat
-   parameters) built from the same seed, each with a replay buffer of the same transitions, timed
-   in alternating blocks (legacy, fused, legacy, ...) so that a change in the machine's load hits
-   both alike. Wall and CPU (process) time per update.
+1. **Updates**: the trainer's update (sac.SAC: fused twin critic, flat parameters) on a replay buffer
+   of random transitions, timed in blocks: wall and CPU (process) time per update.
 2. **Training**: ``train()`` for ``--steps`` transitions with the default configuration (DRL-NSUO,
-   4 x 128, batch 256, UTD 0.25), legacy and fused alternately (ABBA for two repeats), after a
-   short warm-up run that compiles the simulator's kernels. Each run's wall time is split into the
-   SAC updates (timed inside train) and the rest (simulation, policy calls, bookkeeping), and
-   projected to the 200,000 steps of the shipped weights: rest per step x 200,000 + time per update
-   x the updates of a 200,000-step run; and that projection times the share of a core the run got
-   (its CPU seconds / wall seconds): the time with one core to itself.
+   4 x 128, batch 256, UTD 0.25), ``--repeats`` times after a short warm-up run that compiles the
+   simulator's kernels. Each run's wall time is split into the SAC updates (timed inside train) and
+   the rest (simulation, policy calls, bookkeeping), and projected to the 200,000 steps of the shipped
+   weights; and that projection times the share of a core the run got: the time with one core to itself.
 
-The machine is shared: absolute times move with its load (recorded, os.getloadavg); the ratios
-are what the benchmark is for.
+The update it replaced (issue 11, part 4) is frozen in tests/legacy_sac.py, which
+tests/test_drl_nsuo_fast.py checks the trainer against; results/bench_trainer.json keeps the timing of
+both from when the two were compared. The machine is shared: absolute times move with its load (recorded).
 """
 
 from __future__ import annotations
@@ -44,12 +40,14 @@ def _fill(buf, n: int, obs_dim: int, seed: int = 7) -> None:
 
 
 def bench_updates(blocks: int = 20, block: int = 25, warmup: int = 20, seed: int = 0) -> dict:
-    """Time per SAC update, legacy and fused, in alternating blocks of ``block`` updates."""
+    """Time per SAC update of the trainer, in blocks of ``block`` updates."""
     import torch
 
-    from .legacy_sac import LegacyReplayBuffer, LegacySAC
+    from barn_eval.training.replay import ReplayBuffer
+
+    from .config import TrainConfig
     from .network import NetSpec
-    from .train import SAC, ReplayBuffer, TrainConfig
+    from .sac import SAC
 
     cfg = TrainConfig()
     torch.set_num_threads(cfg.threads)
@@ -57,7 +55,7 @@ def bench_updates(blocks: int = 20, block: int = 25, warmup: int = 20, seed: int
     spec = NetSpec(obs_dim=cfg.obs.dim, n_sectors=cfg.obs.n_sectors, hidden=cfg.hidden, n_layers=cfg.n_layers,
                    actor_dropout=cfg.actor_dropout, critic_dropout=cfg.critic_dropout)
     runs = {}
-    for name, learner_cls, buf_cls in (("legacy", LegacySAC, LegacyReplayBuffer), ("fused", SAC, ReplayBuffer)):
+    for name, learner_cls, buf_cls in (("fused", SAC, ReplayBuffer),):
         torch.manual_seed(seed)
         learner = learner_cls(spec, cfg.sac)
         buf = buf_cls(cfg.sac.buffer_size, cfg.obs.dim, 2, np.random.default_rng(seed))
@@ -76,11 +74,6 @@ def bench_updates(blocks: int = 20, block: int = 25, warmup: int = 20, seed: int
     for name, (_, _, wall, cpu) in runs.items():
         out[name] = {"median_ms": statistics.median(wall), "mean_ms": statistics.fmean(wall), "min_ms": min(wall),
                      "cpu_median_ms": statistics.median(cpu), "block_ms": [round(x, 3) for x in wall]}
-    out["speedup_median"] = out["legacy"]["median_ms"] / out["fused"]["median_ms"]
-    out["speedup_cpu_median"] = out["legacy"]["cpu_median_ms"] / out["fused"]["cpu_median_ms"]
-    # the same blocks paired: legacy block k / fused block k (both ran within seconds of each other)
-    ratios = [a / b for a, b in zip(runs["legacy"][2], runs["fused"][2])]
-    out["speedup_paired_median"] = statistics.median(ratios)
     out["config"] = {"blocks": blocks, "updates_per_block": block, "warmup": warmup,
                      "hidden": cfg.hidden, "n_layers": cfg.n_layers, "batch_size": cfg.sac.batch_size,
                      "threads": cfg.threads}
@@ -98,18 +91,18 @@ def updates_in(cfg, steps: int) -> int:
     return total
 
 
-def _train_once(cfg, legacy: bool, out: Path) -> dict:
+def _train_once(cfg, out: Path) -> dict:
     from .train import train
 
     c0 = time.process_time()
-    s = train(cfg, out, quiet=True, legacy=legacy)
+    s = train(cfg, out, quiet=True)
     cpu = time.process_time() - c0
     with open(out / f"{cfg.agent}_log.csv") as f:
         import csv
 
         rows = list(csv.DictReader(f))
     rest = s["wall_s"] - s["update_s"]
-    return {"impl": "legacy" if legacy else "fused", "steps": s["steps"], "updates": s["updates"],
+    return {"impl": "fused", "steps": s["steps"], "updates": s["updates"],
             "wall_s": round(s["wall_s"], 2), "cpu_s": round(cpu, 2), "update_s": round(s["update_s"], 2),
             "rest_s": round(rest, 2), "ms_per_update": s["update_s"] / max(1, s["updates"]) * 1e3,
             "rest_ms_per_step": rest / s["steps"] * 1e3,
@@ -118,28 +111,24 @@ def _train_once(cfg, legacy: bool, out: Path) -> dict:
 
 
 def bench_training(steps: int = 20_000, repeats: int = 2, agent: str = "drl_nsuo", say=print) -> dict:
-    """train() for ``steps`` transitions, legacy and fused alternately, and the 200k-step projection."""
-    from .train import agent_config
+    """train() for ``steps`` transitions ``repeats`` times, and the 200k-step projection."""
+    from .config import agent_config
 
     cfg = agent_config(agent)
     cfg = replace(cfg, sac=replace(cfg.sac, total_steps=steps))
-    order = []
-    for k in range(repeats):  # ABBA...: a drift in the load hits both alike
-        order += [True, False] if k % 2 == 0 else [False, True]
     runs = []
     with tempfile.TemporaryDirectory(prefix="bench_trainer_") as tmp:
         warm = replace(cfg, sac=replace(cfg.sac, total_steps=400, learning_starts=200))
-        _train_once(warm, True, Path(tmp) / "warm_legacy")  # the simulator's numba kernels, both learners
-        _train_once(warm, False, Path(tmp) / "warm_fused")
-        for i, legacy in enumerate(order):
-            say(f"bench trainer: {steps:,} steps, {'legacy' if legacy else 'fused'} ({i + 1}/{len(order)})")
-            runs.append(_train_once(cfg, legacy, Path(tmp) / f"run{i}"))
+        _train_once(warm, Path(tmp) / "warm")  # the simulator's numba kernels
+        for i in range(repeats):
+            say(f"bench trainer: {steps:,} steps ({i + 1}/{repeats})")
+            runs.append(_train_once(cfg, Path(tmp) / f"run{i}"))
             r = runs[-1]
             say(f"  {r['wall_s']:.1f} s: updates {r['update_s']:.1f} s ({r['ms_per_update']:.2f} ms each), "
                 f"the rest {r['rest_s']:.1f} s ({r['rest_ms_per_step']:.3f} ms per step)")
     n_full = updates_in(cfg, FULL_STEPS)
     summary = {}
-    for impl in ("legacy", "fused"):
+    for impl in ("fused",):
         rs = [r for r in runs if r["impl"] == impl]
         ms_upd = statistics.fmean(r["ms_per_update"] for r in rs)
         ms_rest = statistics.fmean(r["rest_ms_per_step"] for r in rs)
@@ -152,12 +141,8 @@ def bench_training(steps: int = 20_000, repeats: int = 2, agent: str = "drl_nsuo
                          "cpu_share": cpu_share,
                          # the same work given one core to itself: the CPU seconds it took
                          "projected_200k_cpu_s": projected * cpu_share}
-    summary["speedup_wall"] = summary["legacy"]["wall_s_mean"] / summary["fused"]["wall_s_mean"]
-    summary["speedup_update"] = summary["legacy"]["ms_per_update"] / summary["fused"]["ms_per_update"]
-    summary["speedup_projected_200k"] = (summary["legacy"]["projected_200k_s"]
-                                         / summary["fused"]["projected_200k_s"])
     return {"agent": agent, "steps": steps, "updates_per_run": updates_in(cfg, steps),
-            "updates_200k": n_full, "order": ["legacy" if x else "fused" for x in order],
+            "updates_200k": n_full, "repeats": repeats,
             "runs": runs, "summary": summary}
 
 
@@ -165,10 +150,9 @@ def run(args) -> dict:
     say = (lambda *a: None) if args.json else (lambda *a: print(*a, flush=True))
     load0 = os.getloadavg()
     t0 = time.perf_counter()
-    say(f"bench trainer: {args.blocks} x 2 blocks of {args.block} SAC updates (legacy, fused alternately)")
+    say(f"bench trainer: {args.blocks} blocks of {args.block} SAC updates")
     upd = bench_updates(args.blocks, args.block)
-    say(f"  legacy {upd['legacy']['median_ms']:.2f} ms, fused {upd['fused']['median_ms']:.2f} ms per update "
-        f"(median of blocks; x{upd['speedup_paired_median']:.2f} paired)")
+    say(f"  {upd['fused']['median_ms']:.2f} ms per update (median of blocks)")
     training = bench_training(args.steps, args.repeats) if args.steps > 0 else None
     import torch
 
@@ -186,16 +170,14 @@ def run(args) -> dict:
 
 def report(out: dict) -> str:
     u = out["updates"]
-    lines = [f"SAC update (4 x 128, batch 256, one thread): legacy {u['legacy']['median_ms']:.2f} ms, "
-             f"fused {u['fused']['median_ms']:.2f} ms (median; CPU {u['legacy']['cpu_median_ms']:.2f} / "
-             f"{u['fused']['cpu_median_ms']:.2f} ms): x{u['speedup_paired_median']:.2f} (paired blocks)"]
+    lines = [f"SAC update (4 x 128, batch 256, one thread): {u['fused']['median_ms']:.2f} ms "
+             f"(median; CPU {u['fused']['cpu_median_ms']:.2f} ms)"]
     t = out["training"]
     if t:
         s = t["summary"]
-        lines.append(f"train() {t['steps']:,} steps ({t['updates_per_run']:,} updates), order {'/'.join(t['order'])}: "
-                     f"legacy {s['legacy']['wall_s_mean']:.1f} s, fused {s['fused']['wall_s_mean']:.1f} s "
-                     f"(x{s['speedup_wall']:.2f})")
-        for impl in ("legacy", "fused"):
+        lines.append(f"train() {t['steps']:,} steps ({t['updates_per_run']:,} updates), {t['repeats']} runs: "
+                     f"{s['fused']['wall_s_mean']:.1f} s")
+        for impl in ("fused",):
             p = s[impl]
             lines.append(f"  {impl:6s}: {p['ms_per_update']:.2f} ms per update, {p['rest_ms_per_step']:.3f} ms per "
                          f"step besides -> 200,000 steps ({t['updates_200k']:,} updates) ~ "
@@ -209,7 +191,7 @@ def report(out: dict) -> str:
 
 def main(args) -> int:
     """``barn-eval bench trainer`` (its options: barn_eval/cli/bench.py)."""
-    from .train import TrainConfig
+    from .config import TrainConfig
 
     start = TrainConfig().sac.learning_starts
     if args.steps != 0 and args.steps <= start:
