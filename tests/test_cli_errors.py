@@ -182,6 +182,14 @@ def test_no_module_of_barn_eval_is_over_400_lines():
     assert not long, long
 
 
+def test_no_trainer_module_is_over_400_lines():
+    """The trainers' modules too (planners/*/train.py and the drl_nsuo split: config, sac)."""
+    files = [*(ROOT / "planners").glob("*/train.py"), *(ROOT / "planners" / "drl_nsuo").glob("[cs][oa]*.py"),
+             ROOT / "planners" / "drl_nsuo" / "bench_trainer.py"]
+    long = {str(p.relative_to(ROOT)): n for p in files if (n := len(p.read_text().splitlines())) > 400}
+    assert len(files) >= 6 and not long, long
+
+
 def test_no_import_circle_in_barn_eval():
     """Every import counts, also those inside functions; a module also imports its packages."""
     mods = _modules()

@@ -7,12 +7,11 @@ from __future__ import annotations
 
 import os
 
-DEFAULT_PARAMS = ("lag_s=0.05,0.1,0.2", "turn_slip=0,0.1,0.2", "plan_latency_s=0,0.05,0.1",
-                  "period_jitter_s=0,0.01")  # used by barn_eval.results.calibration_search
-
 
 def add_commands(subparsers) -> None:
     from pathlib import Path
+
+    from barn_eval.results.calibration import DEFAULT_PARAMS
 
     default_data = Path(__file__).resolve().parents[2].parent / "shared" / "gazebo_dwa_calibration"
     ap = subparsers.add_parser(

@@ -28,7 +28,6 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-from barn_eval.cli.calibrate import DEFAULT_PARAMS  # one list, shown in --help
 from barn_eval.episode.loop import EpisodeOptions, run_episode
 from barn_eval.protocol import Status
 from barn_eval.results import calibration as C
@@ -147,7 +146,7 @@ def calibrate(args) -> int:
     try:
         worlds_map = barn_io.import_barn_dir(args.data, set_name=args.set_name)
         ref = C.read_log(args.data, worlds_map.keys())
-        params = [parse_param(p) for p in (args.param or DEFAULT_PARAMS)]
+        params = [parse_param(p) for p in (args.param or C.DEFAULT_PARAMS)]
         fixed = {}
         for p in args.fixed:
             name, vals = parse_param(p)
