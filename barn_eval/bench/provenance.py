@@ -9,41 +9,12 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import platform
-import subprocess
 from collections.abc import Sequence
 from pathlib import Path
 
 from barn_eval.bench.config import BenchmarkConfig, BenchmarkError, jsonable
 from barn_eval.bench.files import one_line
-
-ROOT = Path(__file__).resolve().parent.parent.parent  # the checkout (paths in run.json are relative to it)
-
-
-def git_commit(cwd: Path | None = None) -> str:
-    root = cwd or ROOT
-    try:
-        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, timeout=10)
-        commit = out.stdout.strip() if out.returncode == 0 else "unknown"
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root,
-                               capture_output=True, text=True, timeout=10)
-        if commit != "unknown" and dirty.returncode == 0 and dirty.stdout.strip():
-            commit += "-dirty"
-        return commit
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
-
-
-def package_versions() -> dict[str, str]:
-    from importlib.metadata import PackageNotFoundError, version
-
-    out = {"python": platform.python_version()}
-    for name in ("barn-eval", "numpy", "python-fcl", "trimesh", "numba", "gymnasium", "torch", "matplotlib", "ray"):
-        try:
-            out[name] = version(name)
-        except PackageNotFoundError:
-            out[name] = "not installed"
-    return out
+from barn_eval.versions import ROOT
 
 
 def display_path(path: str) -> str:

@@ -61,10 +61,9 @@ from barn_eval.bench.provenance import (
     check_files,
     comparable,
     differences,
-    git_commit,
-    package_versions,
     planner_metadata,
 )
+from barn_eval.versions import git_commit, package_versions
 from barn_eval.worlds.world import WorldSet, atomic_write_text, npz_bytes
 
 

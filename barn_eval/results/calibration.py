@@ -6,7 +6,8 @@ nav_metric``. This module reads and checks it, and scores a simulated run of the
 against it, world by world: the per-world success fraction (mean absolute difference and Pearson
 r), SR, CR, TO and the mean time of successful runs.
 
-Only global values are ever fitted (never per world): see ``scripts/calibrate.py``.
+Only global values are ever fitted (never per world): see barn_eval.results.calibration_search
+(``barn-eval calibrate``).
 """
 
 from __future__ import annotations
@@ -19,6 +20,9 @@ from pathlib import Path
 import numpy as np
 
 LOG_NAME = "dwa_gazebo_log.txt"
+# the coordinate search's candidates when --param is not given (barn-eval calibrate)
+DEFAULT_PARAMS = ("lag_s=0.05,0.1,0.2", "turn_slip=0,0.1,0.2", "plan_latency_s=0,0.05,0.1",
+                  "period_jitter_s=0,0.01")
 
 
 class CalibrationDataError(ValueError):
