@@ -16,7 +16,8 @@ simulator profile:
   mover or a wall (the simulator's rule for every world). An imported DynaBARN world already has this start
   and goal and the straight 20 m reference path, so ``apply`` returns it unchanged.
 
-Every number comes from :mod:`barn_eval.protocol`; this module only names their combinations.
+Every number comes from :mod:`barn_eval.protocol`; this module only names their combinations. A plugin adds
+a rule set with :func:`register_rules` (a protocol names it: :mod:`barn_eval.bench.protocols`).
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from barn_eval import protocol as P
+from barn_eval.names import unknown_name
 
 WORLD_MARGIN_M = 5.0  # m beyond the outermost obstacle that still counts as inside a world
 
@@ -134,14 +136,37 @@ RULES: dict[str, RuleSet] = {
                         P.DYNABARN_TIMEOUT_S, P.ClockStart.MOVED),
 }
 DEFAULT_RULES = "paper"
+_BUILTIN = frozenset(RULES)
+
+
+def builtin_rules() -> frozenset[str]:
+    return _BUILTIN
+
+
+def register_rules(rules: RuleSet, *, overwrite: bool = False) -> RuleSet:
+    """Add rule set ``rules`` under its name (a plugin may, at run time); RulesError if the name is taken
+    (unless ``overwrite``; a built-in one is never replaced)."""
+    if not isinstance(rules, RuleSet):
+        raise RulesError(f"register_rules takes a RuleSet, got {type(rules).__name__}")
+    if rules.name in _BUILTIN or (rules.name in RULES and not overwrite):
+        raise RulesError(f"rule set {rules.name!r} is already registered; choose another name")
+    RULES[rules.name] = rules
+    return rules
+
+
+def unregister_rules(name: str) -> None:
+    """Remove a rule set registered at run time (a built-in one stays)."""
+    if name not in _BUILTIN:
+        RULES.pop(name, None)
 
 
 def rule_set(name: str) -> RuleSet:
-    """The rule set ``name``; RulesError listing the valid names otherwise."""
+    """The rule set ``name``; RulesError listing the valid names (and the closest) otherwise."""
     try:
         return RULES[name]
     except (KeyError, TypeError):
-        raise RulesError(f"unknown rule set {name!r}; valid rule sets: {', '.join(RULES)}") from None
+        raise RulesError(unknown_name("rule set", name, RULES, "rule sets")) from None
 
 
-__all__ = ["DEFAULT_RULES", "RULES", "RuleSet", "RulesError", "check_start", "rule_set"]
+__all__ = ["DEFAULT_RULES", "RULES", "RuleSet", "RulesError", "builtin_rules", "check_start", "register_rules",
+           "rule_set", "unregister_rules"]

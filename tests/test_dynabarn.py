@@ -15,6 +15,7 @@ import scenario_planners as sp
 from barn_eval import protocol as P
 from barn_eval.bench.config import BenchmarkConfig, BenchmarkError, EpisodeKey, episode_seed
 from barn_eval.bench.files import read_episode_file
+from barn_eval.bench.protocols import scenario_instance, supported_protocols
 from barn_eval.bench.run import run_benchmark
 from barn_eval.bench.worker import make_row
 from barn_eval.cli import main
@@ -22,7 +23,6 @@ from barn_eval.episode.loop import EpisodeOptions, run_episode
 from barn_eval.protocol import Status
 from barn_eval.results.scoring import _parse_row
 from barn_eval.rules import rule_set
-from barn_eval.scenarios import scenario_instance, supported_protocols
 from barn_eval.scenarios.dynabarn import draw_phase, dynabarn_instance
 from barn_eval.sim import Simulator
 from barn_eval.sim.keyframes import KeyframedObstacle, KeyframeError, KeyframePath

@@ -284,7 +284,7 @@ def _one_cylinder(x, y):
 def test_gazebo_body_contact(x, y, ideal_hit, gazebo_hit):
     w = _one_cylinder(x, y)
     for prof, expect in ((IDEAL, ideal_hit), (GAZEBO, gazebo_hit)):
-        sim = Simulator(w, RobotSpec(), lidar_preset("paper"), profile=prof)
+        sim = Simulator(w, RobotSpec(), profile=prof)  # each profile's own LiDAR
         try:
             sim.reset()
             hit = False
@@ -295,15 +295,15 @@ def test_gazebo_body_contact(x, y, ideal_hit, gazebo_hit):
 
 def test_gazebo_body_clearance_is_exact():
     # cylinder r = 0.05 at (0.131, 0.4): nearest is the wheel's outer edge at y = 0.187795 + 0.02
-    sim = Simulator(_one_cylinder(0.131, 0.4), RobotSpec(), lidar_preset("paper"), profile=GAZEBO)
+    sim = Simulator(_one_cylinder(0.131, 0.4), RobotSpec(), profile=GAZEBO)
     sim.reset()
     assert sim.clearance() == pytest.approx(0.4 - 0.05 - (0.187795 + 0.02), abs=1e-12)
     # at (0, 0.4), between the wheels: the nearest point is a wheel's corner (0.033, 0.207795)
-    sim = Simulator(_one_cylinder(0.0, 0.4), RobotSpec(), lidar_preset("paper"), profile=GAZEBO)
+    sim = Simulator(_one_cylinder(0.0, 0.4), RobotSpec(), profile=GAZEBO)
     sim.reset()
     assert sim.clearance() == pytest.approx(math.hypot(0.131 - 0.098, 0.4 - 0.207795) - 0.05, abs=1e-12)
     # in front: chassis front edge x = 0.21 is nearer than the wheels' 0.229 only off their y band
-    sim = Simulator(_one_cylinder(0.6, 0.0), RobotSpec(), lidar_preset("paper"), profile=GAZEBO)
+    sim = Simulator(_one_cylinder(0.6, 0.0), RobotSpec(), profile=GAZEBO)
     sim.reset()
     assert sim.clearance() == pytest.approx(0.6 - 0.05 - 0.21, abs=1e-12)
 
@@ -313,6 +313,20 @@ def test_profile_imposes_its_lidar():
     assert EpisodeOptions().lidar == lidar_preset("paper")
     with pytest.raises(ValueError, match="simulates the 'ust10' LiDAR"):
         EpisodeOptions(profile=GAZEBO, lidar=lidar_preset("paper"))
+
+
+def test_simulator_resolves_its_profiles_lidar():
+    # no LiDAR given: the profile's own (gazebo: the 720-beam UST-10), else the paper's 1080 beams
+    assert Simulator(_empty_world(), profile="gazebo").lidar_spec == lidar_preset("ust10")
+    assert len(Simulator(_empty_world(), profile="gazebo").scan()) == 720
+    assert Simulator(_empty_world(), profile="ideal").lidar_spec == lidar_preset("paper")
+    assert Simulator(_empty_world()).lidar_spec.n_beams == 1080
+    # the profile's own LiDAR given explicitly is accepted; another one is refused as EpisodeOptions refuses it
+    assert Simulator(_empty_world(), lidar="ust10", profile=GAZEBO).lidar_spec == lidar_preset("ust10")
+    with pytest.raises(ValueError, match="simulates the 'ust10' LiDAR; drop the LiDAR option"):
+        Simulator(_empty_world(), lidar=lidar_preset("paper"), profile=GAZEBO)
+    # a profile that imposes none takes any LiDAR
+    assert Simulator(_empty_world(), lidar="ust10", profile=IDEAL).lidar_spec == lidar_preset("ust10")
 
 
 def test_env_under_gazebo_observes_the_estimate():

@@ -17,21 +17,17 @@ from dataclasses import dataclass
 import numpy as np
 
 from barn_eval import protocol as P
+from barn_eval.bench.errors import BenchmarkError
+from barn_eval.bench.protocols import (  # paper_world_ids: its home is protocols; callers import it here too
+    DEFAULT_WORLD_SET,
+    paper_world_ids,
+    protocol,
+    protocol_of,
+    supported_protocols,
+)
 
-PROTOCOLS = ("paper", "challenge", "challenge2022", "all300", "corner", "crowd", "dynamic", "dynabarn")
-SCENARIO_PROTOCOLS = ("corner", "crowd", "dynamic", "dynabarn")  # moving obstacles (barn_eval.scenarios)
-DEFAULT_WORLD_SET = "barn_real"  # the real BARN dataset; barn300 is the generated stand-in
-PROTOCOL_WORLD_SETS = {"corner": "corner", "crowd": "crowd", "dynabarn": "dynabarn"}  # a protocol's default set (else barn_real)
-DYNAMIC_SET_SIZE = 10  # worlds of the dynamic protocol by default (drawn like the paper's set)
-DYNAMIC_SET_SEED = 11  # their draw's seed
 DEFAULT_EPISODE_FN = "barn_eval.episode:run_episode"
-PROTOCOL_RULES = {"challenge": "challenge", "challenge2022": "challenge2022", "dynabarn": "dynabarn"}  # a protocol's rule set (else barn_eval.rules.DEFAULT_RULES)
-TRACE_WORLD_DEFAULT = 207  # the paper's trajectory figure shows BARN world 207
-DYNABARN_TRACE_WORLD = 56  # the DynaBARN figure: a hard world (24 movers, the most of any world)
-
-
-class BenchmarkError(ValueError):
-    """A benchmark that cannot run or resume as asked; the message names the fix."""
+__all__ = ["DEFAULT_WORLD_SET", "BenchmarkError", "paper_world_ids"]  # re-exported: their homes are errors and protocols
 
 
 def _positive_seconds(v) -> bool:
@@ -48,7 +44,7 @@ class BenchmarkConfig:
     speeds: tuple[float, ...] = P.BENCHMARK_SPEEDS  # m/s, the runs' maximal speeds
     runs: int = 0  # runs per (planner, speed, world); 0 = the protocol's (1, or 10 for the challenge)
     seed: int = 0  # base seed; every episode seed derives from it and the episode identity
-    protocol: str = "paper"  # paper | challenge | challenge2022 | all300 | corner | crowd | dynamic (worlds, runs, moving obstacles)
+    protocol: str = "paper"  # a registered protocol (barn_eval.bench.protocols): worlds, runs, rules, moving obstacles
     rules: str = ""  # rule set (barn_eval.rules): start, goal, success radius, clock, timeout; "" = the protocol's
     lidar: str = ""  # LiDAR preset name (barn_eval.sim.specs.LIDAR_PRESETS); "" = the profile's, else "paper"
     profile: str = "ideal"  # simulator profile (barn_eval.sim.specs.PROFILES): ideal | gazebo
@@ -61,8 +57,7 @@ class BenchmarkConfig:
     phase_s: float | None = None  # dynabarn: the movers' fixed phase (s); None = drawn per run from the seed
 
     def __post_init__(self):
-        if self.protocol not in PROTOCOLS:
-            raise BenchmarkError(f"unknown protocol {self.protocol!r}; valid: {', '.join(PROTOCOLS)}")
+        proto = protocol(self.protocol)
         if not self.planners:
             raise BenchmarkError("no planners to benchmark; pass --planners all or a,b")
         if len(set(self.planners)) != len(self.planners):
@@ -91,7 +86,7 @@ class BenchmarkConfig:
             except RulesError as e:
                 raise BenchmarkError(str(e)) from None
         if self.phase_s is not None:
-            if self.protocol != "dynabarn":
+            if not proto.phase:
                 raise BenchmarkError(f"--phase fixes the movers' phase of --protocol dynabarn; protocol "
                                      f"{self.protocol!r} has none: drop --phase")
             if isinstance(self.phase_s, bool) or not isinstance(self.phase_s, (int, float)) or not (
@@ -123,13 +118,13 @@ def rules_of(config: dict):
     """The RuleSet of a run.json config (a run from before rule sets ran under ``paper``)."""
     from barn_eval.rules import DEFAULT_RULES, rule_set
 
-    return rule_set(config.get("rules") or PROTOCOL_RULES.get(config.get("protocol", ""), DEFAULT_RULES))
+    return rule_set(config.get("rules") or (protocol_of(config).rules if config.get("protocol") else DEFAULT_RULES))
 
 
-def default_world_set(protocol: str) -> str:
+def default_world_set(name: str) -> str:
     """The set a protocol runs on when --worlds is not given: corner and crowd their built-in
-    scenario sets, every other protocol (dynamic too) DEFAULT_WORLD_SET."""
-    return PROTOCOL_WORLD_SETS.get(protocol, DEFAULT_WORLD_SET)
+    scenario sets, dynabarn the imported DynaBARN set, every other protocol (dynamic too) DEFAULT_WORLD_SET."""
+    return protocol(name).world_set
 
 
 def profile_text(config: dict) -> str:
@@ -162,55 +157,26 @@ def jsonable(x):
     return json.loads(json.dumps(x, sort_keys=True, default=str))
 
 
-def paper_world_ids(available: Sequence[int]) -> tuple[int, ...]:
-    """The paper's test set: PAPER_SET_SIZE worlds drawn with PAPER_SET_SEED from ``available``."""
-    ids = sorted(int(i) for i in available)
-    if len(ids) < P.PAPER_SET_SIZE:
-        raise BenchmarkError(
-            f"the paper protocol draws {P.PAPER_SET_SIZE} worlds but the set has {len(ids)}; "
-            f"use the 300-world set (make worlds) or pass --worlds SET:IDS"
-        )
-    rng = np.random.default_rng(np.random.SeedSequence(P.PAPER_SET_SEED))
-    return tuple(sorted(int(i) for i in rng.choice(ids, size=P.PAPER_SET_SIZE, replace=False)))
-
-
-def protocol_defaults(protocol: str, available: Sequence[int]) -> tuple[tuple[int, ...], int]:
-    """(world ids, runs) of a named protocol on a set with ids ``available``."""
-    if protocol == "dynabarn":  # all 60 worlds, DYNABARN_RUNS phases each
-        return tuple(sorted(int(i) for i in available)), P.DYNABARN_RUNS
-    if protocol in ("corner", "crowd"):  # every instance of the scenario set
-        return tuple(sorted(int(i) for i in available)), 1
-    if protocol == "dynamic":
-        ids = sorted(int(i) for i in available)
-        if len(ids) <= DYNAMIC_SET_SIZE:
-            return tuple(ids), 1
-        rng = np.random.default_rng(np.random.SeedSequence(DYNAMIC_SET_SEED))
-        return tuple(sorted(int(i) for i in rng.choice(ids, size=DYNAMIC_SET_SIZE, replace=False))), 1
-    if protocol == "paper":
-        return paper_world_ids(available), 1
-    if protocol in ("challenge", "challenge2022"):
-        missing = sorted(set(P.CHALLENGE_WORLDS) - set(available))
-        if missing:
-            raise BenchmarkError(f"the challenge protocol needs worlds {missing[:5]}... missing from the set")
-        return tuple(P.CHALLENGE_WORLDS), P.CHALLENGE_RUNS
-    if protocol == "all300":
-        return tuple(sorted(int(i) for i in available)), 1
-    raise BenchmarkError(f"unknown protocol {protocol!r}; valid: {', '.join(PROTOCOLS)}")
+def protocol_defaults(name: str, available: Sequence[int]) -> tuple[tuple[int, ...], int]:
+    """(world ids, runs) of a registered protocol on a set with ids ``available``."""
+    p = protocol(name)
+    return tuple(p.worlds(available)), p.runs
 
 
 def resolve_config(cfg: BenchmarkConfig):
     """(cfg with the protocol's worlds, runs and trace worlds filled in, its WorldSet); ids checked
     against the set and trace worlds against the matrix, before anything is written."""
-    from barn_eval.scenarios import ScenarioError, ScenarioSet, open_set, supported_protocols
+    from barn_eval.scenarios import ScenarioError, ScenarioSet, open_set
     from barn_eval.sim.specs import lidar_preset, resolve_lidar
 
     try:
         ws = open_set(cfg.world_set)
     except ScenarioError as e:
         raise BenchmarkError(str(e)) from None
+    proto = protocol(cfg.protocol)
     supported = supported_protocols(ws)
     if cfg.protocol not in supported:
-        what = "scenario definition" if cfg.protocol in SCENARIO_PROTOCOLS else "definition"
+        what = "scenario definition" if proto.moving else "definition"
         raise BenchmarkError(f"world set {ws.name!r} has no {cfg.protocol} {what}; it supports the "
                              f"protocol(s) {', '.join(supported)}")
     profile = cfg.sim_profile()
@@ -221,10 +187,9 @@ def resolve_config(cfg: BenchmarkConfig):
     if not cfg.lidar:
         cfg = dataclasses.replace(cfg, lidar=profile.lidar or "paper")
     if not cfg.worlds:
-        cfg = dataclasses.replace(cfg, worlds=protocol_defaults(cfg.protocol, ws.ids)[0])
+        cfg = dataclasses.replace(cfg, worlds=tuple(proto.worlds(ws.ids)))
     if not cfg.runs:
-        runs = {"challenge": P.CHALLENGE_RUNS, "challenge2022": P.CHALLENGE_RUNS, "dynabarn": P.DYNABARN_RUNS}
-        cfg = dataclasses.replace(cfg, runs=runs.get(cfg.protocol, 1))
+        cfg = dataclasses.replace(cfg, runs=proto.runs)
     rules = rules_of(dataclasses.asdict(cfg))  # the rule set fills what the options leave open
     cfg = dataclasses.replace(cfg, rules=rules.name, clock_start=cfg.clock_start or rules.clock.value,
                               timeout_s=cfg.timeout_s or rules.timeout_s)
@@ -237,7 +202,7 @@ def resolve_config(cfg: BenchmarkConfig):
         if isinstance(ws, ScenarioSet):
             tw = tuple(sorted({i for i in ws.trace_ids if i in cfg.worlds} or {min(cfg.worlds)}))
         else:
-            dflt = DYNABARN_TRACE_WORLD if cfg.protocol == "dynabarn" else TRACE_WORLD_DEFAULT
+            dflt = proto.trace_world
             tw = (dflt if dflt in cfg.worlds else min(cfg.worlds),)
         cfg = dataclasses.replace(cfg, trace_worlds=tw)
     untraceable = sorted(set(cfg.trace_worlds) - set(cfg.worlds))

@@ -57,6 +57,7 @@ from barn_eval.bench.files import (
     write_episode_file,
 )
 from barn_eval.bench.progress import Progress
+from barn_eval.bench.protocols import instances_for, protocol, runtime_registrations
 from barn_eval.bench.provenance import (
     check_files,
     comparable,
@@ -110,10 +111,10 @@ def _worlds_table(ws: WorldSet, ids: Sequence[int]) -> tuple[dict[str, float], s
 
 
 def _check_scenarios(cfg: BenchmarkConfig, ws) -> None:
-    from barn_eval.bench.config import SCENARIO_PROTOCOLS, episode_seed
-    from barn_eval.scenarios import ScenarioError, instances_for
+    from barn_eval.bench.config import episode_seed
+    from barn_eval.scenarios import ScenarioError
 
-    if cfg.protocol not in SCENARIO_PROTOCOLS:
+    if not protocol(cfg.protocol).moving:
         return
     try:
         instances_for(cfg.protocol, ws, cfg.worlds, cfg.speeds,
@@ -180,9 +181,7 @@ def run_benchmark(cfg: BenchmarkConfig, out: str | os.PathLike, *, resume: bool 
             "rules": jsonable(dataclasses.asdict(rules_of(cfg.to_dict()))),  # the rule set, every field
             "metric_version": P.METRIC_VERSION,
             "score": {"default": "paper (OT = path / the run's maximal speed)",
-                      "challenge": (f"run.py's own DynaBARN formula, broken: every success "
-                                    f"{P.dynabarn_runpy_score(True, 1.0):g}") if cfg.protocol == "dynabarn"
-                      else f"OT = path / {P.CHALLENGE_OPTIMAL_SPEED} m/s",
+                      "challenge": protocol(cfg.protocol).score_text,
                       "clip": [P.SCORE_CLIP_LOW, P.SCORE_CLIP_HIGH]},
             "episode_fn": episode_fn,
         }
@@ -345,6 +344,7 @@ def _run_episodes(cfg: BenchmarkConfig, ws: WorldSet, out: Path, meta: dict, ses
         "sys_path": [p for p in sys.path if p],
         "runtime_planners": {n: e.target for n, e in registry.entries().items()
                              if e.source == "runtime" and n in cfg.planners},
+        "registered": runtime_registrations(meta["config"]),  # a plugin's protocol, profile, rule set
     }
     counts: dict[str, int] = {}
     for r in existing:

@@ -19,8 +19,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from barn_eval import protocol as P
-from barn_eval.bench.config import SCENARIO_PROTOCOLS, EpisodeKey, episode_seed
+from barn_eval.bench.config import EpisodeKey, episode_seed
 from barn_eval.bench.files import COLUMNS, NAV_COLUMNS, SCENARIO_COLUMNS, fmt_value, one_line
+from barn_eval.bench.protocols import install_registrations, protocol_of
 from barn_eval.worlds.world import WorldSet
 
 
@@ -103,6 +104,7 @@ def _worker_state(payload: dict) -> _WorkerState:
 
         for name, target in payload.get("runtime_planners", {}).items():
             registry.register(name, target, overwrite=True)
+        install_registrations(payload.get("registered", {}))
         st = _WorkerState(payload)
         _STATE.clear()
         _STATE[payload["id"]] = st
@@ -197,8 +199,8 @@ def run_one(payload: dict, key_tuple: tuple) -> tuple[tuple, dict[str, str], dic
     inst = None
     record = key.world in payload["trace_worlds"]
     options = _episode_options(payload, record)
-    if c.get("protocol") in SCENARIO_PROTOCOLS:
-        from barn_eval.scenarios import scenario_instance
+    if protocol_of(c).moving:
+        from barn_eval.bench.protocols import scenario_instance
 
         try:
             inst = scenario_instance(c["protocol"], _scenario_set(st), key.world, world, key.speed, seed,

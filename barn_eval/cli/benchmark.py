@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 
 from barn_eval import protocol as P
-from barn_eval.bench.config import DYNAMIC_SET_SIZE, PROTOCOLS
 from barn_eval.cli._args import (
     add_profile_args,
     nonnegative_int,
@@ -35,15 +34,13 @@ def add_commands(sub) -> None:
         description="Run the benchmark matrix. Every episode's seed derives from its identity, so the "
         "numbers do not depend on --workers or --executor; a killed run continues with --resume.",
     )
-    b.add_argument("--protocol", choices=PROTOCOLS, default="paper",
-                   help=f"default worlds and runs: paper = {P.PAPER_SET_SIZE} worlds drawn with seed "
-                   f"{P.PAPER_SET_SEED}, 1 run; challenge = worlds 0,6,..,294 x {P.CHALLENGE_RUNS} runs; "
-                   "challenge2022 = the same worlds and runs under the March 2022 rules (the Gazebo DWA log's); "
-                   "all300 = every world, 1 run. Scenario protocols (moving obstacles, barn_eval.scenarios): "
-                   "corner = the closed-corner suite (set 'corner'), crowd = pedestrians in open rooms (set "
-                   f"'crowd'), dynamic = moving cylinders in BARN worlds ({DYNAMIC_SET_SIZE} worlds of the set "
-                   "by default), dynabarn = the challenge's 60 DynaBARN worlds (set 'dynabarn') x "
-                   f"{P.DYNABARN_RUNS} runs, the movers' phase drawn per run from the seed (default: paper)")
+    from barn_eval.bench.protocols import protocols
+
+    known = protocols()
+    b.add_argument("--protocol", choices=tuple(known), default="paper",
+                   help="default worlds, runs and rules (barn_eval.bench.protocols; scenario protocols have moving "
+                   "obstacles, barn_eval.scenarios): " + "; ".join(f"{n} = {p.summary}" for n, p in known.items())
+                   + " (default: paper)")
     b.add_argument("--worlds", default=None, metavar="SET[:IDS]",
                    help="world set name or folder, a scenario file (FILE.toml), optionally with ids "
                    "(SET:0-9,20); without ids the protocol chooses (default: the protocol's set: corner, "
@@ -163,11 +160,11 @@ def _overrides(items: list[str], planners: tuple[str, ...], config_file: str | N
 
 def cmd_benchmark(args) -> int:
     from barn_eval import registry
-    from barn_eval.bench.config import DEFAULT_WORLD_SET, PROTOCOL_WORLD_SETS, BenchmarkConfig
+    from barn_eval.bench.config import BenchmarkConfig, default_world_set
     from barn_eval.bench.run import run_benchmark
     from barn_eval.worlds.world import parse_world_ref
 
-    worlds = args.worlds or PROTOCOL_WORLD_SETS.get(args.protocol, DEFAULT_WORLD_SET)
+    worlds = args.worlds or default_world_set(args.protocol)
     set_name, ids = parse_world_ref(worlds)
     if args.planners.strip() == "all":
         planners = tuple(registry.names())

@@ -40,40 +40,26 @@ def _check_run_json(dirs) -> None:
                 raise BenchmarkError(f"{p}: not a readable run.json ({e})") from None
 
 
-def _scenario_dirs(dirs) -> bool:
-    """True when every folder is a scenario protocol's benchmark (corner, crowd, dynamic); a mix of
-    scenario and static protocols is refused (two reports: the Table I one and the safety one)."""
-    import json
-    from pathlib import Path
-
-    from barn_eval.bench.config import SCENARIO_PROTOCOLS, BenchmarkError
-    from barn_eval.bench.files import RUN_JSON_NAME
-
-    kinds = {}
-    for d in dirs:
-        p = Path(d) / RUN_JSON_NAME
-        if p.is_file():
-            kinds[str(d)] = json.loads(p.read_text()).get("config", {}).get("protocol") in SCENARIO_PROTOCOLS
-    if any(kinds.values()) and not all(kinds.values()):
-        raise BenchmarkError(f"scenario-protocol folders ({', '.join(d for d, k in kinds.items() if k)}) mixed with "
-                             f"static ones ({', '.join(d for d, k in kinds.items() if not k)}); report them separately")
-    return bool(kinds) and all(kinds.values())
-
-
-def _dynabarn_dirs(dirs) -> bool:
-    """True when every folder is a --protocol dynabarn benchmark; dynabarn mixed with others is refused."""
+def _report_kind(dirs) -> str:
+    """The report the folders belong to (barn_eval.bench.protocols.REPORTS: each protocol names its
+    own): "table" (Table I), "safety" (the scenario protocols) or "dynabarn"; folders of two kinds are
+    refused (one report each)."""
     import json
     from pathlib import Path
 
     from barn_eval.bench.config import BenchmarkError
     from barn_eval.bench.files import RUN_JSON_NAME
+    from barn_eval.bench.protocols import report_of
 
-    kinds = {str(d): json.loads((Path(d) / RUN_JSON_NAME).read_text()).get("config", {}).get("protocol") == "dynabarn"
-             for d in dirs if (Path(d) / RUN_JSON_NAME).is_file()}
-    if any(kinds.values()) and not all(kinds.values()):
-        raise BenchmarkError(f"dynabarn folders ({', '.join(d for d, k in kinds.items() if k)}) mixed with others "
-                             f"({', '.join(d for d, k in kinds.items() if not k)}); report them separately")
-    return bool(kinds) and all(kinds.values())
+    kinds: dict[str, list[str]] = {}
+    for d in dirs:
+        p = Path(d) / RUN_JSON_NAME
+        if p.is_file():
+            kinds.setdefault(report_of(json.loads(p.read_text()).get("config", {})), []).append(str(d))
+    if len(kinds) > 1:
+        raise BenchmarkError("folders of different reports mixed: " + "; ".join(
+            f"{k} ({', '.join(ds)})" for k, ds in kinds.items()) + "; report them separately")
+    return next(iter(kinds), "table")
 
 
 def check_out(out, marker: str, force: bool) -> None:
@@ -119,11 +105,11 @@ def cmd_report(args) -> int:
         from barn_eval.results.profile_table import write_profiles
 
         written = write_profiles(args.dirs, args.out)
-    elif _dynabarn_dirs(args.dirs):  # --protocol dynabarn: SR / CR / TO by level, the movers' figure
+    elif (kind := _report_kind(args.dirs)) == "dynabarn":  # SR / CR / TO by level, the movers' figure
         from barn_eval.results.dynabarn_report import write_dynabarn_report
 
         written = write_dynabarn_report(args.dirs, args.out, plots=not args.no_plots)
-    elif _scenario_dirs(args.dirs):  # scenario protocols: the "Unexpected obstacles" report
+    elif kind == "safety":  # scenario protocols: the "Unexpected obstacles" report
         from barn_eval.results.safety import write_safety_report
 
         written = write_safety_report(args.dirs, args.out, plots=not args.no_plots)

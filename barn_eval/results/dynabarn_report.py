@@ -21,6 +21,7 @@ import numpy as np
 
 from barn_eval import protocol as P
 from barn_eval.bench.config import BenchmarkError, profile_text
+from barn_eval.bench.protocols import report_of
 from barn_eval.results.figures.style import display_name, table_order
 from barn_eval.results.scoring import Results, load_results, summarize, write_texts
 
@@ -29,7 +30,7 @@ DASH = "—"
 
 
 def is_dynabarn_run(meta: dict) -> bool:
-    return meta.get("config", {}).get("protocol") == "dynabarn"
+    return report_of(meta.get("config", {})) == "dynabarn"
 
 
 def _level_results(results: Results, level: str) -> Results:

@@ -26,7 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
-from barn_eval.bench.config import SCENARIO_PROTOCOLS, BenchmarkError, profile_text
+from barn_eval.bench.config import BenchmarkError, profile_text
+from barn_eval.bench.protocols import protocol_names, protocol_of
 from barn_eval.results.figures.safety_plots import PAIR
 from barn_eval.results.paper_table import speed_text
 from barn_eval.results.scoring import (
@@ -271,14 +272,14 @@ def safety_csv(results: Results) -> str:
 
 
 def is_scenario_run(meta: dict) -> bool:
-    return meta.get("config", {}).get("protocol") in SCENARIO_PROTOCOLS
+    return protocol_of(meta.get("config", {})).moving
 
 
 def write_safety_report(dirs: Sequence[str | Path], out: str | Path, *, plots: bool = True) -> list[Path]:
     results = load_results(dirs)
     bad = [str(d) for d, m in zip(results.dirs, results.runs) if not is_scenario_run(m)]
     if bad:
-        raise BenchmarkError(f"{', '.join(bad)}: not a scenario protocol's benchmark ({', '.join(SCENARIO_PROTOCOLS)}); "
+        raise BenchmarkError(f"{', '.join(bad)}: not a scenario protocol's benchmark ({', '.join(n for n in protocol_names() if protocol_of({'protocol': n}).moving)}); "
                              f"report the static protocols separately")
     out = Path(out)
     written = write_texts(out, {"table.md": table_md(results), "safety.csv": safety_csv(results)})

@@ -30,6 +30,7 @@ from barn_eval.bench.files import (
     read_episode_file,
     row_key,
 )
+from barn_eval.bench.protocols import challenge_score
 from barn_eval.results.intervals import (  # noqa: F401 - re-exported: the scorer's intervals
     BOOTSTRAP_SEED,
     N_BOOTSTRAP,
@@ -48,17 +49,16 @@ STATUSES = tuple(s.value for s in P.Status)
 # ----------------------------------------------------------------------------
 def episode_scores(status: str, time_s: float, ref_path_m: float, speed: float,
                    protocol: str = "") -> tuple[float, float]:
-    """(paper score, challenge score) of one episode, via barn_eval.protocol. Under ``protocol`` dynabarn
-    the challenge score is run.py's own DynaBARN formula, its bug included (0.125 for every success:
-    protocol.dynabarn_runpy_score); the paper score is the intended one (OT = 20 m / max speed)."""
+    """(paper score, challenge score) of one episode, via barn_eval.protocol. The challenge score is the
+    protocol's (barn_eval.bench.protocols: dynabarn's is run.py's own DynaBARN formula, its bug included,
+    0.125 for every success); the paper score is the intended one (OT = path / max speed)."""
     success = P.Status(status) == P.Status.SUCCESS
     if not success:
         return 0.0, 0.0
     if not (math.isfinite(time_s) and math.isfinite(ref_path_m) and ref_path_m > 0):
         raise BenchmarkError(f"a successful episode needs a finite time and a positive path length, "
                            f"got time {time_s!r}, path {ref_path_m!r}")
-    challenge = (P.dynabarn_runpy_score(True, time_s) if protocol == "dynabarn"
-                 else P.challenge_score(True, time_s, ref_path_m))
+    challenge = challenge_score(protocol, True, time_s, ref_path_m)
     return P.paper_score(True, time_s, ref_path_m, speed), challenge
 
 

@@ -18,14 +18,14 @@ scenario file (``FILE.toml``, :mod:`barn_eval.scenarios.file`). An instance is a
 length gives OT, exactly that of the static world), the moving obstacles, and the marked region
 over which the environment change rate is averaged. Nothing in it depends on the planner under
 test: timings come from the robot's *nominal* travel, the reference path driven at the run's
-maximal speed (``nominal_time``).
+maximal speed (``nominal_time``). Which protocol builds which instance is the protocol registry's
+(:mod:`barn_eval.bench.protocols`: ``scenario_instance``).
 """
 
 from __future__ import annotations
 
 import hashlib
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -33,8 +33,6 @@ import numpy as np
 from barn_eval.sim.moving import MovingObstacle
 from barn_eval.worlds.world import World
 
-SCENARIO_PROTOCOLS = ("corner", "crowd", "dynamic", "dynabarn")
-STATIC_PROTOCOLS = ("paper", "challenge", "challenge2022", "all300")
 BUILTIN_SETS = ("corner", "crowd")  # scenario sets made in code; `dynamic` runs on BARN world sets
 
 
@@ -192,7 +190,7 @@ def region_change_rate(result, region) -> float:
     the marked region (x, y, radius); nan when it never entered or there is no region.
 
     ``change_rate[i]`` lies between the scans of control steps i and i + 1, i.e. poses i and i + 1 of
-    the trajectory; a step counts when pose i + 1 is inside (as planners.drl_nsuo.corner did)."""
+    the trajectory; a step counts when pose i + 1 is inside."""
     if region is None:
         return float("nan")
     rates = np.asarray(result.change_rate, dtype=float)
@@ -294,46 +292,3 @@ def open_set(ref: str):
     from barn_eval.worlds.world import resolve_world_set
 
     return resolve_world_set(ref)
-
-
-def supported_protocols(ws) -> tuple[str, ...]:
-    """The protocols a set can run: a scenario set its own; the imported DynaBARN set ``dynabarn``; a
-    BARN world set the static ones and ``dynamic``."""
-    from barn_eval.scenarios.dynabarn import is_dynabarn_set
-
-    if isinstance(ws, ScenarioSet):
-        return tuple(ws.protocols)
-    if is_dynabarn_set(ws):
-        return ("dynabarn",)
-    return (*STATIC_PROTOCOLS, "dynamic")
-
-
-def scenario_instance(protocol: str, ws, world_id: int, world: World, max_speed: float,
-                      seed: int, phase_s: float | None = None) -> ScenarioInstance:
-    """The (validated) scenario instance of one episode of a scenario protocol (``phase_s``: dynabarn's
-    fixed phase; None draws it from the seed)."""
-    if protocol == "dynabarn":
-        from barn_eval.scenarios.dynabarn import dynabarn_instance
-
-        inst = dynabarn_instance(world, world_id, seed, phase_s)
-    elif isinstance(ws, ScenarioSet):
-        inst = ws.instance(world_id, max_speed, seed)
-    elif protocol == "dynamic":
-        from barn_eval.scenarios.dynamic import dynamic_instance
-
-        inst = dynamic_instance(world, world_id, max_speed, seed)
-    else:
-        raise ScenarioError(f"protocol {protocol!r} is not a scenario protocol")
-    return validate(inst)
-
-
-def instances_for(protocol: str, ws, ids: Sequence[int], speeds: Sequence[float],
-                  seed_of, phase_s: float | None = None) -> list[ScenarioInstance]:
-    """Every instance of a benchmark (validated), for checking before anything runs.
-    ``seed_of(world_id, speed)`` gives the episode seed (run 0)."""
-    out = []
-    for wid in ids:
-        world = ws.load(wid)
-        for s in speeds:
-            out.append(scenario_instance(protocol, ws, wid, world, s, seed_of(wid, s), phase_s))
-    return out

@@ -24,7 +24,7 @@ from barn_eval.sim.lidar import Lidar
 from barn_eval.sim.moving import MovingObstacle, MovingPath, TrackedObstacle
 from barn_eval.sim.odometry import OdomEstimate
 from barn_eval.sim.robot import SkidSteerBase, UnicycleBase, check_command
-from barn_eval.sim.specs import LidarSpec, RobotSpec, SimProfile, lidar_preset, profile_preset
+from barn_eval.sim.specs import LidarSpec, RobotSpec, SimProfile, profile_preset, resolve_lidar
 from barn_eval.worlds.world import World
 
 
@@ -71,15 +71,16 @@ class Simulator:
     Args:
         world: the World (static cylinders and boxes, start, goal).
         robot: limits and footprint (RobotSpec).
-        lidar: a LidarSpec, or the name of a preset ("paper", "ust10").
+        lidar: a LidarSpec, or the name of a preset ("paper", "ust10"); None: the profile's own LiDAR
+            if it imposes one (gazebo: the UST-10), else the paper's. A LiDAR other than the one the
+            profile imposes is a ValueError (:func:`barn_eval.sim.specs.resolve_lidar`).
         moving: moving obstacles: scripted (MovingObstacle) or keyframed (KeyframedObstacle, Gazebo's
             PoseAnimation); the fcl object of each is moved in place every step, and only those whose
             bounding circle can reach the robot's are tested with fcl.
         seed: seed of every random stream (LiDAR noise, odometry, timing), restored by every reset.
         profile: a SimProfile or the name of one ("ideal", the default: an exact unicycle whose
             planner sees the true pose; "gazebo": the challenge's Gazebo Jackal). The simulator
-            applies the profile's body, drive, odometry and timing; its ``lidar`` field is for the
-            caller to resolve (see barn_eval.episode.loop.EpisodeOptions).
+            applies the profile's body, drive, odometry, timing and LiDAR.
 
     With a profile, planners must be fed :meth:`observe` (what the robot believes) while contact
     and the verdict use :attr:`pose` (the truth).
@@ -94,10 +95,6 @@ class Simulator:
         robot = RobotSpec() if robot is None else robot
         if not isinstance(robot, RobotSpec):
             raise TypeError(f"robot must be a RobotSpec, got {type(robot).__name__}")
-        if lidar is None:
-            lidar = lidar_preset("paper")
-        elif isinstance(lidar, str):
-            lidar = lidar_preset(lidar)
         for m in moving:
             if not isinstance(m, (MovingObstacle, KeyframedObstacle)):
                 raise TypeError(f"moving obstacles must be MovingObstacle or KeyframedObstacle, got "
@@ -108,6 +105,7 @@ class Simulator:
             profile = profile_preset(profile)
         if not isinstance(profile, SimProfile):
             raise TypeError(f"profile must be a SimProfile or a profile name, got {type(profile).__name__}")
+        lidar = resolve_lidar(profile, lidar)  # as given, else the profile's, else the paper's; a profile's own refuses another
         self.world = world
         self.robot = robot
         self.lidar_spec = lidar

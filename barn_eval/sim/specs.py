@@ -11,6 +11,7 @@ import math
 from dataclasses import dataclass, field
 
 from barn_eval import protocol as P
+from barn_eval.names import unknown_name
 
 
 @dataclass(frozen=True)
@@ -280,11 +281,35 @@ PROFILES = {
 }
 
 
+_BUILTIN_PROFILES = frozenset(PROFILES)
+
+
+def builtin_profiles() -> frozenset[str]:
+    return _BUILTIN_PROFILES
+
+
+def register_profile(profile: SimProfile, *, overwrite: bool = False) -> SimProfile:
+    """Add simulator profile ``profile`` under its name (a plugin may, at run time: ``--profile NAME`` then
+    offers it); ValueError if the name is taken (unless ``overwrite``; a built-in one is never replaced)."""
+    if not isinstance(profile, SimProfile):
+        raise TypeError(f"register_profile takes a SimProfile, got {type(profile).__name__}")
+    if profile.name in _BUILTIN_PROFILES or (profile.name in PROFILES and not overwrite):
+        raise ValueError(f"simulator profile {profile.name!r} is already registered; choose another name")
+    PROFILES[profile.name] = profile
+    return profile
+
+
+def unregister_profile(name: str) -> None:
+    """Remove a profile registered at run time (a built-in one stays)."""
+    if name not in _BUILTIN_PROFILES:
+        PROFILES.pop(name, None)
+
+
 def profile_preset(name: str) -> SimProfile:
     try:
         return PROFILES[name]
-    except KeyError:
-        raise KeyError(f"unknown simulator profile {name!r}; valid profiles: {', '.join(PROFILES)}") from None
+    except (KeyError, TypeError):
+        raise KeyError(unknown_name("simulator profile", name, PROFILES, "profiles")) from None
 
 
 def make_profile(name: str, overrides=()) -> SimProfile:
@@ -326,7 +351,8 @@ def make_profile(name: str, overrides=()) -> SimProfile:
 
 
 def resolve_lidar(profile: SimProfile, lidar: LidarSpec | str | None) -> LidarSpec:
-    """The LiDAR of an episode: the one asked for, else the profile's, else the paper's.
+    """The LiDAR of an episode: the one asked for, else the profile's, else the paper's (the Simulator
+    resolves its own with this).
 
     A profile that imposes a LiDAR (``gazebo``: the UST-10) refuses a different one."""
     if isinstance(lidar, str):
