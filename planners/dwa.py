@@ -363,6 +363,9 @@ class DWAPlanner(Planner):
     """The BARN challenge's DWA baseline (base_local_planner with ``dwa: true``)."""
 
     name = "dwa"
+    # how tables and figures show it (barn_eval.results.planner_meta)
+    paper_method = "DWA"
+    plot_style = {"color": "#0072B2", "ls": "-", "lw": 2.8, "marker": "o"}
     Config = DWAConfig
     uses_global_path = True
     learned = False

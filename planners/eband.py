@@ -108,6 +108,9 @@ class EBandPlanner(Planner):
     """The BARN challenge's E-Band baseline (eband_local_planner 0.4.0 with its default parameters)."""
 
     name = "eband"
+    # how tables and figures show it (barn_eval.results.planner_meta)
+    paper_method = "E-Band"
+    plot_style = {"color": "#CC79A7", "ls": (0, (7, 2, 1.5, 2)), "lw": 1.8, "marker": "^"}
     Config = EBandConfig
     uses_global_path = True
     learned = False

@@ -26,4 +26,7 @@ class FastDWAPlanner(DWAPlanner):
     """DWA with max_vel_x 1.0 and 12 linear velocity samples."""
 
     name = "fast_dwa"
+    # how tables and figures show it (barn_eval.results.planner_meta)
+    paper_method = "Fast-DWA"
+    plot_style = {"color": "#E69F00", "ls": (0, (5, 2.5)), "lw": 2.0, "marker": "s"}
     Config = FastDWAConfig

@@ -272,7 +272,7 @@ def test_change_rate_figure_defines_v_c_and_draws_the_trajectory_figures_colours
                      if not ln.get_label().startswith(("_", "$"))}
         tj_colors = {ln.get_label().split(":")[0]: ln.get_color() for ln in tj.legends[0].get_lines()}
         assert cr_colors and all(tj_colors[p] == c for p, c in cr_colors.items())
-        assert cr_colors == {"DWA": plots.PLANNER_COLORS["dwa"], "Fast-DWA": plots.PLANNER_COLORS["fast_dwa"]}
+        assert cr_colors == {"DWA": "#0072B2", "Fast-DWA": "#E69F00"}  # the planner classes' plot_style
     finally:
         plots._plt().close(cr)
         plots._plt().close(tj)
@@ -283,11 +283,20 @@ def test_one_colour_table_for_every_planner_and_its_gazebo_trained_variant():
 
     names = ["dwa", "e2e", "e2e_gz", "drl_vo", "drl_vo_gz", "drl_nsuo", "drl_nsuo_gz", "ipaprec", "ipaprec_gz"]
     st = plot_style.planner_styles(names)
-    assert all(st[p]["color"] == plot_style.PLANNER_COLORS[p] for p in names)
+    assert [st[p]["color"] for p in names] == ["#0072B2", "#D55E00", "#8a3d00", "#56B4E9", "#387597", "#009E73",
+                                               "#00674b", "#000000", "#7a7a7a"]  # as before the classes carried them
     assert len({st[p]["color"] for p in names}) == len(names)  # the gz shade is not its planner's colour
     for p in ("e2e", "drl_vo", "drl_nsuo", "ipaprec"):
         gz = st[p + "_gz"]
         assert gz["marker"] == st[p]["marker"] and gz["mfc"] == "white"  # related: same marker, hollow
         assert gz["ls"] == plot_style.GZ_TRAINED_STYLE["ls"] != st[p]["ls"]
     assert plot_style.related_shade("#D55E00") == "#8a3d00" and plot_style.related_shade("#000000") == "#7a7a7a"
-    assert plot_style.GZ_TRAINED_STYLE["ls"] not in [s["ls"] for s in plot_style.PLANNER_STYLES.values()]
+    builtin = plot_style.planner_styles(["dwa", "fast_dwa", "eband", "e2e", "drl_vo", "drl_nsuo", "ipaprec"])
+    assert plot_style.GZ_TRAINED_STYLE["ls"] not in [s["ls"] for s in builtin.values()]
+    # the labels of every table and figure, read from the classes: a variant is its planner's, "(gz-trained)"
+    assert [plot_style.display_name(p) for p in names] == [
+        "DWA", "E2E", "E2E (gz-trained)", "DRL-VO-style", "DRL-VO-style (gz-trained)", "DRL-NSUO",
+        "DRL-NSUO (gz-trained)", "IPAPRec", "IPAPRec (gz-trained)"]
+    # Table I's order, a variant after its planner's peers (IPAPRec has no Table I row: with the others)
+    assert plot_style.table_order(["ipaprec_gz", "zzz", "e2e_gz", "dwa", "e2e"]) == ["dwa", "e2e", "e2e_gz",
+                                                                                  "zzz", "ipaprec_gz"]

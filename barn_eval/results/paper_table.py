@@ -10,6 +10,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from barn_eval.results.planner_meta import planner_meta
+
 
 @dataclass(frozen=True)
 class PaperCell:
@@ -66,32 +68,9 @@ def paper_note(world_sets) -> str:
             "worlds/barn300 and worlds/barn_real by content hash); " + _DRL_VO)
 
 
-# registry name of a barn-eval planner -> the paper's method name
-PLANNER_METHOD = {
-    "dwa": "DWA",
-    "fast_dwa": "Fast-DWA",
-    "eband": "E-Band",
-    "e2e": "E2E",
-    "drl_vo": "DRL-VO",
-    "drl_nsuo": "DRL-NSUO",
-    "ipaprec": "IPAPRec",
-}
-
-
-GAZEBO_TRAINED_SUFFIX = "_gz"  # X_gz: planner X with its weights trained under the gazebo profile
-
-
-def gazebo_trained_base(planner: str) -> str | None:
-    """``drl_nsuo`` for ``drl_nsuo_gz`` (the gazebo-trained weights of a built-in planner), else None."""
-    if planner.endswith(GAZEBO_TRAINED_SUFFIX):
-        base = planner[: -len(GAZEBO_TRAINED_SUFFIX)]
-        return base if base in PLANNER_METHOD else None
-    return None
-
-
 def method_name(planner: str) -> str:
-    """The paper's method of a planner; a gazebo-trained variant (``drl_nsuo_gz``) is its planner's method."""
-    return PLANNER_METHOD.get(gazebo_trained_base(planner) or planner, planner)
+    """The paper's method of a planner (its class's ``paper_method``); a variant's is its planner's."""
+    return planner_meta(planner).method
 
 
 def paper_row(method: str) -> PaperRow | None:

@@ -19,12 +19,12 @@ from barn_eval.bench.config import profile_text
 from barn_eval.results.paper_table import (  # speed_text: also used by plots.py
     PAPER_ROWS,
     PAPER_SPEEDS,
-    gazebo_trained_base,
     method_name,
     paper_note,
     paper_row,
     speed_text,
 )
+from barn_eval.results.planner_meta import planner_meta
 from barn_eval.results.scoring import (
     Results,
     Summary,
@@ -122,8 +122,8 @@ class _Table:
             return f"{method} (paper)"
         if source == PAPER_ONLY:
             return f"{method} (paper; {NOT_RUN} here)"
-        if planner is not None and gazebo_trained_base(planner) is not None:
-            return f"{method} (barn-eval, gazebo-trained)"
+        if planner is not None and (trained := planner_meta(planner).trained_profile):
+            return f"{method} (barn-eval, {trained}-trained)"
         return f"{method} (barn-eval)" if method != planner else f"{planner} (barn-eval)"
 
 

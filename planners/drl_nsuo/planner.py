@@ -73,6 +73,9 @@ class DRLNSUOPlanner(Planner):
     """SAC local planner (no global path) with inverse perception, trained with r_env (DRL-NSUO)."""
 
     name: ClassVar[str] = "drl_nsuo"
+    # how tables and figures show it (barn_eval.results.planner_meta)
+    paper_method: ClassVar[str] = "DRL-NSUO"
+    plot_style: ClassVar[dict] = {"color": "#009E73", "ls": "-", "lw": 1.4, "marker": "P"}
     Config: ClassVar[type[PlannerConfig]] = DRLNSUOConfig
     uses_global_path: ClassVar[bool] = False
     learned: ClassVar[bool] = True
@@ -164,6 +167,9 @@ class IPAPRecPlanner(DRLNSUOPlanner):
     """The same SAC agent trained on the distance reward alone (the paper's IPAPRec baseline)."""
 
     name: ClassVar[str] = "ipaprec"
+    # how tables and figures show it (barn_eval.results.planner_meta)
+    paper_method: ClassVar[str] = "IPAPRec"
+    plot_style: ClassVar[dict] = {"color": "#000000", "ls": (0, (3, 1.5)), "lw": 1.0, "marker": "X"}
     agent: ClassVar[str] = "ipaprec"
 
 
@@ -172,6 +178,8 @@ class DRLNSUOGazeboPlanner(DRLNSUOPlanner):
 
     name: ClassVar[str] = "drl_nsuo_gz"
     trained_profile: ClassVar[str] = "gazebo"
+    variant_of: ClassVar[str] = "drl_nsuo"  # shown as drl_nsuo, "(gz-trained)" (barn_eval.results.planner_meta)
+    variant: ClassVar[str] = "gz-trained"
 
 
 class IPAPRecGazeboPlanner(IPAPRecPlanner):
@@ -179,3 +187,5 @@ class IPAPRecGazeboPlanner(IPAPRecPlanner):
 
     name: ClassVar[str] = "ipaprec_gz"
     trained_profile: ClassVar[str] = "gazebo"
+    variant_of: ClassVar[str] = "ipaprec"  # shown as ipaprec, "(gz-trained)" (barn_eval.results.planner_meta)
+    variant: ClassVar[str] = "gz-trained"

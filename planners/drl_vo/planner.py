@@ -46,6 +46,11 @@ class DRLVOPlanner(Planner):
     """DRL-VO-style PPO local planner following a navfn global path."""
 
     name: ClassVar[str] = "drl_vo"
+    # how tables and figures show it (barn_eval.results.planner_meta)
+    paper_method: ClassVar[str] = "DRL-VO"  # its Table I row is the real DRL-VO: another planner
+    label: ClassVar[str] = "DRL-VO-style"
+    paper_is_other: ClassVar[bool] = True
+    plot_style: ClassVar[dict] = {"color": "#56B4E9", "ls": (0, (4, 1.5, 1.5, 1.5, 1.5, 1.5)), "lw": 1.6, "marker": "D"}
     Config: ClassVar[type[PlannerConfig]] = DRLVOConfig
     uses_global_path: ClassVar[bool] = True
     learned: ClassVar[bool] = True
@@ -122,3 +127,5 @@ class DRLVOGazeboPlanner(DRLVOPlanner):
 
     name: ClassVar[str] = "drl_vo_gz"
     trained_profile: ClassVar[str] = "gazebo"
+    variant_of: ClassVar[str] = "drl_vo"  # shown as drl_vo, "(gz-trained)" (barn_eval.results.planner_meta)
+    variant: ClassVar[str] = "gz-trained"

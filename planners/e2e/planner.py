@@ -63,6 +63,9 @@ class E2EPlanner(Planner):
     """The BARN challenge's end-to-end TD3 baseline (no global path)."""
 
     name: ClassVar[str] = "e2e"
+    # how tables and figures show it (barn_eval.results.planner_meta)
+    paper_method: ClassVar[str] = "E2E"
+    plot_style: ClassVar[dict] = {"color": "#D55E00", "ls": (0, (9, 2)), "lw": 1.7, "marker": "v"}
     Config: ClassVar[type[PlannerConfig]] = E2EConfig
     uses_global_path: ClassVar[bool] = False
     learned: ClassVar[bool] = True
@@ -153,3 +156,5 @@ class E2EGazeboPlanner(E2EPlanner):
 
     name: ClassVar[str] = "e2e_gz"
     trained_profile: ClassVar[str] = "gazebo"
+    variant_of: ClassVar[str] = "e2e"  # shown as e2e, "(gz-trained)" (barn_eval.results.planner_meta)
+    variant: ClassVar[str] = "gz-trained"

@@ -1,6 +1,6 @@
 """Result plots (PNG, matplotlib Agg; with difficulty_plots and safety_plots, the only modules that
 import matplotlib). Every figure's title ends with its run's simulator profile, rule set and world set
-(plot_style.figure_title); every planner has one colour in every figure (plot_style.PLANNER_COLORS).
+(plot_style.figure_title); every planner has one colour in every figure (its class's plot_style: plot_style.planner_styles).
 
 - ``rates.png``: the paper figure of SR / CR / TO with Wilson 95 % intervals, planners in Table I order,
   one panel per speed (the speed in the panel's title, above the bars), the paper's Table I values as
@@ -37,14 +37,10 @@ from barn_eval.results.figures.style import (  # noqa: F401 - re-exported: the f
     CHANGE_RATE_LABEL,
     CHANGE_RATE_PAIR,
     DIFFICULTY_BINS,
-    DISPLAY_NAMES,
     METRIC_LABELS,
     METRICS,
-    NOT_THE_PAPERS,
     OBSTACLE_MUTED,
     PAPER_DPI,
-    PLANNER_COLORS,
-    PLANNER_STYLES,
     RATE_KEYS,
     REF_PATH_STYLE,
     _n_text,
@@ -58,11 +54,11 @@ from barn_eval.results.figures.style import (  # noqa: F401 - re-exported: the f
     table_order,
 )
 from barn_eval.results.paper_table import (
-    gazebo_trained_base,
     method_name,
     paper_row,
     speed_text,
 )
+from barn_eval.results.planner_meta import planner_meta
 from barn_eval.results.scoring import Results, summarize
 
 
@@ -100,7 +96,7 @@ def rates_figure(results: Results):
                 if c is None:
                     continue
                 v = {"success": c.sr, "collision": c.cr, "timeout": c.to}[key]
-                if (gazebo_trained_base(p) or p) in NOT_THE_PAPERS:  # drl_vo_gz: DRL-VO-style too
+                if planner_meta(p).paper_is_other:  # drl_vo and drl_vo_gz: the paper's DRL-VO is another planner
                     ax.plot([xi], [v], "D", ms=3.6, mfc="white", mec="black", mew=0.9, zorder=4)
                 else:
                     ax.plot([xi], [v], "_", ms=8.5, mew=2.0, color="black", zorder=4)
@@ -124,7 +120,7 @@ def rates_figure(results: Results):
     handles = [Patch(color=col, label=lab) for _k, lab, col in RATE_KEYS]
     handles.append(Line2D([], [], ls="none", marker="_", ms=8.5, mew=2.0, color="black",
                           label="paper, Table I (Gazebo)"))
-    if any((gazebo_trained_base(p) or p) in NOT_THE_PAPERS for p in planners):
+    if any(planner_meta(p).paper_is_other for p in planners):
         handles.append(Line2D([], [], ls="none", marker="D", ms=3.6, mfc="white", mec="black", mew=0.9,
                               label="paper's DRL-VO (another planner)"))
     fig.legend(handles=handles, loc="outside lower center", ncol=len(handles), fontsize=7, frameon=False,
@@ -267,7 +263,7 @@ def change_rate_figure(results: Results, traces: dict, world_set: str, world: in
             cr = tr["change_rate"]
             t = tr["t"][1:1 + len(cr)] if len(tr["t"]) > len(cr) else np.arange(len(cr), dtype=float)
             st = styles[p]
-            ax.plot(t[: len(cr)], cr[: len(t)], color=st["color"], ls=st["ls"] if gazebo_trained_base(p) else "-",
+            ax.plot(t[: len(cr)], cr[: len(t)], color=st["color"], ls=st["ls"] if planner_meta(p).variant_of else "-",
                     lw=1.0, label=f"{display_name(p)} ({tr['status']}, mean {np.nanmean(cr):.3f})")
         ax.axhline(1.0, color="k", lw=0.5, ls=":", label="$v_c$ = 1: scan unchanged")
         ax.set_xlabel("time [s]", fontsize=8)

@@ -6,12 +6,8 @@ import os
 from pathlib import Path
 
 from barn_eval.bench.config import profile_text
-from barn_eval.results.paper_table import (
-    GAZEBO_TRAINED_SUFFIX,
-    PAPER_ROWS,
-    gazebo_trained_base,
-    method_name,
-)
+from barn_eval.results.paper_table import PAPER_ROWS
+from barn_eval.results.planner_meta import VARIANT_STYLE, planner_meta, related_shade  # noqa: F401 - related_shade re-exported
 from barn_eval.results.scoring import Results
 
 RATE_KEYS = (("success", "SR", "#2e7d32"), ("collision", "CR", "#c62828"), ("timeout", "TO", "#f9a825"))
@@ -36,48 +32,15 @@ CHANGE_RATE_PAIR = ("drl_nsuo", "dwa")  # preferred planners of the change-rate 
 PAPER_DPI = 200  # rates, trajectories, success vs difficulty
 MIN_WORLDS_FOR_LINE = 10  # success vs difficulty: a line joins two bins only when both hold this many worlds
 
-# Labels where a barn-eval planner is not the paper's method of the same name.
-DISPLAY_NAMES = {"drl_vo": "DRL-VO-style"}
-NOT_THE_PAPERS = {"drl_vo"}  # its Table I row is another planner's (the real DRL-VO)
-
-
-# One colour per planner in every figure (Okabe-Ito, none shared with the reference path): the one table
-# of planner colours, read by plots, difficulty_plots and safety_plots through planner_styles. A
-# gazebo-trained variant (X_gz) gets a related shade of X's colour (darker; IPAPRec's black: grey) and
-# X's marker, hollow, on a dotted line (GZ_TRAINED_STYLE; no built-in planner is dotted): the hue says
-# which planner, the shade and the dots which weights.
-_BASE_COLORS = {
-    "dwa": "#0072B2",
-    "fast_dwa": "#E69F00",
-    "eband": "#CC79A7",
-    "e2e": "#D55E00",
-    "drl_vo": "#56B4E9",
-    "drl_nsuo": "#009E73",
-    "ipaprec": "#000000",
-}
-
-
-def related_shade(color: str) -> str:
-    """The gazebo-trained variant's shade of a planner colour: 35 % darker, or a mid grey for black."""
-    r, g, b = (int(color[i:i + 2], 16) for i in (1, 3, 5))
-    if max(r, g, b) < 0x40:
-        return "#7a7a7a"
-    return "#" + "".join(f"{int(round(0.65 * c)):02x}" for c in (r, g, b))
-
-
-PLANNER_COLORS = {**_BASE_COLORS, **{f"{p}{GAZEBO_TRAINED_SUFFIX}": related_shade(c) for p, c in _BASE_COLORS.items()}}
-GZ_TRAINED_STYLE = {"ls": (0, (1, 1.2)), "lw": 1.3, "mfc": "white"}
+# One colour per planner in every figure (Okabe-Ito, none shared with the reference path): each built-in
+# planner's class carries its style (plot_style, read through barn_eval.results.planner_meta), read by plots,
+# difficulty_plots and safety_plots through planner_styles. A variant of a planner (X_gz: X with its weights
+# trained under the gazebo profile) gets a related shade of X's colour (darker; IPAPRec's black: grey) and X's
+# marker, hollow, on a dotted line (GZ_TRAINED_STYLE; no built-in planner is dotted): the hue says which
+# planner, the shade and the dots which weights.
+GZ_TRAINED_STYLE = VARIANT_STYLE
 # widths fall in drawing order and dashes leave gaps, so no planner hides another one drawn before it
 REF_PATH_STYLE = {"color": "#bdbdbd", "lw": 5.0, "alpha": 0.9, "solid_capstyle": "round", "zorder": 3}
-PLANNER_STYLES = {p: {"color": PLANNER_COLORS[p], **st} for p, st in {
-    "dwa": {"ls": "-", "lw": 2.8, "marker": "o"},
-    "fast_dwa": {"ls": (0, (5, 2.5)), "lw": 2.0, "marker": "s"},
-    "eband": {"ls": (0, (7, 2, 1.5, 2)), "lw": 1.8, "marker": "^"},
-    "e2e": {"ls": (0, (9, 2)), "lw": 1.7, "marker": "v"},
-    "drl_vo": {"ls": (0, (4, 1.5, 1.5, 1.5, 1.5, 1.5)), "lw": 1.6, "marker": "D"},
-    "drl_nsuo": {"ls": "-", "lw": 1.4, "marker": "P"},
-    "ipaprec": {"ls": (0, (3, 1.5)), "lw": 1.0, "marker": "X"},
-}.items()}
 _EXTRA_STYLES = (  # planners beyond the built-ins, in order
     {"color": "#7f3c8d", "ls": (0, (2, 1, 2, 3)), "marker": "h"},
     {"color": "#6b4c2a", "ls": (0, (6, 1)), "marker": "*"},
@@ -88,38 +51,30 @@ BOX_MUTED = "#cdb891"  # the containment box: apart from the grey reference path
 
 
 def display_name(planner: str) -> str:
-    """The name a figure prints: the paper's method name, but DRL-VO-style for the DRL-VO-style planner,
-    and "(gz-trained)" after a planner whose weights were trained under the gazebo profile."""
-    base = gazebo_trained_base(planner)
-    if base is not None:
-        return display_name(base) + " (gz-trained)"
-    return DISPLAY_NAMES.get(planner, method_name(planner))
+    """The name a figure prints: the planner class's label (the paper's method name; DRL-VO-style for the
+    DRL-VO-style planner), a variant's with "(gz-trained)" after it (barn_eval.results.planner_meta)."""
+    return planner_meta(planner).label
 
 
 def table_order(planners) -> list[str]:
-    """Planners in the paper's Table I order (a gazebo-trained variant right after its planner), then the
-    others alphabetically."""
+    """Planners in the paper's Table I order (a variant right after its planner), then the others
+    alphabetically."""
     methods = [r.method for r in PAPER_ROWS]
 
     def key(p):
-        base = gazebo_trained_base(p)
-        m = method_name(base or p)
-        return (methods.index(m), base is not None, p) if m in methods else (len(methods), base is not None, p)
+        m = planner_meta(p)
+        return (methods.index(m.method) if m.method in methods else len(methods), m.variant_of is not None, p)
 
     return sorted(planners, key=key)
 
 
 def planner_styles(planners) -> dict[str, dict]:
-    """A distinct style (color, ls, lw, marker) per planner: the built-ins' fixed ones, then extras."""
+    """A distinct style (color, ls, lw, marker) per planner: those the planner classes carry, then extras."""
     out, extra = {}, 0
-    ordered = table_order(planners)
-    for p in ordered:
-        base = gazebo_trained_base(p)
-        if p in PLANNER_STYLES:
-            out[p] = dict(PLANNER_STYLES[p])
-        elif base is not None:  # a shade of its planner's colour, its marker hollow, dotted
-            out[p] = {**PLANNER_STYLES[base], **GZ_TRAINED_STYLE,
-                      "color": PLANNER_COLORS.get(p, related_shade(PLANNER_STYLES[base]["color"]))}
+    for p in table_order(planners):
+        style = planner_meta(p).style
+        if style is not None:
+            out[p] = dict(style)
         else:
             st = _EXTRA_STYLES[extra % len(_EXTRA_STYLES)]
             out[p] = {"lw": 1.2, **st, "color": f"C{extra % 10}" if extra >= len(_EXTRA_STYLES) else st["color"]}
