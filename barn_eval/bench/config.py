@@ -17,8 +17,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from barn_eval import protocol as P
-from barn_eval.bench.errors import BenchmarkError
-from barn_eval.bench.protocols import (  # paper_world_ids: its home is protocols; callers import it here too
+from barn_eval.bench.errors import BenchmarkError  # home: errors; callers import it here
+from barn_eval.bench.protocols import (  # noqa: F401 - paper_world_ids re-exported: callers import it from here
     DEFAULT_WORLD_SET,
     paper_world_ids,
     protocol,
@@ -27,7 +27,6 @@ from barn_eval.bench.protocols import (  # paper_world_ids: its home is protocol
 )
 
 DEFAULT_EPISODE_FN = "barn_eval.episode:run_episode"
-__all__ = ["DEFAULT_WORLD_SET", "BenchmarkError", "paper_world_ids"]  # re-exported: their homes are errors and protocols
 
 
 def _positive_seconds(v) -> bool:
