@@ -18,7 +18,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 # bottom to top; a unit may import its own layer and the layers below
 LAYERS: list[set[str]] = [
-    {"protocol"},
+    {"protocol", "names"},
     {"config", "rules", "versions", "worlds"},
     {"sim"},
     {"agents", "nav"},

@@ -30,7 +30,7 @@ from barn_eval.bench.files import (
     read_episode_file,
     row_key,
 )
-from barn_eval.episode.score import episode_scores  # noqa: F401 - the scorer's per-episode scores
+from barn_eval.bench.protocols import episode_scores
 from barn_eval.results.intervals import (  # noqa: F401 - re-exported: the scorer's intervals
     BOOTSTRAP_SEED,
     N_BOOTSTRAP,
@@ -44,9 +44,6 @@ from barn_eval.results.intervals import (  # noqa: F401 - re-exported: the score
 STATUSES = tuple(s.value for s in P.Status)
 
 
-# ----------------------------------------------------------------------------
-# Per episode
-# ----------------------------------------------------------------------------
 # ----------------------------------------------------------------------------
 # Loading
 # ----------------------------------------------------------------------------
