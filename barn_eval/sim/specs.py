@@ -249,7 +249,7 @@ class SimProfile:
         return dataclasses.replace(self, **fields)
 
 
-# The fitted values of ``gazebo`` (lag, slips, latency) come from `make calibrate` (scripts/calibrate.py)
+# The fitted values of ``gazebo`` (lag, slips, latency) come from `make calibrate` (barn-eval calibrate)
 # on the challenge's Gazebo DWA log (results/calibration/); every other value from the sources above.
 PROFILES = {
     "ideal": SimProfile("ideal"),
