@@ -2,9 +2,11 @@
 
 One episode = one world (drawn from the configured set with ``self.np_random``,
 or ``options={"world_id": k}``), the robot at the world's start, the goal of the
-world. Each ``step(action)`` holds one command for one control period
-(``1 / control_rate`` s of physics at protocol.PHYSICS_DT, contact checked every
-physics step) and returns the observation at the end of it.
+world. Each ``step(action)`` holds one command for one control period and returns
+the observation at the end of it: the episode's step (barn_eval.episode.step.StepJudge,
+shared with run_episode and the trainers): ``Simulator.control_period`` physics steps
+of protocol.PHYSICS_DT (jittered under ``gazebo``), contact then the goal checked after
+every physics step. The same command sequence gives the same trajectory as run_episode.
 
 - ``terminated``: goal reached (within SUCCESS_RADIUS) or any contact.
 - ``truncated``: only at ``max_episode_steps`` control steps.
@@ -32,6 +34,7 @@ from gymnasium import spaces
 
 from barn_eval import protocol as P
 from barn_eval.episode.change_rate import change_rate
+from barn_eval.episode.step import StepJudge
 from barn_eval.protocol import Status
 from barn_eval.sim import MovingObstacle, Simulator
 from barn_eval.sim.specs import LidarSpec, RobotSpec, SimProfile, profile_preset, resolve_lidar
@@ -218,6 +221,7 @@ class BarnNavEnv(gym.Env):
         sim.reset(seed=sim_seed)
         self._sim, self._world_id, self._world_obj = sim, wid, world
         self._steps = 0
+        self._judge = StepJudge(sim, world.goal, P.SUCCESS_RADIUS)  # contact and goal; no clock, no tracking
         seen = sim.observe()
         self._scan = seen[0]
         self._done = False
@@ -237,19 +241,7 @@ class BarnNavEnv(gym.Env):
         w = cfg.max_w * a[1]
         sim = self._sim
         d_prev, _ = self._goal_polar()
-        sim.command(v, w)
-        status = None
-        g = self._world_obj.goal
-        gx, gy = float(g[0]), float(g[1])
-        r2 = P.SUCCESS_RADIUS ** 2
-        b = sim._base
-        for _ in range(sim.control_period(self._period)):
-            if sim.step():
-                status = Status.COLLISION
-                break
-            if (b.x - gx) ** 2 + (b.y - gy) ** 2 <= r2:
-                status = Status.SUCCESS
-                break
+        status = self._judge.hold(v, w, self._period)  # COLLISION, SUCCESS or None
         self._steps += 1
         seen = sim.observe()
         scan = seen[0]

@@ -4,17 +4,13 @@ Used by ``barn-eval run``, the benchmark, the plots and the tests. An episode
 is a pure function of (world, planner and its config, max_speed, seed,
 options) -> EpisodeResult (apart from the measured planner wall time).
 
-Timing: physics runs at protocol.PHYSICS_DT with contact checked every step;
-the planner is asked for a command every ``round(1 / (control_rate * dt))``
-physics steps (20 Hz -> every 5 steps), sees a fresh scan then, and its
-command is held in between. The verdict is checked after every physics step,
-in this order: collision (any contact), success (robot centre within
-``success_radius`` of the goal: the rule set's, barn_eval.rules), timeout (the episode clock reached timeout_s).
-
-Clock rule (protocol.ClockStart): ZERO counts from t = 0; MOVED (the
-challenge's) starts the clock once the robot centre is CLOCK_MOVE_THRESHOLD
-from its start. Under MOVED a robot that never moves times out when the sim
-time reaches timeout_s (the challenge would wait forever).
+Timing: the planner is asked for a command every ``round(1 / (control_rate * dt))`` physics steps
+(20 Hz -> every 5 steps; jittered by the profile, ``Simulator.control_period``), sees a fresh scan
+(``Simulator.observe``) then, and its command is held in between. Holding the command, the checks after
+every physics step (collision, success within ``success_radius``: the rule set's, barn_eval.rules,
+timeout on the episode clock), the clock rule (protocol.ClockStart) and the distance, clearance and
+moving-obstacle measures are barn_eval.episode.step's (StepJudge), the one step loop shared with the
+Gymnasium env and the trainers; its docstring states the rules.
 """
 
 from __future__ import annotations
@@ -29,6 +25,7 @@ from barn_eval.agents.api import EpisodeContext, Observation, Planner, to_robot_
 from barn_eval.agents.budget import BudgetExceeded, CallGuard, first_call
 from barn_eval.episode.change_rate import change_rate_from_sums, scan_sum
 from barn_eval.episode.records import EpisodeResult, Trajectory
+from barn_eval.episode.step import StepJudge
 from barn_eval.protocol import ClockStart, Status
 from barn_eval.sim import MovingObstacle, SimError, Simulator
 from barn_eval.sim.specs import LidarSpec, RobotSpec, SimProfile, profile_preset, resolve_lidar
@@ -124,12 +121,10 @@ def run_episode(world: World, planner: Planner, *, max_speed: float, seed: int,
     goal = np.array(world.goal, dtype=np.float64)
     goal.setflags(write=False)
     gx, gy = float(goal[0]), float(goal[1])
-    sx0, sy0 = float(world.start[0]), float(world.start[1])
-    timeout_steps = int(round(opt.timeout_s / dt))
-    moved_thr2 = P.CLOCK_MOVE_THRESHOLD ** 2
-    success_r2 = opt.success_radius ** 2
-    clock_zero = opt.clock_start == ClockStart.ZERO
-    clock_k0 = 0 if clock_zero else None  # physics step at which the clock started
+    # the step and verdict (barn_eval.episode.step): collision, success, timeout; distance, clearance and
+    # the nearest approach to moving obstacles tracked per physics step
+    judge = StepJudge(sim, goal, opt.success_radius, timeout_s=opt.timeout_s, clock_start=opt.clock_start,
+                      track=True)
 
     rec_t, rec_pose, rec_cmd, rec_vel = [], [], [], []
     rec_moving: list[np.ndarray] = []  # (n_moving, 5) x, y, yaw, vx, vy per trajectory row
@@ -139,24 +134,13 @@ def run_episode(world: World, planner: Planner, *, max_speed: float, seed: int,
     n_calls = 0
     status: Status | None = None
     error = ""
-    dist = 0.0
-    min_clear = sim.clearance()
-    # nearest approach to a moving obstacle (body distance, checked every physics step) and the
-    # robot's true speed |v| at that moment
-    min_mov = sim.moving_clearance() if has_moving else math.inf
-    v_near = 0.0
     info: dict = {"world": world.name, "seed": seed, "max_speed": max_speed,
                   "clock_start": opt.clock_start.value, "planner": getattr(planner, "name", ""),
                   "profile": opt.profile.name}
 
     def finish() -> EpisodeResult:
         k = sim.steps
-        if status == Status.TIMEOUT:
-            t_clock = opt.timeout_s
-        elif clock_k0 is None:
-            t_clock = 0.0
-        else:
-            t_clock = (k - clock_k0) * dt
+        t_clock = judge.clock_s()
         if opt.record_trajectory and rec_t:
             traj = Trajectory(t=np.array(rec_t), pose=np.array(rec_pose), cmd=np.array(rec_cmd),
                               vel=np.array(rec_vel))
@@ -167,8 +151,8 @@ def run_episode(world: World, planner: Planner, *, max_speed: float, seed: int,
         if status == Status.COLLISION:
             info["contact"] = sim.contact or "static"
         if has_moving:
-            info["min_moving_distance_m"] = float(min_mov)
-            info["speed_at_nearest_mps"] = float(v_near)
+            info["min_moving_distance_m"] = float(judge.min_moving_m)
+            info["speed_at_nearest_mps"] = float(judge.speed_at_nearest_mps)
         try:  # what the planner reports of its episode (move_base: recoveries, wiped cells, ...)
             pinfo = planner.episode_info() if hasattr(planner, "episode_info") else None
         except Exception:  # noqa: BLE001 - a broken hook loses its columns, never the record
@@ -179,13 +163,13 @@ def run_episode(world: World, planner: Planner, *, max_speed: float, seed: int,
         info["physics_steps"] = k
         info["control_steps"] = n_calls  # act() calls made (a failing one included)
         return EpisodeResult(
-            status=status, time_s=float(t_clock), distance_m=float(dist),
-            min_clearance_m=float(min_clear), trajectory=traj, change_rate=np.array(rates, dtype=np.float64),
+            status=status, time_s=float(t_clock), distance_m=float(judge.distance_m),
+            min_clearance_m=float(judge.min_clearance_m), trajectory=traj, change_rate=np.array(rates, dtype=np.float64),
             planner_ms_mean=float(np.mean(act_ms)) if act_ms else float("nan"), error=error, info=info,
         )
 
     if start_hit:
-        status, min_clear, min_mov = Status.COLLISION, 0.0, 0.0
+        status = judge.start_collision()
         return finish()
 
     # --- control period
@@ -250,41 +234,14 @@ def run_episode(world: World, planner: Planner, *, max_speed: float, seed: int,
                 break
             v = min(max(cmd[0], -max_speed), max_speed)
             w = cmd[1]
-            sim.command(v, w)
-            if opt.record_trajectory:  # the truth
+            if opt.record_trajectory:  # the truth, as the command is given
                 rec_t.append(sim.time)
                 rec_pose.append((base.x, base.y, base.yaw))
                 rec_cmd.append((v, w))
                 rec_vel.append(tuple(sim.velocity))
                 if has_moving:
                     rec_moving.append(sim.moving_states())
-            # --------------------------------------------------- physics steps
-            for _ in range(sim.control_period(period)):
-                px, py = base.x, base.y
-                hit = sim.step()
-                x, y = base.x, base.y
-                dist += math.hypot(x - px, y - py)
-                if has_moving:
-                    mc = 0.0 if (hit and sim.contact == "moving") else sim.moving_clearance()
-                    if mc < min_mov:
-                        min_mov = mc
-                        v_near = abs(float(sim.velocity[0]))
-                if hit:
-                    min_clear = 0.0
-                    status = Status.COLLISION
-                    break
-                cl = sim.clearance()
-                if cl < min_clear:
-                    min_clear = cl
-                k = sim.steps
-                if clock_k0 is None and (x - sx0) ** 2 + (y - sy0) ** 2 >= moved_thr2:
-                    clock_k0 = k
-                if (x - gx) ** 2 + (y - gy) ** 2 <= success_r2:
-                    status = Status.SUCCESS
-                    break
-                if (k - clock_k0 if clock_k0 is not None else k) >= timeout_steps:
-                    status = Status.TIMEOUT
-                    break
+            status = judge.hold(v, w, period)  # one control period of physics steps, judged after each
     finally:
         guard.__exit__(None, None, None)
     if opt.record_trajectory:  # final state row (command: the last one held)

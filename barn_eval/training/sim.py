@@ -15,12 +15,23 @@ planners/e2e/train_env.py, which planners/drl_vo/train.py reuses):
   not an observation). Each episode reseeds the simulator's noise streams from
   the training robot's own generator, so episodes differ and a seeded training
   run stays reproducible.
+
+A training step is the episode's step (:meth:`TrainSim.hold`: barn_eval.episode.step.StepJudge, shared
+with run_episode and BarnNav-v0): the command held for ``Simulator.control_period(nominal)`` physics
+steps, contact then the goal checked after each. Under ``ideal`` the period is ``nominal`` (the shipped
+trainings are unchanged); under ``gazebo`` the profile's period jitter now reaches training as it
+reaches the episodes (before issue 19 the trainers stepped a fixed ``nominal``).
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
+from barn_eval import protocol as P
+from barn_eval.episode.step import StepJudge
+from barn_eval.protocol import Status
 from barn_eval.sim import Simulator
 from barn_eval.sim.specs import LidarSpec, RobotSpec, SimProfile, profile_preset, resolve_lidar
 
@@ -45,11 +56,28 @@ class TrainSim:
     def __init__(self, world, robot: RobotSpec, lidar: LidarSpec, profile: SimProfile):
         self.sim = Simulator(world, robot=robot, lidar=lidar, seed=0, profile=profile)
         self.noisy = profile.name != "ideal"
+        self.goal = np.array(world.goal, dtype=np.float64)
+        self.judge: StepJudge | None = None
 
-    def begin(self, rng: np.random.Generator) -> None:
-        """Start an episode at the pose the simulator was last reset to (a fresh noise seed if noisy)."""
+    def begin(self, rng: np.random.Generator, goal=None, success_radius: float = P.SUCCESS_RADIUS) -> None:
+        """Start an episode at the pose the simulator was last reset to (a fresh noise seed if noisy),
+        towards ``goal`` (default the world's) with success within ``success_radius``."""
         if self.noisy:
             self.sim.reset(self.sim.pose.copy(), seed=int(rng.integers(2 ** 31 - 1)))
+        if goal is not None:
+            self.goal = np.array(goal, dtype=np.float64)
+        self.judge = StepJudge(self.sim, self.goal, success_radius)  # contact and goal: no clock, no tracking
+
+    def hold(self, v: float, w: float, nominal: int) -> Status | None:
+        """The episode's step: hold (v, w) for one control period -> COLLISION, SUCCESS or None."""
+        if self.judge is None:
+            raise RuntimeError("TrainSim.hold before begin(): begin the episode first")
+        return self.judge.hold(v, w, nominal)
+
+    def goal_dist(self) -> float:
+        """m from the true robot centre to the goal (the reward's progress: a training signal)."""
+        b = self.sim._base
+        return math.hypot(self.goal[0] - b.x, self.goal[1] - b.y)
 
     def observe(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(scan, believed pose (3,), measured velocity (2,)): :meth:`Simulator.observe`, as the episode loop

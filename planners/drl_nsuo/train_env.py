@@ -17,15 +17,17 @@ Two kinds of training world, mixed per episode (``EnvConfig.barn_fraction``):
 
 Every episode also draws the maximal speed vmax from ``speeds`` (the one policy
 is conditioned on it). Collisions end the episode (terminated), so does the
-goal; the step limit truncates. Contact and the goal are checked after every
-physics step, as in barn_eval.episode.loop.
+goal; the step limit truncates. A step is the episode's step (barn_eval.episode.step via
+barn_eval.training.sim.TrainSim.hold): the action held for ``Simulator.control_period`` physics
+steps (``physics_per_control`` under ``ideal``, the shipped weights: training unchanged; jittered
+under ``gazebo``, as in the episodes), contact then the goal checked after every physics step.
 
 :class:`VecTrainEnv` owns ``n_envs`` such robots with independent seeded
 generators and auto-resets them, so the trainer calls the policy once per step
 on a batch of observations.
 
 ``profile`` (default ``ideal``) trains under a simulator profile, e.g. the
-calibrated ``gazebo`` Jackal: see planners/_train_sim.py for what the policy
+calibrated ``gazebo`` Jackal: see barn_eval/training/sim.py for what the policy
 is then shown (the odom estimate, the measured velocity, the latest scan).
 """
 
@@ -39,6 +41,7 @@ import numpy as np
 
 from barn_eval import protocol as P
 from barn_eval.agents.api import to_robot_frame
+from barn_eval.protocol import Status
 from barn_eval.sim import SimError, Simulator
 from barn_eval.sim.specs import LidarSpec, RobotSpec, SimProfile, lidar_preset
 from barn_eval.training.sim import TrainSim, check_training_lidar, training_profile
@@ -102,6 +105,7 @@ class EnvConfig:
 
     @property
     def physics_per_control(self) -> int:
+        """Nominal physics steps of a control period (Simulator.control_period jitters it under gazebo)."""
         return int(round(1.0 / (self.control_rate * P.PHYSICS_DT)))
 
     @property
@@ -233,16 +237,12 @@ class TrainRobot:
         self.vmax = float(self.cfg.speeds[int(self.rng.integers(len(self.cfg.speeds)))])
         self.steps = 0
         self._ts = self._sims[world.name]
-        self._ts.begin(self.rng)
+        self._ts.begin(self.rng, goal, radius)
         self.scan, self.seen_pose, self.seen_vel = self._ts.observe()
-        self.dist = self._goal_dist()
+        self.dist = self._ts.goal_dist()
         self.stats = EpisodeStats("barn" if barn else "room", world.name, self.vmax,
                                   from_start=from_start)
         return self.observation()
-
-    def _goal_dist(self) -> float:
-        p = self.sim.pose
-        return math.hypot(self.goal[0] - p[0], self.goal[1] - p[1])
 
     def observation(self) -> np.ndarray:
         """What the policy sees: the scan, the goal in the believed frame and the measured velocity."""
@@ -253,20 +253,11 @@ class TrainRobot:
         """Apply one action for one control period -> (obs, reward, terminated, truncated)."""
         v, w = action_to_command(action, self.vmax, self.cfg.wmax)
         sim = self.sim
-        sim.command(v, w)
-        crashed = reached = False
-        gx, gy, r2 = self.goal[0], self.goal[1], self.radius ** 2
-        for _ in range(self.cfg.physics_per_control):
-            if sim.step():
-                crashed = True
-                break
-            p = sim.pose
-            if (p[0] - gx) ** 2 + (p[1] - gy) ** 2 <= r2:
-                reached = True
-                break
+        status = self._ts.hold(v, w, self.cfg.physics_per_control)  # the episode's step
+        crashed, reached = status == Status.COLLISION, status == Status.SUCCESS
         prev_scan = self.scan
         self.scan, self.seen_pose, self.seen_vel = self._ts.observe()
-        d_prev, self.dist = self.dist, self._goal_dist()
+        d_prev, self.dist = self.dist, self._ts.goal_dist()
         self.steps += 1
         v_meas = float(sim.velocity[0])
         rw = step_reward(self.reward, d_prev=d_prev, d_next=self.dist, reached=reached,

@@ -8,12 +8,15 @@ probability ``start_prob``, else at a random point of the leading
 ``path_frac`` of the world's collision-free reference path (``path_centers``),
 heading along the path plus uniform noise, so that the agent also sees the
 later, harder parts of a world early in training. The goal is the world's goal;
-success is the protocol's SUCCESS_RADIUS, checked after every physics step as in
-barn_eval.episode.loop, and so is contact. Each trainer builds its own observation
+success is the protocol's SUCCESS_RADIUS. A step is the episode's step
+(barn_eval.episode.step via barn_eval.training.sim.TrainSim.hold): the command held for
+``Simulator.control_period(period)`` physics steps (``period`` under ``ideal``, the shipped
+weights: training unchanged; jittered under ``gazebo``, as in the episodes), contact then the goal
+checked after every physics step. Each trainer builds its own observation
 and reward on top of the (crashed, reached, progress) the robot reports, from
 what the robot believes (``scan``, ``seen_pose``, ``seen_vel``, ``goal_robot()``:
 exact under the default ``ideal`` profile, the odom estimate under ``gazebo``;
-planners/_train_sim.py).
+barn_eval/training/sim.py).
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ import numpy as np
 
 from barn_eval import protocol as P
 from barn_eval.agents.api import to_robot_frame
+from barn_eval.protocol import Status
 from barn_eval.sim import SimError, Simulator
 from barn_eval.sim.specs import LidarSpec, RobotSpec
 from barn_eval.training.sim import TrainSim, check_training_lidar, training_profile
@@ -122,14 +126,14 @@ class NavRobot:
         self.goal = np.array(world.goal, dtype=np.float64)
         self.vmax = float(cfg.speeds[int(rng.integers(len(cfg.speeds)))])
         self.steps = 0
-        self.dist = self.goal_dist()
         self._ts = self._sims[world.name]
-        self._ts.begin(rng)
+        self._ts.begin(rng, self.goal, P.SUCCESS_RADIUS)
+        self.dist = self.goal_dist()
         self.scan, self.seen_pose, self.seen_vel = self._ts.observe()
 
     def goal_dist(self) -> float:
-        p = self.sim.pose
-        return math.hypot(self.goal[0] - p[0], self.goal[1] - p[1])
+        """m from the true robot centre to the goal."""
+        return self._ts.goal_dist()
 
     def goal_robot(self) -> np.ndarray:
         """The goal in the frame of the believed pose."""
@@ -137,18 +141,8 @@ class NavRobot:
 
     def step(self, v: float, w: float) -> tuple[bool, bool, float]:
         """Hold (v, w) for one control period -> (crashed, reached, progress m)."""
-        sim = self.sim
-        sim.command(float(np.clip(v, -self.vmax, self.vmax)), float(w))
-        crashed = reached = False
-        gx, gy, r2 = self.goal[0], self.goal[1], P.SUCCESS_RADIUS ** 2
-        for _ in range(self.period):
-            if sim.step():
-                crashed = True
-                break
-            p = sim.pose
-            if (p[0] - gx) ** 2 + (p[1] - gy) ** 2 <= r2:
-                reached = True
-                break
+        status = self._ts.hold(float(np.clip(v, -self.vmax, self.vmax)), float(w), self.period)
+        crashed, reached = status == Status.COLLISION, status == Status.SUCCESS
         self.scan, self.seen_pose, self.seen_vel = self._ts.observe()
         d_prev, self.dist = self.dist, self.goal_dist()
         self.steps += 1
