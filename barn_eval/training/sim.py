@@ -32,7 +32,7 @@ import numpy as np
 from barn_eval import protocol as P
 from barn_eval.episode.step import StepJudge
 from barn_eval.protocol import Status
-from barn_eval.sim import Simulator
+from barn_eval.sim import SimError, Simulator
 from barn_eval.sim.specs import LidarSpec, RobotSpec, SimProfile, profile_preset, resolve_lidar
 
 
@@ -89,3 +89,42 @@ class TrainSim:
 def profile_lidar(profile_name: str) -> str:
     """The LiDAR preset a training run under ``profile_name`` uses: the profile's own, else ``paper``."""
     return training_profile(profile_name).lidar or "paper"
+
+
+class TrainSims:
+    """A training robot's simulators, one :class:`TrainSim` per world it visits (built at the first visit)."""
+
+    def __init__(self, robot: RobotSpec, lidar: LidarSpec, profile: SimProfile):
+        self.robot, self.lidar, self.profile = robot, lidar, profile
+        self._by_name: dict[str, TrainSim] = {}
+
+    def __getitem__(self, world) -> TrainSim:
+        ts = self._by_name.get(world.name)
+        if ts is None:
+            ts = TrainSim(world, self.robot, self.lidar, self.profile)
+            self._by_name[world.name] = ts
+        return ts
+
+
+def reset_on_path(sim: Simulator, path: np.ndarray, start, rng: np.random.Generator, *, start_prob: float,
+                  path_frac: float, yaw_noise: float, clearance: float = 0.02) -> bool:
+    """Reset ``sim`` for a training episode of a BARN-like world -> True if at ``start``.
+
+    With probability ``1 - start_prob`` (and a path of 3 points or more) at a random point of the leading
+    ``path_frac`` of the reference ``path``, heading along it plus uniform +-``yaw_noise``, the first of 20
+    tries that is free with ``clearance`` m to spare; else (or if none is) at ``start``.
+    """
+    if rng.random() >= start_prob and len(path) >= 3:
+        k_max = max(1, int(path_frac * (len(path) - 1)))
+        for _ in range(20):
+            k = int(rng.integers(0, k_max))
+            d = path[k + 1] - path[k]
+            yaw = math.atan2(d[1], d[0]) + rng.uniform(-yaw_noise, yaw_noise)
+            try:
+                sim.reset((float(path[k][0]), float(path[k][1]), yaw))
+            except SimError:
+                continue
+            if sim.clearance() >= clearance:
+                return False
+    sim.reset(start)
+    return True

@@ -44,7 +44,7 @@ from barn_eval.agents.api import to_robot_frame
 from barn_eval.protocol import Status
 from barn_eval.sim import SimError, Simulator
 from barn_eval.sim.specs import LidarSpec, RobotSpec, SimProfile, lidar_preset
-from barn_eval.training.sim import TrainSim, check_training_lidar, training_profile
+from barn_eval.training.sim import TrainSims, check_training_lidar, reset_on_path, training_profile
 from barn_eval.worlds.heldout import refuse_test_worlds
 from barn_eval.worlds.world import World, WorldError, resolve_world_set
 
@@ -176,16 +176,12 @@ class TrainRobot:
         self.cfg, self.spec, self.reward = cfg, obs_spec, reward
         self.rooms, self.barn, self.rng = rooms, barn, rng
         self.robot, self.lidar, self.profile = robot, lidar, profile
-        self._sims: dict[str, TrainSim] = {}
+        self._sims = TrainSims(robot, lidar, profile)
         self.c = 1.5
         self.first_c = 1.5
 
     def _sim(self, world: World) -> Simulator:
-        ts = self._sims.get(world.name)
-        if ts is None:
-            ts = TrainSim(world, self.robot, self.lidar, self.profile)
-            self._sims[world.name] = ts
-        return ts.sim
+        return self._sims[world].sim
 
     def _free(self, sim: Simulator, x: float, y: float, yaw: float, clearance: float) -> bool:
         try:
@@ -216,17 +212,9 @@ class TrainRobot:
         world = self.barn[int(rng.integers(len(self.barn)))]
         sim = self._sim(world)
         goal = np.array(world.goal, dtype=float)
-        if rng.random() >= cfg.barn_start_prob and len(world.path) >= 3:
-            path = world.path
-            k_max = max(1, int(cfg.barn_path_frac * (len(path) - 1)))
-            for _ in range(20):
-                k = int(rng.integers(0, k_max))
-                d = path[k + 1] - path[k]
-                yaw = math.atan2(d[1], d[0]) + rng.uniform(-cfg.barn_yaw_noise, cfg.barn_yaw_noise)
-                if self._free(sim, path[k][0], path[k][1], yaw, 0.02):
-                    return world, sim, goal, P.SUCCESS_RADIUS, cfg.barn_steps, False
-        sim.reset(world.start)
-        return world, sim, goal, P.SUCCESS_RADIUS, cfg.barn_steps, True
+        from_start = reset_on_path(sim, world.path, world.start, rng, start_prob=cfg.barn_start_prob,
+                                   path_frac=cfg.barn_path_frac, yaw_noise=cfg.barn_yaw_noise)
+        return world, sim, goal, P.SUCCESS_RADIUS, cfg.barn_steps, from_start
 
     def reset(self) -> np.ndarray:
         barn = self.barn and self.rng.random() < self.cfg.barn_fraction
@@ -236,7 +224,7 @@ class TrainRobot:
         self.radius, self.max_steps = radius, max_steps
         self.vmax = float(self.cfg.speeds[int(self.rng.integers(len(self.cfg.speeds)))])
         self.steps = 0
-        self._ts = self._sims[world.name]
+        self._ts = self._sims[world]
         self._ts.begin(self.rng, goal, radius)
         self.scan, self.seen_pose, self.seen_vel = self._ts.observe()
         self.dist = self._ts.goal_dist()

@@ -21,7 +21,6 @@ barn_eval/training/sim.py).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -30,9 +29,8 @@ import numpy as np
 from barn_eval import protocol as P
 from barn_eval.agents.api import to_robot_frame
 from barn_eval.protocol import Status
-from barn_eval.sim import SimError, Simulator
 from barn_eval.sim.specs import LidarSpec, RobotSpec
-from barn_eval.training.sim import TrainSim, check_training_lidar, training_profile
+from barn_eval.training.sim import TrainSims, check_training_lidar, reset_on_path, training_profile
 from barn_eval.worlds.heldout import refuse_test_worlds
 from barn_eval.worlds.world import World, WorldError, resolve_world_set
 
@@ -90,44 +88,21 @@ class NavRobot:
             raise ValueError(f"control_rate {control_rate} Hz is not a whole number of {P.PHYSICS_DT} s steps")
         self.period = int(round(period))
         self.max_steps = int(max_steps)
-        self._sims: dict[str, TrainSim] = {}
+        self._sims = TrainSims(robot, lidar, self.profile)
         self.world: World | None = None
-
-    def _sim(self, world: World) -> Simulator:
-        ts = self._sims.get(world.name)
-        if ts is None:
-            ts = TrainSim(world, self.robot, self.lidar, self.profile)
-            self._sims[world.name] = ts
-        return ts.sim
 
     def reset(self) -> None:
         cfg, rng = self.cfg, self.rng
         world = self.worlds[int(rng.integers(len(self.worlds)))]
-        sim = self._sim(world)
-        self.from_start = True
-        placed = False
-        path = world.path_centers()
-        if rng.random() >= cfg.start_prob and len(path) >= 3:
-            k_max = max(1, int(cfg.path_frac * (len(path) - 1)))
-            for _ in range(20):
-                k = int(rng.integers(0, k_max))
-                d = path[k + 1] - path[k]
-                yaw = math.atan2(d[1], d[0]) + rng.uniform(-cfg.yaw_noise, cfg.yaw_noise)
-                try:
-                    sim.reset((float(path[k][0]), float(path[k][1]), yaw))
-                except SimError:
-                    continue
-                if sim.clearance() >= 0.02:
-                    placed, self.from_start = True, False
-                    break
-        if not placed:
-            sim.reset(world.start)
+        self._ts = ts = self._sims[world]
+        sim = ts.sim
+        self.from_start = reset_on_path(sim, world.path_centers(), world.start, rng, start_prob=cfg.start_prob,
+                                        path_frac=cfg.path_frac, yaw_noise=cfg.yaw_noise)
         self.world, self.sim = world, sim
         self.goal = np.array(world.goal, dtype=np.float64)
         self.vmax = float(cfg.speeds[int(rng.integers(len(cfg.speeds)))])
         self.steps = 0
-        self._ts = self._sims[world.name]
-        self._ts.begin(rng, self.goal, P.SUCCESS_RADIUS)
+        ts.begin(rng, self.goal, P.SUCCESS_RADIUS)
         self.dist = self.goal_dist()
         self.scan, self.seen_pose, self.seen_vel = self._ts.observe()
 
