@@ -5,7 +5,7 @@ or ``options={"world_id": k}``), the robot at the world's start, the goal of the
 world. Each ``step(action)`` holds one command for one control period and returns
 the observation at the end of it: the episode's step (barn_eval.episode.step.StepJudge,
 shared with run_episode and the trainers): ``Simulator.control_period`` physics steps
-of protocol.PHYSICS_DT (jittered under ``gazebo``), contact then the goal checked after
+of protocol.PHYSICS_DT (jittered under a profile with period_jitter_s > 0), contact then the goal checked after
 every physics step. The same command sequence gives the same trajectory as run_episode.
 
 - ``terminated``: goal reached (within SUCCESS_RADIUS) or any contact.

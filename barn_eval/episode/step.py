@@ -9,8 +9,9 @@ Rules:
 
 - Period: a command (v, w) is held for ``sim.control_period(nominal)`` physics steps of
   protocol.PHYSICS_DT, ``nominal = round(1 / (control_rate * dt))``. Under ``ideal`` (the shipped
-  weights and results) that is ``nominal``; under a profile with ``period_jitter_s`` (``gazebo``) it is
-  jittered per control step, in the episode, in the env and in training alike.
+  weights and results) that is ``nominal``; under a profile with ``period_jitter_s > 0`` it is jittered
+  per control step, in the episode, in the env and in training alike (the shipped ``gazebo`` preset
+  leaves it 0, not fitted: its periods are nominal too, so its trainings are unchanged as well).
 - Checks after every physics step, in this order, the first verdict ending the period at once (the
   remaining physics steps are not run):
 

@@ -19,7 +19,8 @@ planners/e2e/train_env.py, which planners/drl_vo/train.py reuses):
 A training step is the episode's step (:meth:`TrainSim.hold`: barn_eval.episode.step.StepJudge, shared
 with run_episode and BarnNav-v0): the command held for ``Simulator.control_period(nominal)`` physics
 steps, contact then the goal checked after each. Under ``ideal`` the period is ``nominal`` (the shipped
-trainings are unchanged); under ``gazebo`` the profile's period jitter now reaches training as it
+trainings are unchanged); under a profile with period jitter (``period_jitter_s > 0``; the shipped
+``gazebo`` preset has none, so its trainings are unchanged too) the jitter now reaches training as it
 reaches the episodes (before issue 19 the trainers stepped a fixed ``nominal``).
 """
 

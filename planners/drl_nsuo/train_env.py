@@ -19,8 +19,9 @@ Every episode also draws the maximal speed vmax from ``speeds`` (the one policy
 is conditioned on it). Collisions end the episode (terminated), so does the
 goal; the step limit truncates. A step is the episode's step (barn_eval.episode.step via
 barn_eval.training.sim.TrainSim.hold): the action held for ``Simulator.control_period`` physics
-steps (``physics_per_control`` under ``ideal``, the shipped weights: training unchanged; jittered
-under ``gazebo``, as in the episodes), contact then the goal checked after every physics step.
+steps (``physics_per_control`` under ``ideal``, the shipped weights: training unchanged; jittered, as
+in the episodes, under a profile with period_jitter_s > 0, which the shipped ``gazebo`` preset leaves
+at 0), contact then the goal checked after every physics step.
 
 :class:`VecTrainEnv` owns ``n_envs`` such robots with independent seeded
 generators and auto-resets them, so the trainer calls the policy once per step
@@ -105,7 +106,8 @@ class EnvConfig:
 
     @property
     def physics_per_control(self) -> int:
-        """Nominal physics steps of a control period (Simulator.control_period jitters it under gazebo)."""
+        """Nominal physics steps of a control period (Simulator.control_period jitters it under a profile
+        with period_jitter_s > 0)."""
         return int(round(1.0 / (self.control_rate * P.PHYSICS_DT)))
 
     @property

@@ -11,8 +11,8 @@ later, harder parts of a world early in training. The goal is the world's goal;
 success is the protocol's SUCCESS_RADIUS. A step is the episode's step
 (barn_eval.episode.step via barn_eval.training.sim.TrainSim.hold): the command held for
 ``Simulator.control_period(period)`` physics steps (``period`` under ``ideal``, the shipped
-weights: training unchanged; jittered under ``gazebo``, as in the episodes), contact then the goal
-checked after every physics step. Each trainer builds its own observation
+weights: training unchanged; jittered, as in the episodes, under a profile with period_jitter_s > 0,
+which the shipped ``gazebo`` preset leaves at 0), contact then the goal checked after every physics step. Each trainer builds its own observation
 and reward on top of the (crashed, reached, progress) the robot reports, from
 what the robot believes (``scan``, ``seen_pose``, ``seen_vel``, ``goal_robot()``:
 exact under the default ``ideal`` profile, the odom estimate under ``gazebo``;
