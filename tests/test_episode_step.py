@@ -152,3 +152,21 @@ def test_clock_rules_and_tracking():
         StepJudge(sim, world.goal, 0.0)
     with pytest.raises(ValueError, match="timeout_s"):
         StepJudge(sim, world.goal, 1.0, timeout_s=-1.0)
+
+
+def test_one_home_for_the_judged_physics_step_loop():
+    """No second copy of the step: a loop over physics steps that judges ``sim.step()`` (``if sim.step()``,
+    ``hit = sim.step()``) lives only in barn_eval/episode/step.py (Simulator.advance, the simulator's own
+    collision-only helper for its tests, aside)."""
+    import re
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    judged = re.compile(r"(if\s+\w*\.step\(\)|=\s*\w*\.step\(\))")
+    found = []
+    for py in sorted([*root.joinpath("barn_eval").rglob("*.py"), *root.joinpath("planners").rglob("*.py")]):
+        lines = py.read_text().splitlines()
+        for i, line in enumerate(lines):
+            if re.search(r"for _ in range\(", line) and any(judged.search(x) for x in lines[i + 1:i + 4]):
+                found.append(f"{py.relative_to(root)}:{i + 1}")
+    assert [f.split(":")[0] for f in found] == ["barn_eval/episode/step.py", "barn_eval/sim/simulator.py"], found
