@@ -129,3 +129,31 @@ def reset_on_path(sim: Simulator, path: np.ndarray, start, rng: np.random.Genera
                 return False
     sim.reset(start)
     return True
+
+
+class TrainRobotBase:
+    """The episode state every training robot keeps, over the episode's step; a trainer's robot adds its
+    world draw, observation and reward (planners/e2e/train_env.py, planners/drl_nsuo/train_env.py).
+
+    After :meth:`begin_episode` and each :meth:`advance`: ``scan``, ``seen_pose``, ``seen_vel`` (what the
+    policy may see, :meth:`TrainSim.observe`), ``dist`` (true distance to the goal, m), ``steps`` (control
+    steps of the episode), ``sim`` and ``goal``.
+    """
+
+    def begin_episode(self, ts: TrainSim, rng: np.random.Generator, goal, success_radius: float) -> None:
+        """Begin an episode on ``ts`` (already reset at its start pose) towards ``goal``."""
+        self._ts, self.sim = ts, ts.sim
+        self.goal = np.array(goal, dtype=np.float64)
+        ts.begin(rng, self.goal, success_radius)
+        self.steps = 0
+        self.scan, self.seen_pose, self.seen_vel = ts.observe()
+        self.dist = ts.goal_dist()
+
+    def advance(self, v: float, w: float, nominal: int) -> tuple[Status | None, float]:
+        """Hold (v, w) for one control period (the episode's step), then observe -> (COLLISION, SUCCESS or
+        None; progress towards the goal in m)."""
+        status = self._ts.hold(v, w, nominal)
+        self.scan, self.seen_pose, self.seen_vel = self._ts.observe()
+        d_prev, self.dist = self.dist, self._ts.goal_dist()
+        self.steps += 1
+        return status, d_prev - self.dist

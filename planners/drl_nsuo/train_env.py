@@ -45,7 +45,13 @@ from barn_eval.agents.api import to_robot_frame
 from barn_eval.protocol import Status
 from barn_eval.sim import SimError, Simulator
 from barn_eval.sim.specs import LidarSpec, RobotSpec, SimProfile, lidar_preset
-from barn_eval.training.sim import TrainSims, check_training_lidar, reset_on_path, training_profile
+from barn_eval.training.sim import (
+    TrainRobotBase,
+    TrainSims,
+    check_training_lidar,
+    reset_on_path,
+    training_profile,
+)
 from barn_eval.worlds.heldout import refuse_test_worlds
 from barn_eval.worlds.world import World, WorldError, resolve_world_set
 
@@ -169,7 +175,7 @@ class EpisodeStats:
     from_start: bool = False  # a BARN episode from the BARN start in the containment box
 
 
-class TrainRobot:
+class TrainRobot(TrainRobotBase):
     """One robot: a simulator per world it visits, its episode state and its reward."""
 
     def __init__(self, cfg: EnvConfig, obs_spec: ObsSpec, reward: RewardConfig,
@@ -220,16 +226,12 @@ class TrainRobot:
 
     def reset(self) -> np.ndarray:
         barn = self.barn and self.rng.random() < self.cfg.barn_fraction
-        world, sim, goal, radius, max_steps, from_start = (
+        world, _sim, goal, radius, max_steps, from_start = (
             self._reset_barn() if barn else self._reset_room())
-        self.world, self.sim, self.goal = world, sim, goal
+        self.world = world
         self.radius, self.max_steps = radius, max_steps
         self.vmax = float(self.cfg.speeds[int(self.rng.integers(len(self.cfg.speeds)))])
-        self.steps = 0
-        self._ts = self._sims[world]
-        self._ts.begin(self.rng, goal, radius)
-        self.scan, self.seen_pose, self.seen_vel = self._ts.observe()
-        self.dist = self._ts.goal_dist()
+        self.begin_episode(self._sims[world], self.rng, goal, radius)
         self.stats = EpisodeStats("barn" if barn else "room", world.name, self.vmax,
                                   from_start=from_start)
         return self.observation()
@@ -242,14 +244,10 @@ class TrainRobot:
     def step(self, action: np.ndarray):
         """Apply one action for one control period -> (obs, reward, terminated, truncated)."""
         v, w = action_to_command(action, self.vmax, self.cfg.wmax)
-        sim = self.sim
-        status = self._ts.hold(v, w, self.cfg.physics_per_control)  # the episode's step
+        prev_scan, d_prev = self.scan, self.dist
+        status, _ = self.advance(v, w, self.cfg.physics_per_control)  # the episode's step, then observe
         crashed, reached = status == Status.COLLISION, status == Status.SUCCESS
-        prev_scan = self.scan
-        self.scan, self.seen_pose, self.seen_vel = self._ts.observe()
-        d_prev, self.dist = self.dist, self._ts.goal_dist()
-        self.steps += 1
-        v_meas = float(sim.velocity[0])
+        v_meas = float(self.sim.velocity[0])
         rw = step_reward(self.reward, d_prev=d_prev, d_next=self.dist, reached=reached,
                          crashed=crashed, prev_ranges=prev_scan, ranges=self.scan,
                          range_max=self.lidar.range_max, v=v_meas, c=self.c, first_c=self.first_c)

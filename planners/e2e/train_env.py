@@ -30,7 +30,13 @@ from barn_eval import protocol as P
 from barn_eval.agents.api import to_robot_frame
 from barn_eval.protocol import Status
 from barn_eval.sim.specs import LidarSpec, RobotSpec
-from barn_eval.training.sim import TrainSims, check_training_lidar, reset_on_path, training_profile
+from barn_eval.training.sim import (
+    TrainRobotBase,
+    TrainSims,
+    check_training_lidar,
+    reset_on_path,
+    training_profile,
+)
 from barn_eval.worlds.heldout import refuse_test_worlds
 from barn_eval.worlds.world import World, WorldError, resolve_world_set
 
@@ -72,7 +78,7 @@ def load_train_worlds(cfg: WorldsConfig) -> list[World]:
     return worlds
 
 
-class NavRobot:
+class NavRobot(TrainRobotBase):
     """One training robot: a simulator per world it visits and its episode state."""
 
     def __init__(self, cfg: WorldsConfig, worlds: list[World], rng: np.random.Generator,
@@ -94,17 +100,12 @@ class NavRobot:
     def reset(self) -> None:
         cfg, rng = self.cfg, self.rng
         world = self.worlds[int(rng.integers(len(self.worlds)))]
-        self._ts = ts = self._sims[world]
-        sim = ts.sim
-        self.from_start = reset_on_path(sim, world.path_centers(), world.start, rng, start_prob=cfg.start_prob,
+        ts = self._sims[world]
+        self.from_start = reset_on_path(ts.sim, world.path_centers(), world.start, rng, start_prob=cfg.start_prob,
                                         path_frac=cfg.path_frac, yaw_noise=cfg.yaw_noise)
-        self.world, self.sim = world, sim
-        self.goal = np.array(world.goal, dtype=np.float64)
+        self.world = world
         self.vmax = float(cfg.speeds[int(rng.integers(len(cfg.speeds)))])
-        self.steps = 0
-        ts.begin(rng, self.goal, P.SUCCESS_RADIUS)
-        self.dist = self.goal_dist()
-        self.scan, self.seen_pose, self.seen_vel = self._ts.observe()
+        self.begin_episode(ts, rng, world.goal, P.SUCCESS_RADIUS)
 
     def goal_dist(self) -> float:
         """m from the true robot centre to the goal."""
@@ -116,12 +117,8 @@ class NavRobot:
 
     def step(self, v: float, w: float) -> tuple[bool, bool, float]:
         """Hold (v, w) for one control period -> (crashed, reached, progress m)."""
-        status = self._ts.hold(float(np.clip(v, -self.vmax, self.vmax)), float(w), self.period)
-        crashed, reached = status == Status.COLLISION, status == Status.SUCCESS
-        self.scan, self.seen_pose, self.seen_vel = self._ts.observe()
-        d_prev, self.dist = self.dist, self.goal_dist()
-        self.steps += 1
-        return crashed, reached, d_prev - self.dist
+        status, progress = self.advance(float(np.clip(v, -self.vmax, self.vmax)), float(w), self.period)
+        return status == Status.COLLISION, status == Status.SUCCESS, progress
 
     @property
     def truncated(self) -> bool:
