@@ -1,7 +1,8 @@
 """The episode: one planner driving the simulated robot through one world, and its record.
 
-``loop`` holds the one episode loop (run_episode, EpisodeOptions), ``records`` its result, ``change_rate``
-the scan change rate the paper measures. ``barn_eval.episode:run_episode`` (the benchmark's default
+``loop`` holds the one episode loop (run_episode, EpisodeOptions), ``step`` the one step it, BarnNav-v0 and
+the trainers share (StepJudge: a command held for a control period, the verdict after every physics step,
+the clock rule), ``records`` its result, ``change_rate`` the scan change rate the paper measures. ``barn_eval.episode:run_episode`` (the benchmark's default
 episode function, recorded in run.json) resolves here lazily, so importing this package is cheap.
 """
 
