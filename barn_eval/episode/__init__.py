@@ -2,8 +2,9 @@
 
 ``loop`` holds the one episode loop (run_episode, EpisodeOptions), ``step`` the one step it, BarnNav-v0 and
 the trainers share (StepJudge: a command held for a control period, the verdict after every physics step,
-the clock rule), ``records`` its result, ``change_rate`` the scan change rate the paper measures. ``barn_eval.episode:run_episode`` (the benchmark's default
-episode function, recorded in run.json) resolves here lazily, so importing this package is cheap.
+the clock rule), ``records`` its result, ``change_rate`` the scan change rate the paper measures.
+``barn_eval.episode:run_episode`` (the benchmark's default episode function, recorded in run.json)
+resolves here lazily, so importing this package is cheap.
 """
 
 __all__ = ["EpisodeOptions", "run_episode"]
