@@ -17,15 +17,18 @@ Two kinds of training world, mixed per episode (``EnvConfig.barn_fraction``):
 
 Every episode also draws the maximal speed vmax from ``speeds`` (the one policy
 is conditioned on it). Collisions end the episode (terminated), so does the
-goal; the step limit truncates. Contact and the goal are checked after every
-physics step, as in barn_eval.episode.loop.
+goal; the step limit truncates. A step is the episode's step (barn_eval.episode.step via
+barn_eval.training.sim.TrainSim.hold): the action held for ``Simulator.control_period`` physics
+steps (``physics_per_control`` under ``ideal``, the shipped weights: training unchanged; jittered, as
+in the episodes, under a profile with period_jitter_s > 0, which the shipped ``gazebo`` preset leaves
+at 0), contact then the goal checked after every physics step.
 
 :class:`VecTrainEnv` owns ``n_envs`` such robots with independent seeded
 generators and auto-resets them, so the trainer calls the policy once per step
 on a batch of observations.
 
 ``profile`` (default ``ideal``) trains under a simulator profile, e.g. the
-calibrated ``gazebo`` Jackal: see planners/_train_sim.py for what the policy
+calibrated ``gazebo`` Jackal: see barn_eval/training/sim.py for what the policy
 is then shown (the odom estimate, the measured velocity, the latest scan).
 """
 
@@ -39,9 +42,16 @@ import numpy as np
 
 from barn_eval import protocol as P
 from barn_eval.agents.api import to_robot_frame
+from barn_eval.protocol import Status
 from barn_eval.sim import SimError, Simulator
 from barn_eval.sim.specs import LidarSpec, RobotSpec, SimProfile, lidar_preset
-from barn_eval.training.sim import TrainSim, check_training_lidar, training_profile
+from barn_eval.training.sim import (
+    TrainRobotBase,
+    TrainSims,
+    check_training_lidar,
+    reset_on_path,
+    training_profile,
+)
 from barn_eval.worlds.heldout import refuse_test_worlds
 from barn_eval.worlds.world import World, WorldError, resolve_world_set
 
@@ -102,6 +112,8 @@ class EnvConfig:
 
     @property
     def physics_per_control(self) -> int:
+        """Nominal physics steps of a control period (Simulator.control_period jitters it under a profile
+        with period_jitter_s > 0)."""
         return int(round(1.0 / (self.control_rate * P.PHYSICS_DT)))
 
     @property
@@ -163,7 +175,7 @@ class EpisodeStats:
     from_start: bool = False  # a BARN episode from the BARN start in the containment box
 
 
-class TrainRobot:
+class TrainRobot(TrainRobotBase):
     """One robot: a simulator per world it visits, its episode state and its reward."""
 
     def __init__(self, cfg: EnvConfig, obs_spec: ObsSpec, reward: RewardConfig,
@@ -172,16 +184,12 @@ class TrainRobot:
         self.cfg, self.spec, self.reward = cfg, obs_spec, reward
         self.rooms, self.barn, self.rng = rooms, barn, rng
         self.robot, self.lidar, self.profile = robot, lidar, profile
-        self._sims: dict[str, TrainSim] = {}
+        self._sims = TrainSims(robot, lidar, profile)
         self.c = 1.5
         self.first_c = 1.5
 
     def _sim(self, world: World) -> Simulator:
-        ts = self._sims.get(world.name)
-        if ts is None:
-            ts = TrainSim(world, self.robot, self.lidar, self.profile)
-            self._sims[world.name] = ts
-        return ts.sim
+        return self._sims[world].sim
 
     def _free(self, sim: Simulator, x: float, y: float, yaw: float, clearance: float) -> bool:
         try:
@@ -212,37 +220,21 @@ class TrainRobot:
         world = self.barn[int(rng.integers(len(self.barn)))]
         sim = self._sim(world)
         goal = np.array(world.goal, dtype=float)
-        if rng.random() >= cfg.barn_start_prob and len(world.path) >= 3:
-            path = world.path
-            k_max = max(1, int(cfg.barn_path_frac * (len(path) - 1)))
-            for _ in range(20):
-                k = int(rng.integers(0, k_max))
-                d = path[k + 1] - path[k]
-                yaw = math.atan2(d[1], d[0]) + rng.uniform(-cfg.barn_yaw_noise, cfg.barn_yaw_noise)
-                if self._free(sim, path[k][0], path[k][1], yaw, 0.02):
-                    return world, sim, goal, P.SUCCESS_RADIUS, cfg.barn_steps, False
-        sim.reset(world.start)
-        return world, sim, goal, P.SUCCESS_RADIUS, cfg.barn_steps, True
+        from_start = reset_on_path(sim, world.path, world.start, rng, start_prob=cfg.barn_start_prob,
+                                   path_frac=cfg.barn_path_frac, yaw_noise=cfg.barn_yaw_noise)
+        return world, sim, goal, P.SUCCESS_RADIUS, cfg.barn_steps, from_start
 
     def reset(self) -> np.ndarray:
         barn = self.barn and self.rng.random() < self.cfg.barn_fraction
-        world, sim, goal, radius, max_steps, from_start = (
+        world, _sim, goal, radius, max_steps, from_start = (
             self._reset_barn() if barn else self._reset_room())
-        self.world, self.sim, self.goal = world, sim, goal
+        self.world = world
         self.radius, self.max_steps = radius, max_steps
         self.vmax = float(self.cfg.speeds[int(self.rng.integers(len(self.cfg.speeds)))])
-        self.steps = 0
-        self._ts = self._sims[world.name]
-        self._ts.begin(self.rng)
-        self.scan, self.seen_pose, self.seen_vel = self._ts.observe()
-        self.dist = self._goal_dist()
+        self.begin_episode(self._sims[world], self.rng, goal, radius)
         self.stats = EpisodeStats("barn" if barn else "room", world.name, self.vmax,
                                   from_start=from_start)
         return self.observation()
-
-    def _goal_dist(self) -> float:
-        p = self.sim.pose
-        return math.hypot(self.goal[0] - p[0], self.goal[1] - p[1])
 
     def observation(self) -> np.ndarray:
         """What the policy sees: the scan, the goal in the believed frame and the measured velocity."""
@@ -252,23 +244,10 @@ class TrainRobot:
     def step(self, action: np.ndarray):
         """Apply one action for one control period -> (obs, reward, terminated, truncated)."""
         v, w = action_to_command(action, self.vmax, self.cfg.wmax)
-        sim = self.sim
-        sim.command(v, w)
-        crashed = reached = False
-        gx, gy, r2 = self.goal[0], self.goal[1], self.radius ** 2
-        for _ in range(self.cfg.physics_per_control):
-            if sim.step():
-                crashed = True
-                break
-            p = sim.pose
-            if (p[0] - gx) ** 2 + (p[1] - gy) ** 2 <= r2:
-                reached = True
-                break
-        prev_scan = self.scan
-        self.scan, self.seen_pose, self.seen_vel = self._ts.observe()
-        d_prev, self.dist = self.dist, self._goal_dist()
-        self.steps += 1
-        v_meas = float(sim.velocity[0])
+        prev_scan, d_prev = self.scan, self.dist
+        status, _ = self.advance(v, w, self.cfg.physics_per_control)  # the episode's step, then observe
+        crashed, reached = status == Status.COLLISION, status == Status.SUCCESS
+        v_meas = float(self.sim.velocity[0])
         rw = step_reward(self.reward, d_prev=d_prev, d_next=self.dist, reached=reached,
                          crashed=crashed, prev_ranges=prev_scan, ranges=self.scan,
                          range_max=self.lidar.range_max, v=v_meas, c=self.c, first_c=self.first_c)

@@ -8,17 +8,19 @@ probability ``start_prob``, else at a random point of the leading
 ``path_frac`` of the world's collision-free reference path (``path_centers``),
 heading along the path plus uniform noise, so that the agent also sees the
 later, harder parts of a world early in training. The goal is the world's goal;
-success is the protocol's SUCCESS_RADIUS, checked after every physics step as in
-barn_eval.episode.loop, and so is contact. Each trainer builds its own observation
+success is the protocol's SUCCESS_RADIUS. A step is the episode's step
+(barn_eval.episode.step via barn_eval.training.sim.TrainSim.hold): the command held for
+``Simulator.control_period(period)`` physics steps (``period`` under ``ideal``, the shipped
+weights: training unchanged; jittered, as in the episodes, under a profile with period_jitter_s > 0,
+which the shipped ``gazebo`` preset leaves at 0), contact then the goal checked after every physics step. Each trainer builds its own observation
 and reward on top of the (crashed, reached, progress) the robot reports, from
 what the robot believes (``scan``, ``seen_pose``, ``seen_vel``, ``goal_robot()``:
 exact under the default ``ideal`` profile, the odom estimate under ``gazebo``;
-planners/_train_sim.py).
+barn_eval/training/sim.py).
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -26,9 +28,15 @@ import numpy as np
 
 from barn_eval import protocol as P
 from barn_eval.agents.api import to_robot_frame
-from barn_eval.sim import SimError, Simulator
+from barn_eval.protocol import Status
 from barn_eval.sim.specs import LidarSpec, RobotSpec
-from barn_eval.training.sim import TrainSim, check_training_lidar, training_profile
+from barn_eval.training.sim import (
+    TrainRobotBase,
+    TrainSims,
+    check_training_lidar,
+    reset_on_path,
+    training_profile,
+)
 from barn_eval.worlds.heldout import refuse_test_worlds
 from barn_eval.worlds.world import World, WorldError, resolve_world_set
 
@@ -70,7 +78,7 @@ def load_train_worlds(cfg: WorldsConfig) -> list[World]:
     return worlds
 
 
-class NavRobot:
+class NavRobot(TrainRobotBase):
     """One training robot: a simulator per world it visits and its episode state."""
 
     def __init__(self, cfg: WorldsConfig, worlds: list[World], rng: np.random.Generator,
@@ -86,50 +94,22 @@ class NavRobot:
             raise ValueError(f"control_rate {control_rate} Hz is not a whole number of {P.PHYSICS_DT} s steps")
         self.period = int(round(period))
         self.max_steps = int(max_steps)
-        self._sims: dict[str, TrainSim] = {}
+        self._sims = TrainSims(robot, lidar, self.profile)
         self.world: World | None = None
-
-    def _sim(self, world: World) -> Simulator:
-        ts = self._sims.get(world.name)
-        if ts is None:
-            ts = TrainSim(world, self.robot, self.lidar, self.profile)
-            self._sims[world.name] = ts
-        return ts.sim
 
     def reset(self) -> None:
         cfg, rng = self.cfg, self.rng
         world = self.worlds[int(rng.integers(len(self.worlds)))]
-        sim = self._sim(world)
-        self.from_start = True
-        placed = False
-        path = world.path_centers()
-        if rng.random() >= cfg.start_prob and len(path) >= 3:
-            k_max = max(1, int(cfg.path_frac * (len(path) - 1)))
-            for _ in range(20):
-                k = int(rng.integers(0, k_max))
-                d = path[k + 1] - path[k]
-                yaw = math.atan2(d[1], d[0]) + rng.uniform(-cfg.yaw_noise, cfg.yaw_noise)
-                try:
-                    sim.reset((float(path[k][0]), float(path[k][1]), yaw))
-                except SimError:
-                    continue
-                if sim.clearance() >= 0.02:
-                    placed, self.from_start = True, False
-                    break
-        if not placed:
-            sim.reset(world.start)
-        self.world, self.sim = world, sim
-        self.goal = np.array(world.goal, dtype=np.float64)
+        ts = self._sims[world]
+        self.from_start = reset_on_path(ts.sim, world.path_centers(), world.start, rng, start_prob=cfg.start_prob,
+                                        path_frac=cfg.path_frac, yaw_noise=cfg.yaw_noise)
+        self.world = world
         self.vmax = float(cfg.speeds[int(rng.integers(len(cfg.speeds)))])
-        self.steps = 0
-        self.dist = self.goal_dist()
-        self._ts = self._sims[world.name]
-        self._ts.begin(rng)
-        self.scan, self.seen_pose, self.seen_vel = self._ts.observe()
+        self.begin_episode(ts, rng, world.goal, P.SUCCESS_RADIUS)
 
     def goal_dist(self) -> float:
-        p = self.sim.pose
-        return math.hypot(self.goal[0] - p[0], self.goal[1] - p[1])
+        """m from the true robot centre to the goal."""
+        return self._ts.goal_dist()
 
     def goal_robot(self) -> np.ndarray:
         """The goal in the frame of the believed pose."""
@@ -137,22 +117,8 @@ class NavRobot:
 
     def step(self, v: float, w: float) -> tuple[bool, bool, float]:
         """Hold (v, w) for one control period -> (crashed, reached, progress m)."""
-        sim = self.sim
-        sim.command(float(np.clip(v, -self.vmax, self.vmax)), float(w))
-        crashed = reached = False
-        gx, gy, r2 = self.goal[0], self.goal[1], P.SUCCESS_RADIUS ** 2
-        for _ in range(self.period):
-            if sim.step():
-                crashed = True
-                break
-            p = sim.pose
-            if (p[0] - gx) ** 2 + (p[1] - gy) ** 2 <= r2:
-                reached = True
-                break
-        self.scan, self.seen_pose, self.seen_vel = self._ts.observe()
-        d_prev, self.dist = self.dist, self.goal_dist()
-        self.steps += 1
-        return crashed, reached, d_prev - self.dist
+        status, progress = self.advance(float(np.clip(v, -self.vmax, self.vmax)), float(w), self.period)
+        return status == Status.COLLISION, status == Status.SUCCESS, progress
 
     @property
     def truncated(self) -> bool:
