@@ -132,3 +132,94 @@ def save_weights(path: str | os.PathLike, fmt: str, config, meta: dict, **fields
             "versions": json.dumps(package_versions(), sort_keys=True),
             "meta": json.dumps(meta, sort_keys=True, default=str)}
     save_weights_blob(Path(path), blob)
+
+
+def state_copy(module) -> dict:
+    """A module's state dict, detached and cloned (a snapshot that later updates do not change)."""
+    return {k: v.detach().clone() for k, v in module.state_dict().items()}
+
+
+def crossed(step: int, n: int, every: int) -> bool:
+    """Whether the last ``n`` transitions (up to ``step``) crossed a multiple of ``every`` (0: never)."""
+    return bool(every) and step // every != (step - n) // every
+
+
+def window_rates(episodes, last: int = 50, from_start_of: int = 200) -> dict:
+    """The logged episode statistics of the E2E and DRL-VO trainers: the mean return and the outcome
+    rates of the ``last`` episodes, the success rate of the (at most ``last``) episodes from the world's
+    own start among the ``from_start_of`` latest (``episodes``: EpisodeStats; nan without episodes)."""
+    import numpy as np
+
+    recent = episodes[-last:]
+    fs = [e for e in episodes[-from_start_of:] if e.from_start][-last:]
+
+    def rate(es, s):
+        return sum(e.status == s for e in es) / len(es) if es else float("nan")
+
+    return {"return_mean": float(np.mean([e.ret for e in recent])) if recent else float("nan"),
+            "success": rate(recent, "success"), "collision": rate(recent, "collision"),
+            "timeout": rate(recent, "timeout"), "success_from_start": rate(fs, "success")}
+
+
+def write_outputs(out: str | os.PathLike, name: str, fmt: str, config, meta: dict, rows: list[dict],
+                  title: str, **fields) -> None:
+    """A run's outputs: the weights file (:func:`save_weights`), the CSV log of ``rows`` (columns: the
+    first row's keys) and its curve (:func:`plot_curve`, titled ``title``)."""
+    out = Path(out)
+    save_weights(out / f"{name}.pt", fmt, config, meta, **fields)
+    if rows:
+        with TrainLog(log_path(out, name), list(rows[0])) as log:
+            for row in rows:
+                log.write(row)
+        plot_curve(rows, curve_path(out, name), title)
+
+
+class Trainer:
+    """The trainer object behind ``barn-eval train NAME`` (barn_eval.training.trainers), shared: a trainer
+    sets ``name``, ``summary``, ``Config``, ``default_out``, ``steps_section`` (the config section holding
+    ``total_steps``) and :meth:`run`; the default :meth:`config` is for a config with ``worlds``
+    (barn_eval.training.worlds.WorldsConfig) and ``lidar`` fields."""
+
+    name: str
+    summary: str
+    Config: type
+    default_out: Path | None = None
+    steps_section: str = ""
+
+    def config(self, *, profile: str = "ideal", speeds=None):
+        """The preset (the shipped weights') under simulator profile ``profile`` (its LiDAR) and ``speeds``."""
+        from dataclasses import replace
+
+        from barn_eval.training.sim import profile_lidar
+        from barn_eval.training.worlds import WorldsConfig
+
+        worlds = replace(WorldsConfig(), profile=profile, **({"speeds": tuple(speeds)} if speeds else {}))
+        return self.Config(worlds=worlds, lidar=profile_lidar(profile))
+
+    def prepared(self, config, *, seed: int, steps: int | None):
+        """``config`` with the run's seed and (unless None) its number of transitions."""
+        from dataclasses import replace
+
+        cfg = replace(config, seed=seed)
+        if steps is not None:
+            sec = getattr(cfg, self.steps_section)
+            cfg = replace(cfg, **{self.steps_section: replace(sec, total_steps=steps)})
+        return cfg
+
+    def train(self, config, out, *, seed: int, steps: int | None, force: bool, quiet: bool) -> dict:
+        cfg = self.prepared(config, seed=seed, steps=steps)
+        shipped = self.default_out is not None and Path(out).resolve() == Path(self.default_out).resolve()
+        prepare_out(out, self.name, force, shipped=shipped)
+        return self.report(self.run(cfg, out, quiet=quiet), cfg, out)
+
+    def run(self, cfg, out, *, quiet: bool) -> dict:
+        """One training into folder ``out`` -> its summary (``steps``, ``wall_s``, optionally ``updates``)."""
+        raise NotImplementedError(f"{type(self).__name__}.run: a trainer implements its training loop")
+
+    def report(self, summary: dict, cfg, out) -> dict:
+        """The closing JSON of ``barn-eval train``: the weights file, steps, updates (if any), wall time."""
+        rep = {"weights": str(Path(out) / f"{self.name}.pt"), "steps": summary["steps"]}
+        if "updates" in summary:
+            rep["updates"] = summary["updates"]
+        rep["wall_s"] = round(summary["wall_s"], 1)
+        return rep

@@ -204,3 +204,48 @@ def action_to_command(a: np.ndarray, vmax: float, w_max: float) -> tuple[float, 
     a0 = float(np.clip(a[0], -1.0, 1.0))
     a1 = float(np.clip(a[1], -1.0, 1.0))
     return vmax * (a0 + 1.0) / 2.0, w_max * a1
+
+
+# ---------------------------------------------------------------------------
+# The training env's hooks (barn_eval.training.vec_env.VecTrainEnv)
+# ---------------------------------------------------------------------------
+class VOCommand:
+    """The action as the training robot's command: :func:`action_to_command`, v clipped to +-vmax."""
+
+    def __init__(self, spec: DRLVOObsSpec):
+        self.spec = spec
+
+    def __call__(self, rb, action: np.ndarray) -> tuple[float, float]:
+        v, w = action_to_command(action, rb.vmax, self.spec.w_max)
+        return float(np.clip(v, -rb.vmax, rb.vmax)), float(w)
+
+
+class PerceptionObserver:
+    """A training robot's observation: the planner's own Perception (features.py: costmaps, navfn plan,
+    sub-goal, scan history, velocity maps), a fresh one per episode, fed what the robot believes.
+    ``cur``: the latest Perception step (its ``d_theta`` and ``min_range`` feed the reward)."""
+
+    def __init__(self, spec: DRLVOObsSpec, control_rate: float):
+        self.spec, self.control_rate = spec, control_rate
+
+    def _observe(self, rb) -> np.ndarray:
+        from barn_eval.agents.api import Observation
+
+        sim = rb.sim
+        o = Observation(ranges=rb.scan, angles=sim.lidar.angles, pose=rb.seen_pose.copy(),
+                        velocity=rb.seen_vel.copy(), goal=rb.goal, goal_robot=rb.goal_robot(), time=sim.time,
+                        tracks=sim.tracks(rb.lidar.range_max))
+        self.cur = self.perc.step(o)
+        return self.cur.obs
+
+    def reset(self, rb) -> np.ndarray:
+        from barn_eval.agents.api import EpisodeContext
+
+        from .features import Perception
+
+        ctx = EpisodeContext(seed=0, max_speed=rb.vmax, robot=rb.robot, lidar=rb.lidar, goal=rb.goal)
+        self.perc = Perception(self.spec, ctx, self.control_rate)
+        return self._observe(rb)
+
+    def step(self, rb, action: np.ndarray) -> np.ndarray:
+        return self._observe(rb)

@@ -21,6 +21,7 @@ and collect it until the step limit (training success 0.76 -> 0.12, timeouts
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import asdict, dataclass
 
 
@@ -67,3 +68,23 @@ def step_reward(cfg: RewardConfig, rate: float, *, reached: bool, crashed: bool,
     elif truncated:
         r += cfg.timeout
     return cfg.scale * r
+
+
+class WindowReward:
+    """The training env's reward hook (barn_eval.training.vec_env.VecTrainEnv): :func:`step_reward` with
+    the progress over the last ``window`` steps (the distance then: the episode's first before that) and
+    the robot observer's latest Perception step (obs.PerceptionObserver.cur: d_theta, min_range)."""
+
+    def __init__(self, cfg: RewardConfig, rate: float):
+        self.cfg, self.rate = cfg, rate
+        self.window = cfg.window(rate)
+
+    def reset(self, rb) -> None:
+        self.dists = deque([rb.dist] * (self.window + 1), maxlen=self.window + 1)
+
+    def __call__(self, rb, tr) -> float:
+        self.dists.append(rb.dist)
+        cur = rb.observer.cur
+        return step_reward(self.cfg, self.rate, reached=tr.reached, crashed=tr.crashed, truncated=tr.truncated,
+                           dist_then=self.dists[0], dist_now=self.dists[-1], min_range=cur.min_range,
+                           w=float(rb.sim.velocity[1]), d_theta=cur.d_theta)

@@ -98,3 +98,31 @@ def action_to_command(a: np.ndarray, vmax: float, w_scale: float, w_limit: float
     v = vmax * (0.75 * a0 + 0.25)
     w = float(np.clip(w_scale * a1, -w_limit, w_limit))
     return v, w
+
+
+# ---------------------------------------------------------------------------
+# The training env's hooks (barn_eval.training.vec_env.VecTrainEnv)
+# ---------------------------------------------------------------------------
+class E2ECommand:
+    """The action as the training robot's command: :func:`action_to_command`, v clipped to +-vmax."""
+
+    def __init__(self, spec: E2EObsSpec, w_limit: float):
+        self.spec, self.w_limit = spec, w_limit
+
+    def __call__(self, rb, action: np.ndarray) -> tuple[float, float]:
+        v, w = action_to_command(action, rb.vmax, self.spec.w_scale, self.w_limit)
+        return float(np.clip(v, -rb.vmax, rb.vmax)), float(w)
+
+
+class FrameObserver:
+    """A training robot's observation: its :class:`FrameStack` of frames (scan, goal in the believed frame,
+    the previous action: zeros at the start of an episode)."""
+
+    def __init__(self, spec: E2EObsSpec):
+        self.spec, self.stack = spec, FrameStack(spec)
+
+    def reset(self, rb) -> np.ndarray:
+        return self.stack.reset(frame(self.spec, rb.scan, rb.goal_robot(), np.zeros(2)))
+
+    def step(self, rb, action: np.ndarray) -> np.ndarray:
+        return self.stack.push(frame(self.spec, rb.scan, rb.goal_robot(), action))

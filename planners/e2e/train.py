@@ -9,10 +9,11 @@ same generator with another seed, disjoint from the test sets ``worlds/barn_real
 and ``worlds/barn300``, which are refused by content hash).
 
 What happens:
-1. ``n_envs`` robots (train_env.NavRobot) act together, one batched actor call
+1. ``n_envs`` robots (barn_eval.training.vec_env.VecTrainEnv, BARN start-or-path episodes of
+   barn_eval.training.worlds) act together, one batched actor call
    per 0.2 s control step (5 Hz); an episode ends at the goal (SUCCESS_RADIUS),
    on contact, or after ``max_steps`` (400) steps (truncated, bootstrapped).
-2. Reward: +1 x progress (previous - current goal distance, m), -1 on contact,
+2. Reward (rewards.py): +1 x progress (previous - current goal distance, m), -1 on contact,
    +20 at the goal (the challenge's terms).
 3. The first ``learning_starts`` transitions use uniform random actions, then
    the actor's action plus Gaussian noise ``expl_noise``.
@@ -36,26 +37,27 @@ from __future__ import annotations
 import math
 import time
 from collections import deque
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from barn_eval.sim.specs import RobotSpec, lidar_preset
+from barn_eval.sim.specs import RobotSpec
 from barn_eval.training.harness import (
-    TrainLog,
-    curve_path,
-    log_path,
-    plot_curve,
-    prepare_out,
-    save_weights,
+    Trainer,
+    crossed,
     seed_int,
+    state_copy,
+    window_rates,
+    write_outputs,
 )
 from barn_eval.training.progress import TrainProgress
 from barn_eval.training.replay import ReplayBuffer
+from barn_eval.training.vec_env import VecTrainEnv
+from barn_eval.training.worlds import WorldsConfig, barn_episodes, load_train_worlds
 
-from .obs import E2EObsSpec, FrameStack, action_to_command, frame
-from .train_env import NavRobot, WorldsConfig, load_train_worlds
+from .obs import E2ECommand, E2EObsSpec, FrameObserver
+from .rewards import ProgressReward
 
 WEIGHTS_FORMAT = "barn-eval-e2e-weights-v1"
 DEFAULT_OUT = Path(__file__).resolve().parent / "weights"
@@ -127,6 +129,18 @@ class NStep:
         out.add(o[None], a[None], np.array([ret]), o2[None], np.array([0.0 if terminated else g]))
 
 
+def make_env(cfg: TrainConfig, worlds, robot: RobotSpec) -> VecTrainEnv:
+    """The training robots: the one vector env, BARN start-or-path episodes, E2E frames and reward."""
+    t_cfg, wc, spec = cfg.td3, cfg.worlds, cfg.obs
+    return VecTrainEnv(
+        t_cfg.n_envs, seed=cfg.seed, stream=0xE2E, control_rate=CONTROL_RATE, lidar=cfg.lidar, robot=robot,
+        profile=wc.profile, speeds=wc.speeds,
+        draw=barn_episodes(worlds, start_prob=wc.start_prob, path_frac=wc.path_frac, yaw_noise=wc.yaw_noise,
+                           max_steps=t_cfg.max_steps),
+        command=E2ECommand(spec, robot.max_w), observer=lambda: FrameObserver(spec),
+        reward=lambda: ProgressReward(t_cfg.reward_progress, t_cfg.reward_collision, t_cfg.reward_goal))
+
+
 def train(cfg: TrainConfig, out_dir: Path | None, *, worlds=None, log=None, name: str = "e2e") -> dict:
     """Run one training; write <out>/e2e.pt, e2e_log.csv, e2e_curve.png (out None: nothing written).
     Returns a summary with the final actor state dict. Progress (barn_eval.training.progress): a bar on stderr
@@ -137,11 +151,10 @@ def train(cfg: TrainConfig, out_dir: Path | None, *, worlds=None, log=None, name
 
     torch.set_num_threads(1)
     t_cfg, spec = cfg.td3, cfg.obs
-    lidar = lidar_preset(cfg.lidar)
     robot = RobotSpec()
-    worlds = worlds if worlds is not None else load_train_worlds(cfg.worlds)
-    robots = [NavRobot(cfg.worlds, worlds, np.random.default_rng(np.random.SeedSequence([cfg.seed, i, 0xE2E])),
-                       robot, lidar, CONTROL_RATE, t_cfg.max_steps) for i in range(t_cfg.n_envs)]
+    worlds = worlds if worlds is not None else load_train_worlds(cfg.worlds.world_set, cfg.worlds.world_ids)
+    env = make_env(cfg, worlds, robot)
+    n_env = env.num_envs
     rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, 0x7D3]))
     gen = torch.Generator().manual_seed(seed_int(cfg.seed, 0x7D3, 1))
     net = E2ENetSpec(obs_dim=spec.dim, act_dim=2, hidden=tuple(t_cfg.hidden))
@@ -154,19 +167,9 @@ def train(cfg: TrainConfig, out_dir: Path | None, *, worlds=None, log=None, name
     opt_a = torch.optim.Adam(actor.parameters(), lr=t_cfg.actor_lr)
     opt_c = torch.optim.Adam(critic.parameters(), lr=t_cfg.critic_lr)
     buf = ReplayBuffer(t_cfg.buffer_size, spec.dim, 2, rng)  # sampled with rng, as the exploration noise
-    nsteps = [NStep(t_cfg.n_step, t_cfg.gamma) for _ in robots]
-    stacks = [FrameStack(spec) for _ in robots]
-    w_limit = robot.max_w
-
-    def first_obs(k: int) -> np.ndarray:
-        rb = robots[k]
-        rb.reset()
-        rb.prev_a = np.zeros(2)
-        rb.ret = 0.0
-        return stacks[k].reset(frame(spec, rb.scan, rb.goal_robot(), rb.prev_a))
-
-    obs = np.stack([first_obs(k) for k in range(len(robots))])
-    episodes: list[dict] = []
+    nsteps = [NStep(t_cfg.n_step, t_cfg.gamma) for _ in range(n_env)]
+    obs, _ = env.reset()
+    episodes: list = []
     rows: list[dict] = []
     c_loss = a_loss = q_mean = float("nan")
     n_updates = 0
@@ -176,36 +179,20 @@ def train(cfg: TrainConfig, out_dir: Path | None, *, worlds=None, log=None, name
     progress = TrainProgress(name, t_cfg.total_steps, sink=log)
     while step < t_cfg.total_steps:
         if step < t_cfg.learning_starts:
-            act = rng.uniform(-1.0, 1.0, (len(robots), 2))
+            act = rng.uniform(-1.0, 1.0, (n_env, 2))
         else:
             with torch.no_grad():
                 act = actor(torch.from_numpy(obs)).numpy().astype(np.float64)
             act = np.clip(act + rng.normal(0.0, t_cfg.expl_noise, act.shape), -1.0, 1.0)
-        new_obs = np.empty_like(obs)
-        for k, rb in enumerate(robots):
-            v, w = action_to_command(act[k], rb.vmax, spec.w_scale, w_limit)
-            crashed, reached, prog = rb.step(v, w)
-            r = t_cfg.reward_progress * prog
-            if crashed:
-                r += t_cfg.reward_collision
-            if reached:
-                r += t_cfg.reward_goal
-            rb.ret += r
-            rb.prev_a = act[k]
-            o2 = stacks[k].push(frame(spec, rb.scan, rb.goal_robot(), rb.prev_a))
-            terminated = crashed or reached
-            ended = terminated or rb.truncated
-            nsteps[k].push(obs[k], act[k].astype(np.float32), r, o2, terminated, ended, buf)
-            if ended:
-                episodes.append({"status": "collision" if crashed else ("success" if reached else "timeout"),
-                                 "ret": rb.ret, "len": rb.steps, "from_start": rb.from_start,
-                                 "world": rb.world.name, "vmax": rb.vmax})
-                o2 = first_obs(k)
-            new_obs[k] = o2
+        new_obs, rew, term, trunc, info = env.step(act)
+        for k in range(n_env):
+            nsteps[k].push(obs[k], act[k].astype(np.float32), rew[k], info["next_obs"][k], term[k],
+                           term[k] or trunc[k], buf)
+        episodes.extend(info["episodes"])
         obs = new_obs
-        step += len(robots)
+        step += n_env
         if step >= t_cfg.learning_starts and len(buf) >= t_cfg.batch_size:
-            for _ in range(max(1, len(robots) // t_cfg.update_every)):
+            for _ in range(max(1, n_env // t_cfg.update_every)):
                 o, a, r, o2, disc = (x.contiguous() for x in buf.sample(t_cfg.batch_size))
                 with torch.no_grad():
                     noise = (torch.randn(a.shape, generator=gen) * t_cfg.target_noise).clamp(
@@ -233,22 +220,12 @@ def train(cfg: TrainConfig, out_dir: Path | None, *, worlds=None, log=None, name
         progress.update(step)
         if step >= next_log or step >= t_cfg.total_steps:
             next_log += cfg.log_every
-            last = episodes[-50:]
-            fs = [e for e in episodes[-200:] if e["from_start"]][-50:]
-
-            def rate(es, s):
-                return sum(e["status"] == s for e in es) / len(es) if es else float("nan")
-
             row = {"step": step, "wall_s": round(time.perf_counter() - t0, 1), "episodes": len(episodes),
-                   "updates": n_updates,
-                   "return_mean": float(np.mean([e["ret"] for e in last])) if last else float("nan"),
-                   "success": rate(last, "success"), "collision": rate(last, "collision"),
-                   "timeout": rate(last, "timeout"), "success_from_start": rate(fs, "success"),
+                   "updates": n_updates, **window_rates(episodes),
                    "critic_loss": c_loss, "actor_loss": a_loss, "q_mean": q_mean}
             rows.append(row)
             progress.log(step, progress_status(row))
-            if out_dir is not None and cfg.save_every and step < t_cfg.total_steps and \
-                    step // cfg.save_every != (step - len(robots)) // cfg.save_every:
+            if out_dir is not None and step < t_cfg.total_steps and crossed(step, n_env, cfg.save_every):
                 save_outputs(cfg, _summary(actor, rows, episodes, net, t0, n_updates), Path(out_dir), name)
     progress.close()
     summary = _summary(actor, rows, episodes, net, t0, n_updates)
@@ -269,48 +246,30 @@ def progress_status(row: dict) -> str:
 
 
 def _summary(actor, rows, episodes, net, t0, n_updates) -> dict:
-    return {"actor": {k: v.detach().clone() for k, v in actor.state_dict().items()}, "rows": list(rows),
-            "episodes": list(episodes), "net": net, "wall_s": time.perf_counter() - t0, "updates": n_updates,
-            "steps": rows[-1]["step"] if rows else 0}
+    return {"actor": state_copy(actor), "rows": list(rows), "episodes": list(episodes), "net": net,
+            "wall_s": time.perf_counter() - t0, "updates": n_updates, "steps": rows[-1]["step"] if rows else 0}
 
 
 def save_outputs(cfg: TrainConfig, summary: dict, out: Path, name: str) -> None:
     """The weights file (harness.save_weights: the one schema), the CSV log and its curve."""
     meta = {"wall_s": round(summary["wall_s"], 1), "updates": summary["updates"],
             "episodes": len(summary["episodes"]), "steps": summary["steps"], "trained_on": cfg.worlds.world_set}
-    save_weights(out / f"{name}.pt", WEIGHTS_FORMAT, cfg, meta, actor=summary["actor"],
-                 net=summary["net"].to_dict(), obs=cfg.obs.to_dict(), control_rate=CONTROL_RATE,
-                 speeds=[float(s) for s in cfg.worlds.speeds])
-    rows = summary["rows"]
-    if rows:
-        with TrainLog(log_path(out, name), list(rows[0])) as log:
-            for row in rows:
-                log.write(row)
-        plot_curve(rows, curve_path(out, name), f"{name}: TD3 on worlds/{cfg.worlds.world_set}")
+    write_outputs(out, name, WEIGHTS_FORMAT, cfg, meta, summary["rows"], f"{name}: TD3 on worlds/{cfg.worlds.world_set}",
+                  actor=summary["actor"], net=summary["net"].to_dict(), obs=cfg.obs.to_dict(),
+                  control_rate=CONTROL_RATE, speeds=[float(s) for s in cfg.worlds.speeds])
 
 
-class E2ETrainer:
+class E2ETrainer(Trainer):
     """``barn-eval train e2e`` (barn_eval.training.trainers)."""
 
     name = "e2e"
     summary = "E2E: TD3 on worlds/train, 70,000 steps"
     Config = TrainConfig
     default_out = DEFAULT_OUT
+    steps_section = "td3"
 
-    def config(self, *, profile: str = "ideal", speeds=None) -> TrainConfig:
-        from barn_eval.training.sim import profile_lidar
-
-        worlds = replace(WorldsConfig(), profile=profile, **({"speeds": tuple(speeds)} if speeds else {}))
-        return TrainConfig(worlds=worlds, lidar=profile_lidar(profile))
-
-    def train(self, config: TrainConfig, out, *, seed: int, steps: int | None, force: bool, quiet: bool) -> dict:
-        cfg = replace(config, seed=seed)
-        if steps is not None:
-            cfg = replace(cfg, td3=replace(cfg.td3, total_steps=steps))
-        out = prepare_out(out, self.name, force, shipped=Path(out).resolve() == DEFAULT_OUT)
-        s = train(cfg, out, log=(lambda _: None) if quiet else None, name=self.name)
-        return {"weights": str(out / f"{self.name}.pt"), "steps": s["steps"], "updates": s["updates"],
-                "wall_s": round(s["wall_s"], 1)}
+    def run(self, cfg: TrainConfig, out, *, quiet: bool) -> dict:
+        return train(cfg, Path(out), log=(lambda _: None) if quiet else None, name=self.name)
 
 
 E2E = E2ETrainer()
