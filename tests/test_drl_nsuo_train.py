@@ -9,7 +9,7 @@ import pytest
 
 from barn_eval.config import ConfigError
 from planners.drl_nsuo.config import agent_config, config_from_dict
-from planners.drl_nsuo.train_env import EnvConfig, VecTrainEnv
+from planners.drl_nsuo.train_env import EnvConfig, make_env
 
 torch = pytest.importorskip("torch")
 
@@ -45,12 +45,12 @@ def test_env_rollout_is_seeded():
     cfg = _tiny().env
 
     def roll():
-        env = VecTrainEnv(cfg, ObsSpec(), RewardConfig(), 3, seed=5)
-        obs = [env.reset()]
+        env = make_env(cfg, ObsSpec(), RewardConfig(), 3, seed=5)
+        obs = [env.reset()[0]]
         rng = np.random.default_rng(0)
         rews = []
         for _ in range(60):
-            no, r, te, o, fin = env.step(rng.uniform(-1, 1, (3, 2)))
+            o, r, te, tr, info = env.step(rng.uniform(-1, 1, (3, 2)))
             obs.append(o)
             rews.append(r)
         return np.array(obs), np.array(rews)

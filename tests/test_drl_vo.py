@@ -10,6 +10,7 @@ import pytest
 
 from barn_eval.agents.api import EpisodeContext, TrackedObstacle
 from barn_eval.sim.specs import RobotSpec, lidar_preset
+from barn_eval.training.worlds import WorldsConfig
 from barn_eval.worlds.world import World
 from planners.drl_vo import DRLVOConfig, DRLVOPlanner, WeightsError
 from planners.drl_vo.obs import (
@@ -23,7 +24,6 @@ from planners.drl_vo.obs import (
 )
 from planners.drl_vo.rewards import RewardConfig, step_reward
 from planners.drl_vo.train import PPOConfig, TrainConfig, train
-from planners.e2e.train_env import WorldsConfig
 
 SHIPPED = Path(__file__).resolve().parents[1] / "planners" / "drl_vo" / "weights" / "drl_vo.pt"
 
@@ -117,7 +117,7 @@ def test_seeded_short_training_is_deterministic():
     b = train(_tiny(256, epochs=2), None, worlds=w, log=lambda s: None)
     for k in a["model"]:
         assert np.array_equal(a["model"][k].numpy(), b["model"][k].numpy()), k
-    assert [e["ret"] for e in a["episodes"]] == [e["ret"] for e in b["episodes"]]
+    assert [e.ret for e in a["episodes"]] == [e.ret for e in b["episodes"]]
     assert a["rows"][-1]["return_mean"] == b["rows"][-1]["return_mean"]
 
 

@@ -10,11 +10,11 @@ import pytest
 
 from barn_eval.agents.api import EpisodeContext, Observation
 from barn_eval.sim.specs import RobotSpec, lidar_preset
+from barn_eval.training.worlds import WorldsConfig
 from barn_eval.worlds.world import World
 from planners.e2e import E2EConfig, E2EPlanner, WeightsError
 from planners.e2e.obs import E2EObsSpec, FrameStack, action_to_command, frame, pool_min
 from planners.e2e.train import TD3Config, TrainConfig, train
-from planners.e2e.train_env import WorldsConfig
 
 SHIPPED = Path(__file__).resolve().parents[1] / "planners" / "e2e" / "weights" / "e2e.pt"
 
@@ -69,17 +69,17 @@ def test_seeded_short_training_is_deterministic():
     for k in a["actor"]:
         assert np.array_equal(a["actor"][k].numpy(), b["actor"][k].numpy()), k
     assert any(not np.array_equal(a["actor"][k].numpy(), c["actor"][k].numpy()) for k in a["actor"])
-    assert [e["ret"] for e in a["episodes"]] == [e["ret"] for e in b["episodes"]]
+    assert [e.ret for e in a["episodes"]] == [e.ret for e in b["episodes"]]
 
 
 @pytest.mark.slow
 def test_smoke_training_improves_return():
     s = train(_tiny(3200, learning_starts=400), None, worlds=[open_world()], log=lambda s: None)
     eps = s["episodes"]
-    first = np.mean([e["ret"] for e in eps[:20]])
-    last = np.mean([e["ret"] for e in eps[-20:]])
+    first = np.mean([e.ret for e in eps[:20]])
+    last = np.mean([e.ret for e in eps[-20:]])
     assert last > first + 5.0, (first, last)
-    assert sum(e["status"] == "success" for e in eps[-20:]) >= 15
+    assert sum(e.status == "success" for e in eps[-20:]) >= 15
 
 
 def test_missing_and_corrupt_weights_are_clear_errors(tmp_path):

@@ -71,19 +71,19 @@ def test_loaded_worlds_are_checked_not_the_index(tmp_path):
 
 @pytest.mark.parametrize("src", ["barn_real", "barn300"])
 def test_trainers_refuse_test_sets_under_another_name(tmp_path, src):
+    from barn_eval.training.worlds import load_train_worlds
     from planners.drl_nsuo.train_env import load_barn_worlds
-    from planners.e2e.train_env import WorldsConfig, load_train_worlds
 
     path = str(_copy(tmp_path, src, "innocent", ids=[0, 6]))
     with pytest.raises(WorldError, match=f"test set {src!r}|test worlds of {src}"):
         load_barn_worlds(path)  # drl_nsuo and ipaprec
     with pytest.raises(WorldError, match=f"test set {src!r}|test worlds of {src}"):
-        load_train_worlds(WorldsConfig(world_set=path))  # e2e and drl_vo (same loader)
+        load_train_worlds(path)  # e2e and drl_vo (the same loader)
 
 
 def test_trainers_refuse_test_sets_by_name():
+    from barn_eval.training.worlds import WorldsConfig
     from planners.drl_nsuo.train_env import EnvConfig
-    from planners.e2e.train_env import WorldsConfig
 
     for name in ("barn_real", "barn300"):
         with pytest.raises(ValueError, match="test set"):
@@ -93,8 +93,8 @@ def test_trainers_refuse_test_sets_by_name():
 
 
 def test_drl_vo_trainer_refuses_barn_real_copy(tmp_path):
+    from barn_eval.training.worlds import WorldsConfig
     from planners.drl_vo.train import TrainConfig, train
-    from planners.e2e.train_env import WorldsConfig
 
     path = str(_copy(tmp_path, "barn_real", "copy", ids=[0]))
     cfg = TrainConfig(worlds=WorldsConfig(world_set=path))
@@ -103,6 +103,6 @@ def test_drl_vo_trainer_refuses_barn_real_copy(tmp_path):
 
 
 def test_trainers_still_load_the_training_set():
-    from planners.e2e.train_env import WorldsConfig, load_train_worlds
+    from barn_eval.training.worlds import load_train_worlds
 
-    assert len(load_train_worlds(WorldsConfig(world_set="train", world_ids=(0, 1)))) == 2
+    assert len(load_train_worlds("train", (0, 1))) == 2

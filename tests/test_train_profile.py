@@ -12,7 +12,7 @@ from barn_eval.worlds.world import World
 from planners.drl_nsuo.obs import ObsSpec
 from planners.drl_nsuo.rewards import RewardConfig
 from planners.drl_nsuo.train import agent_config
-from planners.drl_nsuo.train_env import VecTrainEnv
+from planners.drl_nsuo.train_env import make_env
 
 
 def _open_world():
@@ -74,11 +74,11 @@ def test_gazebo_vec_env_is_seeded_and_uses_the_ust10():
     spec = ObsSpec(n_beams=720)
 
     def roll(seed):
-        env = VecTrainEnv(cfg, spec, RewardConfig(), 2, seed=seed)
-        obs = [env.reset()]
+        env = make_env(cfg, spec, RewardConfig(), 2, seed=seed)
+        obs = [env.reset()[0]]
         rng = np.random.default_rng(0)
         for _ in range(30):
-            obs.append(env.step(rng.uniform(-1, 1, (2, 2)))[3])
+            obs.append(env.step(rng.uniform(-1, 1, (2, 2)))[0])
         return np.array(obs), env
 
     (o1, env), (o2, _), (o3, _) = roll(5), roll(5), roll(6)
@@ -107,21 +107,32 @@ def test_train_cli_profile_sets_the_profile_and_its_lidar():
     assert e2e.worlds.profile == "gazebo" and e2e.lidar == "ust10"
 
 
-def test_e2e_nav_robot_under_gazebo():
-    from planners.e2e.train_env import NavRobot, WorldsConfig
+def test_e2e_training_robot_under_gazebo():
+    from barn_eval.training.vec_env import VecTrainEnv
+    from barn_eval.training.worlds import barn_episodes
+    from planners.e2e.obs import E2ECommand, E2EObsSpec, FrameObserver
+    from planners.e2e.rewards import ProgressReward
 
     w = _open_world()
     w = World(name=w.name, cylinders=w.cylinders, boxes=w.boxes, start=w.start, goal=w.goal,
               path=np.array([[0.0, 0.0], [2.0, 0.0], [4.0, 0.0], [5.0, 0.0]]))
-    cfg = WorldsConfig(world_set="train", start_prob=1.0, profile="gazebo")
-    nav = NavRobot(cfg, [w], np.random.default_rng(0), RobotSpec(), lidar_preset("ust10"), 5.0, 50)
-    nav.reset()
+    spec = E2EObsSpec()
+
+    def env(lidar):
+        return VecTrainEnv(1, seed=0, stream=0xE2E, control_rate=5.0, lidar=lidar, profile="gazebo", speeds=(1.0,),
+                           draw=barn_episodes([w], start_prob=1.0, path_frac=0.7, yaw_noise=0.5, max_steps=50),
+                           command=E2ECommand(spec, RobotSpec().max_w), observer=lambda: FrameObserver(spec),
+                           reward=lambda: ProgressReward(1.0, -1.0, 20.0))
+
+    e = env("ust10")
+    e.reset()
     for _ in range(5):
-        nav.step(0.5, 0.2)
+        e.step(np.array([[0.5, 0.2]]))
+    nav = e.robots[0]
     assert not np.allclose(nav.seen_pose, nav.sim.pose, atol=1e-9)
     assert np.allclose(nav.goal_robot(), to_robot_frame(nav.goal, nav.seen_pose))
     with pytest.raises(ValueError, match="ust10"):
-        NavRobot(cfg, [w], np.random.default_rng(0), RobotSpec(), lidar_preset("paper"), 5.0, 50)
+        env("paper")
 
 
 def test_gazebo_trained_planners_load_their_own_weights_folder():

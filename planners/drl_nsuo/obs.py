@@ -116,3 +116,33 @@ def action_to_command(action: np.ndarray, vmax: float, wmax: float) -> tuple[flo
     """Squashed action in [-1, 1]^2 -> (v in [0, vmax], w in [-wmax, wmax])."""
     a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
     return float((a[0] + 1.0) * 0.5 * vmax), float(a[1] * wmax)
+
+
+# ---------------------------------------------------------------------------
+# The training env's hooks (barn_eval.training.vec_env.VecTrainEnv)
+# ---------------------------------------------------------------------------
+class NSUOCommand:
+    """The action as the training robot's command: :func:`action_to_command` at the episode's vmax."""
+
+    def __init__(self, wmax: float):
+        self.wmax = wmax
+
+    def __call__(self, rb, action: np.ndarray) -> tuple[float, float]:
+        return action_to_command(action, rb.vmax, self.wmax)
+
+
+class NSUOObserver:
+    """A training robot's observation (:func:`build_observation`): the scan, the goal in the believed
+    frame and the measured velocity, at the episode's vmax."""
+
+    def __init__(self, spec: ObsSpec, wmax: float):
+        self.spec, self.wmax = spec, wmax
+
+    def reset(self, rb) -> np.ndarray:
+        from barn_eval.agents.api import to_robot_frame
+
+        return build_observation(self.spec, rb.scan, to_robot_frame(rb.goal, rb.seen_pose), rb.seen_vel,
+                                 rb.vmax, self.wmax)
+
+    def step(self, rb, action: np.ndarray) -> np.ndarray:
+        return self.reset(rb)

@@ -122,3 +122,24 @@ def step_reward(cfg: RewardConfig, *, d_prev: float, d_next: float, reached: boo
     env = r_env_of_rate(v_c, c, cfg.k1, cfg.k2) if cfg.use_env else 0.0
     speed = r_speed(cfg, v, c, first_c)
     return StepReward(nav + env + speed, nav, env, speed, v_c)
+
+
+class CurriculumReward:
+    """The training env's reward hook (barn_eval.training.vec_env.VecTrainEnv): :func:`step_reward` at the
+    curriculum's ``c`` (and ``first_c``, set by the trainer: set_c in train_env.py); the episode's
+    ``extra`` sums ``v_c_sum`` / ``v_c_n`` (the change rate, where finite)."""
+
+    def __init__(self, cfg: RewardConfig, c: float = 1.5, first_c: float = 1.5):
+        self.cfg, self.c, self.first_c = cfg, c, first_c
+
+    def reset(self, rb) -> None:
+        rb.stats.extra.update(v_c_sum=0.0, v_c_n=0)
+
+    def __call__(self, rb, tr) -> float:
+        rw = step_reward(self.cfg, d_prev=tr.d_prev, d_next=rb.dist, reached=tr.reached, crashed=tr.crashed,
+                         prev_ranges=tr.prev_scan, ranges=rb.scan, range_max=rb.lidar.range_max,
+                         v=float(rb.sim.velocity[0]), c=self.c, first_c=self.first_c)
+        if math.isfinite(rw.v_c):
+            rb.stats.extra["v_c_sum"] += rw.v_c
+            rb.stats.extra["v_c_n"] += 1
+        return rw.total

@@ -4,7 +4,7 @@
     barn-eval train ipaprec --steps 200000 --out /tmp/ipaprec --seed 0 --set sac.batch_size=128
 
 What happens:
-1. ``n_envs`` robots (train_env.VecTrainEnv) act together: one batched forward
+1. ``n_envs`` robots (train_env.make_env: barn_eval.training.vec_env.VecTrainEnv) act together: one batched forward
    pass of the actor per control step for all of them.
 2. For the first ``learning_starts`` transitions actions are uniform random
    (Algorithm 1's "sample a random action"), then sampled from the policy.
@@ -37,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-from barn_eval.training.harness import TrainLog, curve_path, log_path, prepare_out, read_log
+from barn_eval.training.harness import Trainer, TrainLog, curve_path, log_path, read_log
 from barn_eval.training.harness import save_weights as _save
 from barn_eval.training.progress import TrainProgress
 from barn_eval.training.replay import ReplayBuffer
@@ -45,7 +45,7 @@ from barn_eval.training.replay import ReplayBuffer
 from .config import AGENTS, TrainConfig, agent_config
 from .curriculum import Curriculum
 from .sac import SAC
-from .train_env import VecTrainEnv
+from .train_env import make_env, set_c
 
 WEIGHTS_FORMAT = "barn-eval-drl-nsuo-weights-v1"
 DEFAULT_OUT = Path(__file__).resolve().parent / "weights"
@@ -90,7 +90,7 @@ def train(cfg: TrainConfig, out_dir: str | os.PathLike = DEFAULT_OUT, *, barn_wo
     progress = TrainProgress(cfg.agent, sac.total_steps, enabled=not quiet)
 
     # ---- environment, networks, optimisers ------------------------------------------------
-    env = VecTrainEnv(cfg.env, cfg.obs, cfg.reward, sac.n_envs, cfg.seed, barn_worlds=barn_worlds)
+    env = make_env(cfg.env, cfg.obs, cfg.reward, sac.n_envs, cfg.seed, barn_worlds=barn_worlds)
     net_spec = NetSpec(obs_dim=cfg.obs.dim, n_sectors=cfg.obs.n_sectors, hidden=cfg.hidden,
                        n_layers=cfg.n_layers, actor_dropout=cfg.actor_dropout,
                        critic_dropout=cfg.critic_dropout)
@@ -101,7 +101,7 @@ def train(cfg: TrainConfig, out_dir: str | os.PathLike = DEFAULT_OUT, *, barn_wo
     act_rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, 0xAC7]))
 
     cur = Curriculum(cfg.curriculum)
-    env.set_c(cur.c, cfg.curriculum.c_start)
+    set_c(env, cur.c, cfg.curriculum.c_start)
 
     # ---- bookkeeping -------------------------------------------------------------------------
     agent = cfg.agent
@@ -121,22 +121,22 @@ def train(cfg: TrainConfig, out_dir: str | os.PathLike = DEFAULT_OUT, *, barn_wo
         return {"step": step, "episodes": cur.episodes, "c": cur.c, "curriculum": cur.state(),
                 "updates": updates, "wall_s": time.perf_counter() - t_start}
 
-    obs = env.reset()
+    obs, _ = env.reset()
     step = 0
     stop = False
     while step < sac.total_steps and not stop:
         # ---- act --------------------------------------------------------------------------
         if step < sac.learning_starts:
-            actions = act_rng.uniform(-1.0, 1.0, (env.n, 2)).astype(np.float32)
+            actions = act_rng.uniform(-1.0, 1.0, (env.num_envs, 2)).astype(np.float32)
         else:
             actions = learner.act(obs)
-        next_obs, rew, term, obs_after, finished = env.step(actions)
-        buf.add(obs, actions, rew, next_obs, term)
+        obs_after, rew, term, _trunc, info = env.step(actions)
+        buf.add(obs, actions, rew, info["next_obs"], term)
         obs = obs_after
-        prev_step, step = step, step + env.n
+        prev_step, step = step, step + env.num_envs
 
         # ---- episodes and the curriculum ----------------------------------------------------
-        for st in finished:
+        for st in info["episodes"]:
             recent.append(st)
             ev = cur.record(st.status == "success")
             if ev is not None:
@@ -149,7 +149,7 @@ def train(cfg: TrainConfig, out_dir: str | os.PathLike = DEFAULT_OUT, *, barn_wo
                 save_weights(out / f"{agent}_c{ev.c_before:g}.pt", actor, cfg, net_spec,
                              {**episode_meta(step), "selected": f"end of stage c={ev.c_before:g}"})
                 last_switch_saved = True
-                env.set_c(cur.c, cfg.curriculum.c_start)
+                set_c(env, cur.c, cfg.curriculum.c_start)
                 if ev.completed and cfg.stop_when_complete:
                     stop = True
 
@@ -179,8 +179,8 @@ def train(cfg: TrainConfig, out_dir: str | os.PathLike = DEFAULT_OUT, *, barn_wo
                 "mean_length": np.mean([e.length for e in recent]) if n else float("nan"),
                 "mean_v": (np.sum([e.v_sum for e in recent]) / max(1, np.sum([e.length for e in recent])))
                 if n else float("nan"),
-                "mean_change_rate": (np.sum([e.v_c_sum for e in recent])
-                                     / max(1, np.sum([e.v_c_n for e in recent]))) if n else float("nan"),
+                "mean_change_rate": (np.sum([e.extra["v_c_sum"] for e in recent])
+                                     / max(1, np.sum([e.extra["v_c_n"] for e in recent]))) if n else float("nan"),
                 "c": cur.c, "curriculum_rate": cur.rate, "alpha": learner.alpha,
                 "q_loss": q_loss, "actor_loss": a_loss, "entropy": entropy, "updates": updates,
                 "wall_s": wall, "steps_per_s": step / wall if wall > 0 else float("nan"),
@@ -192,7 +192,7 @@ def train(cfg: TrainConfig, out_dir: str | os.PathLike = DEFAULT_OUT, *, barn_wo
                                + (f" alpha {row['alpha']:.3f} q {q_loss:.3f}" if updates else " warming up"))
         else:
             progress.update(step)
-        if step % 20_000 < env.n and step >= sac.learning_starts:
+        if step % 20_000 < env.num_envs and step >= sac.learning_starts:
             save_weights(out / f"{agent}_latest.pt", actor, cfg, net_spec,
                          {**episode_meta(step), "selected": "latest checkpoint"})
 
@@ -301,11 +301,12 @@ def train_report(summary: dict, cfg: TrainConfig) -> dict:
     return out
 
 
-class SACTrainer:
+class SACTrainer(Trainer):
     """``barn-eval train drl_nsuo`` / ``ipaprec`` (barn_eval.training.trainers)."""
 
     Config = TrainConfig
     default_out = DEFAULT_OUT
+    steps_section = "sac"
 
     def __init__(self, agent: str):
         if agent not in AGENTS:
@@ -328,12 +329,11 @@ class SACTrainer:
             cfg = replace(cfg, env=replace(cfg.env, speeds=tuple(speeds)))
         return cfg
 
-    def train(self, config: TrainConfig, out, *, seed: int, steps: int | None, force: bool, quiet: bool) -> dict:
-        cfg = replace(config, seed=seed)
-        if steps is not None:
-            cfg = replace(cfg, sac=replace(cfg.sac, total_steps=steps))
-        prepare_out(out, self.name, force, shipped=Path(out).resolve() == DEFAULT_OUT)
-        return train_report(train(cfg, out, quiet=quiet), cfg)
+    def run(self, cfg: TrainConfig, out, *, quiet: bool) -> dict:
+        return train(cfg, out, quiet=quiet)
+
+    def report(self, summary: dict, cfg: TrainConfig, out) -> dict:
+        return train_report(summary, cfg)
 
 
 DRL_NSUO = SACTrainer("drl_nsuo")

@@ -23,9 +23,10 @@ steps (``physics_per_control`` under ``ideal``, the shipped weights: training un
 in the episodes, under a profile with period_jitter_s > 0, which the shipped ``gazebo`` preset leaves
 at 0), contact then the goal checked after every physics step.
 
-:class:`VecTrainEnv` owns ``n_envs`` such robots with independent seeded
-generators and auto-resets them, so the trainer calls the policy once per step
-on a batch of observations.
+:func:`make_env` builds them as the one vector env (barn_eval.training.vec_env.VecTrainEnv:
+``n_envs`` robots with independent seeded generators, auto-reset, so the trainer calls the
+policy once per step on a batch of observations): this module's reset distribution
+(:func:`nsuo_episodes`), obs.NSUOObserver / NSUOCommand and rewards.CurriculumReward.
 
 ``profile`` (default ``ideal``) trains under a simulator profile, e.g. the
 calibrated ``gazebo`` Jackal: see barn_eval/training/sim.py for what the policy
@@ -41,24 +42,15 @@ from pathlib import Path
 import numpy as np
 
 from barn_eval import protocol as P
-from barn_eval.agents.api import to_robot_frame
-from barn_eval.protocol import Status
 from barn_eval.sim import SimError, Simulator
-from barn_eval.sim.specs import LidarSpec, RobotSpec, SimProfile, lidar_preset
-from barn_eval.training.sim import (
-    TrainRobotBase,
-    TrainSims,
-    check_training_lidar,
-    reset_on_path,
-    training_profile,
-)
-from barn_eval.worlds.heldout import refuse_test_worlds
-from barn_eval.worlds.world import World, WorldError, resolve_world_set
+from barn_eval.sim.specs import RobotSpec, lidar_preset
+from barn_eval.training.sim import check_training_lidar
+from barn_eval.training.vec_env import EpisodeStart, VecTrainEnv
+from barn_eval.training.worlds import FORBIDDEN_SETS, barn_episodes, load_train_worlds
+from barn_eval.worlds.world import World
 
-from .obs import ObsSpec, action_to_command, build_observation
-from .rewards import RewardConfig, step_reward
-
-FORBIDDEN_SETS = ("barn300", "barn_real", "barn_real_sample")  # test sets: never trained on
+from .obs import NSUOCommand, NSUOObserver, ObsSpec
+from .rewards import CurriculumReward, RewardConfig
 
 
 @dataclass(frozen=True)
@@ -149,167 +141,68 @@ def room_world(cfg: EnvConfig, seed: int, index: int) -> World:
 
 
 def load_barn_worlds(set_name: str) -> list[World]:
-    """The BARN-like training worlds (refusing the test set)."""
-    ws = resolve_world_set(set_name)
-    if ws.name in FORBIDDEN_SETS or ws.root.name in FORBIDDEN_SETS:
-        raise WorldError(f"{ws.root}: {ws.name!r} is a test set; never train on it")
-    worlds = [ws.load(i) for i in ws.ids]
-    refuse_test_worlds(ws, worlds)  # by content hash: a renamed copy or subset of a test set too
-    return worlds
+    """The BARN-like training worlds (refusing the test sets: barn_eval.training.worlds)."""
+    return load_train_worlds(set_name)
 
 
 # ---------------------------------------------------------------------------
-# One robot
+# The reset distribution and the vector env
 # ---------------------------------------------------------------------------
-@dataclass
-class EpisodeStats:
-    kind: str
-    world: str
-    vmax: float
-    ret: float = 0.0
-    length: int = 0
-    status: str = ""
-    v_c_sum: float = 0.0
-    v_c_n: int = 0
-    v_sum: float = 0.0
-    from_start: bool = False  # a BARN episode from the BARN start in the containment box
+def _free(sim: Simulator, x: float, y: float, yaw: float, clearance: float) -> bool:
+    try:
+        sim.reset((x, y, yaw))
+    except SimError:
+        return False
+    return sim.clearance() >= clearance
 
 
-class TrainRobot(TrainRobotBase):
-    """One robot: a simulator per world it visits, its episode state and its reward."""
+def nsuo_episodes(cfg: EnvConfig, rooms: list[World], barn: list[World]):
+    """The DRL-NSUO reset distribution: a BARN episode with probability ``barn_fraction`` (drawn only when
+    there are BARN worlds; barn_eval.training.worlds.barn_episodes on the reference ``path``), else a room of
+    the pool with a random free goal, then a random free start (random yaw) ``min_goal_dist`` away."""
+    barn_draw = barn_episodes(barn, start_prob=cfg.barn_start_prob, path_frac=cfg.barn_path_frac,
+                              yaw_noise=cfg.barn_yaw_noise, max_steps=cfg.barn_steps, path="path") if barn else None
 
-    def __init__(self, cfg: EnvConfig, obs_spec: ObsSpec, reward: RewardConfig,
-                 rooms: list[World], barn: list[World], rng: np.random.Generator,
-                 robot: RobotSpec, lidar: LidarSpec, profile: SimProfile):
-        self.cfg, self.spec, self.reward = cfg, obs_spec, reward
-        self.rooms, self.barn, self.rng = rooms, barn, rng
-        self.robot, self.lidar, self.profile = robot, lidar, profile
-        self._sims = TrainSims(robot, lidar, profile)
-        self.c = 1.5
-        self.first_c = 1.5
-
-    def _sim(self, world: World) -> Simulator:
-        return self._sims[world].sim
-
-    def _free(self, sim: Simulator, x: float, y: float, yaw: float, clearance: float) -> bool:
-        try:
-            sim.reset((x, y, yaw))
-        except SimError:
-            return False
-        return sim.clearance() >= clearance
-
-    def _reset_room(self):
-        cfg, rng = self.cfg, self.rng
-        world = self.rooms[int(rng.integers(len(self.rooms)))]
-        sim = self._sim(world)
+    def room(rb) -> EpisodeStart:
+        rng = rb.rng
+        world = rooms[int(rng.integers(len(rooms)))]
+        sim = rb.sims[world].sim
         lo, hi = 0.5, cfg.map_size - 0.5
         for _ in range(1000):
             gx, gy = rng.uniform(lo, hi, 2)
-            if self._free(sim, gx, gy, 0.0, cfg.spawn_clearance):
+            if _free(sim, gx, gy, 0.0, cfg.spawn_clearance):
                 break
         for _ in range(1000):
             sx, sy = rng.uniform(lo, hi, 2)
             yaw = rng.uniform(-math.pi, math.pi)
-            if math.hypot(sx - gx, sy - gy) >= cfg.min_goal_dist and self._free(
-                    sim, sx, sy, yaw, cfg.spawn_clearance):
-                return world, sim, np.array([gx, gy]), cfg.goal_radius, cfg.max_steps, False
+            if math.hypot(sx - gx, sy - gy) >= cfg.min_goal_dist and _free(sim, sx, sy, yaw, cfg.spawn_clearance):
+                return EpisodeStart(world, np.array([gx, gy]), cfg.goal_radius, cfg.max_steps, False, "room")
         raise SimError(f"{world.name}: found no free start and goal; lower the obstacle counts")
 
-    def _reset_barn(self):
-        cfg, rng = self.cfg, self.rng
-        world = self.barn[int(rng.integers(len(self.barn)))]
-        sim = self._sim(world)
-        goal = np.array(world.goal, dtype=float)
-        from_start = reset_on_path(sim, world.path, world.start, rng, start_prob=cfg.barn_start_prob,
-                                   path_frac=cfg.barn_path_frac, yaw_noise=cfg.barn_yaw_noise)
-        return world, sim, goal, P.SUCCESS_RADIUS, cfg.barn_steps, from_start
+    def draw(rb) -> EpisodeStart:
+        return barn_draw(rb) if barn_draw is not None and rb.rng.random() < cfg.barn_fraction else room(rb)
 
-    def reset(self) -> np.ndarray:
-        barn = self.barn and self.rng.random() < self.cfg.barn_fraction
-        world, _sim, goal, radius, max_steps, from_start = (
-            self._reset_barn() if barn else self._reset_room())
-        self.world = world
-        self.radius, self.max_steps = radius, max_steps
-        self.vmax = float(self.cfg.speeds[int(self.rng.integers(len(self.cfg.speeds)))])
-        self.begin_episode(self._sims[world], self.rng, goal, radius)
-        self.stats = EpisodeStats("barn" if barn else "room", world.name, self.vmax,
-                                  from_start=from_start)
-        return self.observation()
-
-    def observation(self) -> np.ndarray:
-        """What the policy sees: the scan, the goal in the believed frame and the measured velocity."""
-        return build_observation(self.spec, self.scan, to_robot_frame(self.goal, self.seen_pose),
-                                 self.seen_vel, self.vmax, self.cfg.wmax)
-
-    def step(self, action: np.ndarray):
-        """Apply one action for one control period -> (obs, reward, terminated, truncated)."""
-        v, w = action_to_command(action, self.vmax, self.cfg.wmax)
-        prev_scan, d_prev = self.scan, self.dist
-        status, _ = self.advance(v, w, self.cfg.physics_per_control)  # the episode's step, then observe
-        crashed, reached = status == Status.COLLISION, status == Status.SUCCESS
-        v_meas = float(self.sim.velocity[0])
-        rw = step_reward(self.reward, d_prev=d_prev, d_next=self.dist, reached=reached,
-                         crashed=crashed, prev_ranges=prev_scan, ranges=self.scan,
-                         range_max=self.lidar.range_max, v=v_meas, c=self.c, first_c=self.first_c)
-        st = self.stats
-        st.ret += rw.total
-        st.length += 1
-        st.v_sum += v_meas
-        if math.isfinite(rw.v_c):
-            st.v_c_sum += rw.v_c
-            st.v_c_n += 1
-        terminated = crashed or reached
-        truncated = not terminated and self.steps >= self.max_steps
-        if terminated or truncated:
-            st.status = "collision" if crashed else ("success" if reached else "timeout")
-        return self.observation(), rw.total, terminated, truncated
+    return draw
 
 
-class VecTrainEnv:
-    """``n_envs`` TrainRobots with seeded generators, stepped together, auto-resetting."""
+def make_env(cfg: EnvConfig, obs_spec: ObsSpec, reward: RewardConfig, n_envs: int, seed: int,
+             barn_worlds: list[World] | None = None, robot: RobotSpec | None = None) -> VecTrainEnv:
+    """``n_envs`` DRL-NSUO training robots: the one vector env with the rooms (drawn once from ``seed``) and
+    the BARN-like worlds mixed per ``cfg``, the DRL-NSUO observation and the curriculum's reward."""
+    lidar = lidar_preset(cfg.lidar)
+    if lidar.n_beams != obs_spec.n_beams:
+        raise ValueError(f"LiDAR preset {cfg.lidar!r} has {lidar.n_beams} beams, ObsSpec wants "
+                         f"{obs_spec.n_beams}; set obs.n_beams={lidar.n_beams}")
+    rooms = [room_world(cfg, seed, i) for i in range(cfg.n_maps)] if cfg.barn_fraction < 1 else []
+    if barn_worlds is None:
+        barn_worlds = load_barn_worlds(cfg.barn_set) if cfg.barn_fraction > 0 else []
+    return VecTrainEnv(n_envs, seed=seed, stream=0xE5, draw=nsuo_episodes(cfg, rooms, barn_worlds),
+                       command=NSUOCommand(cfg.wmax), observer=lambda: NSUOObserver(obs_spec, cfg.wmax),
+                       reward=lambda: CurriculumReward(reward), speeds=cfg.speeds,
+                       control_rate=cfg.control_rate, lidar=lidar, robot=robot, profile=cfg.profile)
 
-    def __init__(self, cfg: EnvConfig, obs_spec: ObsSpec, reward: RewardConfig, n_envs: int,
-                 seed: int, barn_worlds: list[World] | None = None,
-                 robot: RobotSpec | None = None):
-        self.cfg = cfg
-        lidar = lidar_preset(cfg.lidar)
-        if lidar.n_beams != obs_spec.n_beams:
-            raise ValueError(f"LiDAR preset {cfg.lidar!r} has {lidar.n_beams} beams, ObsSpec wants "
-                             f"{obs_spec.n_beams}")
-        robot = robot or RobotSpec()
-        profile = training_profile(cfg.profile)
-        rooms = [room_world(cfg, seed, i) for i in range(cfg.n_maps)] if cfg.barn_fraction < 1 else []
-        if barn_worlds is None:
-            barn_worlds = load_barn_worlds(cfg.barn_set) if cfg.barn_fraction > 0 else []
-        self.robots = [
-            TrainRobot(cfg, obs_spec, reward, rooms, barn_worlds,
-                       np.random.default_rng(np.random.SeedSequence([seed, i, 0xE5])), robot, lidar,
-                       profile)
-            for i in range(n_envs)
-        ]
-        self.n = n_envs
 
-    def set_c(self, c: float, first_c: float) -> None:
-        for r in self.robots:
-            r.c, r.first_c = c, first_c
-
-    def reset(self) -> np.ndarray:
-        return np.stack([r.reset() for r in self.robots])
-
-    def step(self, actions: np.ndarray):
-        """-> (next_obs for storage, rewards, terminated, obs to act on next, finished episode stats)."""
-        n = self.n
-        next_obs = np.empty((n, self.robots[0].spec.dim), dtype=np.float32)
-        obs = np.empty_like(next_obs)
-        rew = np.empty(n, dtype=np.float32)
-        term = np.zeros(n, dtype=bool)
-        finished: list[EpisodeStats] = []
-        for i, r in enumerate(self.robots):
-            o, rw, te, tr = r.step(actions[i])
-            next_obs[i], rew[i], term[i] = o, rw, te
-            if te or tr:
-                finished.append(r.stats)
-                obs[i] = r.reset()
-            else:
-                obs[i] = o
-        return next_obs, rew, term, obs, finished
+def set_c(env: VecTrainEnv, c: float, first_c: float) -> None:
+    """The curriculum's c (and its first value) in every robot's reward."""
+    for rb in env.robots:
+        rb.reward.c, rb.reward.first_c = c, first_c
