@@ -11,10 +11,17 @@ from barn_eval.agents.api import to_robot_frame
 from barn_eval.protocol import Status
 from barn_eval.sim.specs import RobotSpec, lidar_preset, profile_preset
 from barn_eval.training.sim import TrainRobotBase, TrainSims, reset_on_path
-from barn_eval.training.vec_env import VecTrainEnv
+from barn_eval.training.vec_env import VecTrainEnv, control_period
 from barn_eval.training.worlds import barn_episodes
 from barn_eval.worlds.world import World
-from planners.e2e.obs import E2ECommand, E2EObsSpec, FrameObserver, FrameStack, action_to_command, frame
+from planners.e2e.obs import (
+    E2ECommand,
+    E2EObsSpec,
+    FrameObserver,
+    FrameStack,
+    action_to_command,
+    frame,
+)
 from planners.e2e.rewards import ProgressReward
 
 SPEEDS = (0.5, 1.0)
@@ -61,7 +68,7 @@ class HandRobot:
 
     def step(self, a: np.ndarray):
         v, w = action_to_command(a, self.vmax, SPEC.w_scale, RobotSpec().max_w)
-        status, progress = self.rb.advance(float(np.clip(v, -self.vmax, self.vmax)), float(w), 40)
+        status, progress = self.rb.advance(float(np.clip(v, -self.vmax, self.vmax)), float(w), control_period(5.0))
         r = progress - (status == Status.COLLISION) + 20.0 * (status == Status.SUCCESS)
         done = status is not None or self.rb.steps >= MAX_STEPS
         o = self.stack.push(frame(SPEC, self.rb.scan, to_robot_frame(self.rb.goal, self.rb.seen_pose), a))

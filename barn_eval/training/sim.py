@@ -1,7 +1,6 @@
 """The simulator as the learned planners' trainers see it, under a simulator profile.
 
-Shared by the three training environments (planners/drl_nsuo/train_env.py and
-planners/e2e/train_env.py, which planners/drl_vo/train.py reuses):
+Below the one vector training env (barn_eval/training/vec_env.py), which every trainer uses:
 
 - ``ideal`` (the default of every shipped training run): the exact simulator;
   the policy is fed the true pose and velocity, every episode of a world reuses
@@ -132,8 +131,8 @@ def reset_on_path(sim: Simulator, path: np.ndarray, start, rng: np.random.Genera
 
 
 class TrainRobotBase:
-    """The episode state every training robot keeps, over the episode's step; a trainer's robot adds its
-    world draw, observation and reward (planners/e2e/train_env.py, planners/drl_nsuo/train_env.py).
+    """The episode state every training robot keeps, over the episode's step; the vector env's robot
+    (barn_eval.training.vec_env.TrainRobot) adds its generator, simulators and the trainer's hooks.
 
     After :meth:`begin_episode` and each :meth:`advance`: ``scan``, ``seen_pose``, ``seen_vel`` (what the
     policy may see, :meth:`TrainSim.observe`), ``dist`` (true distance to the goal, m), ``steps`` (control
