@@ -17,15 +17,54 @@ from importlib.metadata import entry_points
 from barn_eval.agents.api import Planner
 
 GROUP = "barn_eval.planners"
-
-_runtime: dict[str, str | type] = {}
+BUILTIN_DIST = "barn-eval"  # the distribution whose entry points are the built-in planners (and trainers)
 
 
 @dataclass(frozen=True)
-class PlannerEntry:
+class Entry:
     name: str
-    target: str  # "module:Class"
+    target: str  # "module:attribute"
     source: str  # "entry-point (dist)" or "runtime"
+
+
+PlannerEntry = Entry  # the planner registry's rows
+
+
+class EntryPoints:
+    """One entry-point group of one kind (planners, trainers): its entries read lazily from the installed
+    metadata, a name resolved to its object (importing only that module), closest-match errors."""
+
+    def __init__(self, group: str, kind: str, error: type[Exception] = KeyError):
+        self.group, self.kind, self.error = group, kind, error
+
+    def entries(self) -> dict[str, Entry]:
+        out: dict[str, Entry] = {}
+        for ep in entry_points(group=self.group):
+            dist = getattr(ep, "dist", None)
+            dname = dist.metadata["Name"] if dist is not None else "?"
+            if ep.name in out and out[ep.name].target != ep.value:
+                raise self.error(f"{self.kind} {ep.name!r} is registered twice ({out[ep.name].source} and "
+                                 f"{dname}); uninstall one of the packages")
+            out[ep.name] = Entry(ep.name, ep.value, f"entry-point ({dname})")
+        return out
+
+    def unknown(self, name: str, valid: list[str]) -> Exception:
+        close = difflib.get_close_matches(name, valid, n=1)
+        hint = f" Did you mean {close[0]!r}?" if close else ""
+        return self.error(f"unknown {self.kind} {name!r}.{hint} Valid {self.kind}s: {', '.join(valid) or 'none'}")
+
+    @staticmethod
+    def load(target: str):
+        """The object a "module:attr.attr" target names."""
+        mod_name, _, attr = target.partition(":")
+        obj = importlib.import_module(mod_name)
+        for part in attr.split("."):
+            obj = getattr(obj, part)
+        return obj
+
+
+_PLANNERS = EntryPoints(GROUP, "planner")
+_runtime: dict[str, str | type] = {}
 
 
 def register(name: str, target: str | type, *, overwrite: bool = False) -> None:
@@ -39,33 +78,20 @@ def unregister(name: str) -> None:
     _runtime.pop(name, None)
 
 
-def _entry_point_targets() -> dict[str, PlannerEntry]:
-    out: dict[str, PlannerEntry] = {}
-    for ep in entry_points(group=GROUP):
-        dist = getattr(ep, "dist", None)
-        dname = dist.metadata["Name"] if dist is not None else "?"
-        if ep.name in out and out[ep.name].target != ep.value:
-            raise KeyError(
-                f"planner {ep.name!r} is registered twice ({out[ep.name].source} and {dname}); "
-                f"uninstall one of the packages"
-            )
-        out[ep.name] = PlannerEntry(ep.name, ep.value, f"entry-point ({dname})")
-    return out
+def _entry_point_targets() -> dict[str, Entry]:
+    return _PLANNERS.entries()
 
 
-def entries() -> dict[str, PlannerEntry]:
+def entries() -> dict[str, Entry]:
     out = _entry_point_targets()
     for name, target in _runtime.items():
         t = target if isinstance(target, str) else f"{target.__module__}:{target.__qualname__}"
-        out[name] = PlannerEntry(name, t, "runtime")
+        out[name] = Entry(name, t, "runtime")
     return dict(sorted(out.items()))
 
 
 def names() -> list[str]:
     return list(entries())
-
-
-BUILTIN_DIST = "barn-eval"  # the distribution whose entry points are the built-in planners
 
 
 def builtin_names() -> list[str]:
@@ -74,10 +100,7 @@ def builtin_names() -> list[str]:
 
 
 def _unknown(name: str) -> KeyError:
-    valid = names()
-    close = difflib.get_close_matches(name, valid, n=1)
-    hint = f" Did you mean {close[0]!r}?" if close else ""
-    return KeyError(f"unknown planner {name!r}.{hint} Valid planners: {', '.join(valid) or 'none'}")
+    return _PLANNERS.unknown(name, names())
 
 
 def get(name: str) -> type[Planner]:
@@ -88,14 +111,7 @@ def get(name: str) -> type[Planner]:
         if name not in eps:
             raise _unknown(name)
         target = eps[name].target
-    if isinstance(target, type):
-        cls = target
-    else:
-        mod_name, _, attr = target.partition(":")
-        mod = importlib.import_module(mod_name)
-        cls = mod
-        for part in attr.split("."):
-            cls = getattr(cls, part)
+    cls = target if isinstance(target, type) else _PLANNERS.load(target)
     if not (isinstance(cls, type) and issubclass(cls, Planner)):
         raise TypeError(f"planner {name!r} ({target}) is not a barn_eval.agents.api.Planner subclass")
     return cls

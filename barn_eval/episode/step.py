@@ -1,8 +1,8 @@
 """THE step: one command held for one control period, judged after every physics step.
 
 The one home of the physics-step loop. The episode (barn_eval.episode.loop.run_episode), the Gymnasium
-env (barn_eval.envs.barn_nav.BarnNavEnv.step) and the trainers' robots (planners/e2e/train_env.py, also
-planners/drl_vo's, and planners/drl_nsuo/train_env.py) all step the simulator through
+env (barn_eval.envs.barn_nav.BarnNavEnv.step) and the trainers' robots (barn_eval.training.vec_env, the one
+vector training env of the E2E, DRL-VO and DRL-NSUO trainers) all step the simulator through
 :meth:`StepJudge.hold`; nothing else writes ``for _ in range(...): sim.step()``.
 
 Rules:

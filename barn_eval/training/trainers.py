@@ -18,71 +18,29 @@ but the entry-point metadata; :func:`get` imports the one trainer asked for.
 from __future__ import annotations
 
 import difflib
-import tomllib
-from dataclasses import dataclass, fields, is_dataclass, replace
-from importlib.metadata import entry_points
-from pathlib import Path
+from dataclasses import fields, is_dataclass, replace
 
+from barn_eval.registry import Entry, EntryPoints
 from barn_eval.training.harness import TrainError
 
 GROUP = "barn_eval.trainers"
-BUILTIN_DIST = "barn-eval"
-_PYPROJECT = Path(__file__).resolve().parents[2] / "pyproject.toml"
+_TRAINERS = EntryPoints(GROUP, "trainer", TrainError)
 
 
-@dataclass(frozen=True)
-class TrainerEntry:
-    name: str
-    target: str  # "module:attribute"
-    source: str  # "entry-point (DIST)"
-
-
-def _builtin_from_checkout() -> dict[str, TrainerEntry]:
-    """The checkout's own trainers from its pyproject.toml, for an editable install whose metadata predates
-    the group (the next ``pip install -e .`` writes them into the metadata, and this is not used)."""
-    try:
-        eps = tomllib.loads(_PYPROJECT.read_text())["project"]["entry-points"][GROUP]
-    except (OSError, KeyError, tomllib.TOMLDecodeError):
-        return {}
-    return {n: TrainerEntry(n, t, f"entry-point ({BUILTIN_DIST})") for n, t in eps.items()}
-
-
-def entries() -> dict[str, TrainerEntry]:
-    out: dict[str, TrainerEntry] = {}
-    for ep in entry_points(group=GROUP):
-        dist = getattr(ep, "dist", None)
-        dname = dist.metadata["Name"] if dist is not None else "?"
-        if ep.name in out and out[ep.name].target != ep.value:
-            raise TrainError(f"trainer {ep.name!r} is registered twice ({out[ep.name].source} and {dname}); "
-                             f"uninstall one of the packages")
-        out[ep.name] = TrainerEntry(ep.name, ep.value, f"entry-point ({dname})")
-    if not any(e.source == f"entry-point ({BUILTIN_DIST})" for e in out.values()):
-        out = {**_builtin_from_checkout(), **out}
-    return dict(sorted(out.items()))
+def entries() -> dict[str, Entry]:
+    return dict(sorted(_TRAINERS.entries().items()))
 
 
 def names() -> list[str]:
     return list(entries())
 
 
-def _unknown(name: str) -> TrainError:
-    valid = names()
-    close = difflib.get_close_matches(name, valid, n=1)
-    hint = f" Did you mean {close[0]!r}?" if close else ""
-    return TrainError(f"unknown trainer {name!r}.{hint} Valid trainers: {', '.join(valid) or 'none'}")
-
-
 def get(name: str):
     """The trainer registered as ``name`` (imports its module only)."""
-    import importlib
-
     eps = entries()
     if name not in eps:
-        raise _unknown(name)
-    mod_name, _, attr = eps[name].target.partition(":")
-    obj = importlib.import_module(mod_name)
-    for part in attr.split("."):
-        obj = getattr(obj, part)
+        raise _TRAINERS.unknown(name, list(eps))
+    obj = _TRAINERS.load(eps[name].target)
     if isinstance(obj, type):
         obj = obj()
     for need in ("config", "train"):
