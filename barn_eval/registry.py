@@ -1,4 +1,4 @@
-"""The planner registry: built-ins and third-party planners, found by name.
+"""The registries by entry point: planners (here) and trainers (barn_eval.training.trainers), found by name.
 
 Planners are discovered through the ``barn_eval.planners`` entry-point group
 (barn-eval's own built-ins are declared there in its ``pyproject.toml``, the
