@@ -16,19 +16,17 @@ empty. When N divides n this is exactly the consecutive windows of n / N beams (
 The trained LiDAR is the preset the weights file's training config names (:func:`trained_lidar`;
 the ``paper`` preset when it names none). A LiDAR whose field of view differs from the trained one
 (by more than FOV_TOL), or with fewer beams than sectors, is refused (:func:`check_lidar`, a
-PlannerError naming both sensors). The sensor's mounting offset and range limits are not adapted.
+PlannerError naming both sensors). Both live in barn_eval.agents.learned (the learned-planner base runs
+the check at every reset) and are re-exported here. The sensor's mounting offset and range limits are not adapted.
 """
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
-from barn_eval.agents.api import PlannerError
-from barn_eval.sim.specs import LidarSpec, lidar_preset
+from barn_eval.agents.learned import FOV_TOL, check_lidar, describe, trained_lidar
 
-FOV_TOL = 1e-6  # rad, a field of view within this of the trained one is the same
+__all__ = ["FOV_TOL", "check_lidar", "describe", "sector_edges", "sector_min", "trained_lidar"]
 
 
 def sector_edges(n_beams: int, n_sectors: int) -> np.ndarray:
@@ -52,32 +50,3 @@ def sector_min(ranges: np.ndarray, n_sectors: int) -> np.ndarray:
     if n_sectors >= 1 and n >= n_sectors and n % n_sectors == 0:
         return r.reshape(n_sectors, n // n_sectors).min(axis=-1)
     return np.minimum.reduceat(r, sector_edges(n, n_sectors)[:-1])
-
-
-def trained_lidar(preset: object) -> LidarSpec:
-    """The LiDAR a weights file was trained with: its recorded preset name (the ``paper`` one if none)."""
-    name = preset if isinstance(preset, str) and preset else "paper"
-    try:
-        return lidar_preset(name)
-    except KeyError as e:
-        raise PlannerError(f"the weights were trained with an unknown LiDAR preset: {e.args[0]}") from None
-
-
-def describe(lidar: LidarSpec, n_beams: int | None = None) -> str:
-    n = lidar.n_beams if n_beams is None else int(n_beams)
-    return f"{n} beams over {math.degrees(lidar.fov):g} deg"
-
-
-def check_lidar(who: str, trained: LidarSpec, lidar: LidarSpec, n_sectors: int,
-                trained_beams: int | None = None) -> None:
-    """Raise PlannerError unless ``lidar`` covers the trained field of view with >= n_sectors beams."""
-    sector_deg = math.degrees(trained.fov) / n_sectors
-    what = (f"{who}: trained with a LiDAR of {describe(trained, trained_beams)} read as {n_sectors} "
-            f"sectors of {sector_deg:g} deg; this episode's LiDAR has {describe(lidar)}")
-    if abs(float(lidar.fov) - float(trained.fov)) > FOV_TOL:
-        raise PlannerError(f"{what}: its field of view differs from the trained "
-                           f"{math.degrees(trained.fov):g} deg; run with a {math.degrees(trained.fov):g} deg "
-                           f"LiDAR (any beam count >= {n_sectors}) or retrain")
-    if lidar.n_beams < n_sectors:
-        raise PlannerError(f"{what}: fewer beams than the {n_sectors} sectors; run with at least "
-                           f"{n_sectors} beams or retrain")
