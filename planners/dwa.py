@@ -49,10 +49,10 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from barn_eval.agents.api import EpisodeContext, Observation, Planner
+from barn_eval.agents.api import EpisodeContext, Observation
 from barn_eval.nav.footprint import corner_cells_cs, edges_cost, footprint_cost
-from barn_eval.nav.movebase import F, MoveBase, MoveBaseConfig, padded_corners
-from barn_eval.nav.movebase_fsm import MoveBaseFSM
+from barn_eval.nav.movebase import F, MoveBaseConfig, padded_corners
+from planners._movebase import MoveBasePlanner
 
 
 @dataclass(frozen=True)
@@ -359,7 +359,7 @@ _warm_up()
 
 
 # ----------------------------------------------------------------------------
-class DWAPlanner(Planner):
+class DWAPlanner(MoveBasePlanner):
     """The BARN challenge's DWA baseline (base_local_planner with ``dwa: true``)."""
 
     name = "dwa"
@@ -367,16 +367,12 @@ class DWAPlanner(Planner):
     paper_method = "DWA"
     plot_style = {"color": "#0072B2", "ls": "-", "lw": 2.8, "marker": "o"}
     Config = DWAConfig
-    uses_global_path = True
-    learned = False
 
     def reset(self, ctx: EpisodeContext) -> None:
         super().reset(ctx)
         cfg: DWAConfig = self.config
-        self.mb = MoveBase(cfg, ctx)
-        self.fsm = MoveBaseFSM(cfg, self.mb)
         self._bare = padded_corners(cfg, padding=0.0)  # the footprint without padding (backup check)
-        self.vmax = float(ctx.max_speed) if cfg.use_run_speed else min(cfg.max_vel_x, float(ctx.max_speed))
+        self.vmax = self.speed_limit(cfg.max_vel_x)
         self.vmin = min(cfg.min_vel_x, self.vmax)
         self.sim_period = 1.0 / cfg.control_rate
         self._pdist = self._gdist = None
@@ -388,7 +384,6 @@ class DWAPlanner(Planner):
         self.escape_pose = np.zeros(3)
         self.last_costs = np.zeros(0)
         self._last_vw = (np.zeros(0), np.zeros(0))
-        self.last_choice = ""
 
     # -- grids ---------------------------------------------------------------
     def _grids(self, pose):
@@ -436,12 +431,6 @@ class DWAPlanner(Planner):
     def last_samples(self) -> np.ndarray:
         """(v, w) of the last cycle's rollouts, beside ``last_costs``."""
         return np.column_stack(self._last_vw)
-
-    def act(self, obs: Observation) -> tuple[float, float]:
-        return self.fsm.step(obs, self._control)
-
-    def episode_info(self) -> dict:
-        return self.fsm.info()
 
     def _control(self, obs: Observation, new_plan: bool) -> tuple[float, float] | None:
         """TrajectoryPlannerROS::computeVelocityCommands: (v, w), or None when no rollout is valid and

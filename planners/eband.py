@@ -45,10 +45,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from barn_eval.agents.api import EpisodeContext, Observation, Planner
-from barn_eval.nav.movebase import F, MoveBase, MoveBaseConfig
-from barn_eval.nav.movebase_fsm import MoveBaseFSM
+from barn_eval.agents.api import EpisodeContext, Observation
+from barn_eval.nav.movebase import F, MoveBaseConfig
 from planners._eband_kernels import _fill, _norm, bubble_radius, force_sweep
+from planners._movebase import MoveBasePlanner
 
 CTRL_SCALE = 0.7  # getTwistDifferentialDrive's fixed bubble scaling (eband_trajectory_controller.cpp:284, 312)
 
@@ -104,7 +104,7 @@ class EBandConfig(MoveBaseConfig):
 
 
 # ----------------------------------------------------------------------------
-class EBandPlanner(Planner):
+class EBandPlanner(MoveBasePlanner):
     """The BARN challenge's E-Band baseline (eband_local_planner 0.4.0 with its default parameters)."""
 
     name = "eband"
@@ -112,21 +112,15 @@ class EBandPlanner(Planner):
     paper_method = "E-Band"
     plot_style = {"color": "#CC79A7", "ls": (0, (7, 2, 1.5, 2)), "lw": 1.8, "marker": "^"}
     Config = EBandConfig
-    uses_global_path = True
-    learned = False
 
     def reset(self, ctx: EpisodeContext) -> None:
         super().reset(ctx)
-        cfg: EBandConfig = self.config
-        self.mb = MoveBase(cfg, ctx)
-        self.fsm = MoveBaseFSM(cfg, self.mb)
-        self.vmax = float(ctx.max_speed) if cfg.use_run_speed else min(cfg.max_vel_lin, float(ctx.max_speed))
+        self.vmax = self.speed_limit(self.config.max_vel_lin)
         self.rc = float(np.max(np.hypot(self.mb.corners[:, 0], self.mb.corners[:, 1])))  # getCircumscribedRadius
         self.band = np.zeros((0, 4))  # x, y, yaw, expansion
         self.counts = (0, 0)  # plan_start_end_counter_: window start / end counted from the plan's end
         self.in_final_turn = False
         self.n_band_failures = self.n_resets = 0
-        self.last_choice = ""
 
     # -- bubbles -------------------------------------------------------------
     def _r(self, x, y):
@@ -343,12 +337,6 @@ class EBandPlanner(Planner):
             wz = sign * cfg.min_vel_th
         self.last_choice = "forward"
         return v, wz
-
-    def act(self, obs: Observation) -> tuple[float, float]:
-        return self.fsm.step(obs, self._control)
-
-    def episode_info(self) -> dict:
-        return self.fsm.info()
 
     def _control(self, obs: Observation, new_plan: bool) -> tuple[float, float] | None:
         """move_base's setPlan (when a plan is fresh) and computeVelocityCommands: (v, w), or None when
