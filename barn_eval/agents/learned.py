@@ -87,8 +87,7 @@ class LearnedConfig(PlannerConfig):
 
     def validate(self) -> None:
         if not (math.isfinite(self.control_rate) and self.control_rate > 0):
-            raise ValueError(f"{type(self).__name__}.control_rate must be a positive number of Hz, "
-                             f"got {self.control_rate!r}")
+            raise ValueError(f"control_rate must be a positive number of Hz, got {self.control_rate!r}")
 
 
 # --------------------------------------------------------------------------- the planner
