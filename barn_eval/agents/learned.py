@@ -1,7 +1,8 @@
 """The learned-planner base: what every planner that acts from a trained weights file shares.
 
 :class:`LearnedPlanner` holds the machinery; a learned planner subclasses it and keeps only what is
-its own: its network (:meth:`LearnedPlanner._build`), its observation and its ``act``.
+its own: its network (:meth:`LearnedPlanner._build`), its observation and its ``act`` (with :meth:`LearnedPlanner.observation`
+and :meth:`LearnedPlanner.policy_action`: a broken scan or a non-finite action is a PlannerError).
 
 - the weights path: ``config.weights``, or the shipped file of the planner's ``trained_profile``
   (:func:`barn_eval.agents.weights.shipped_weights`: ``weights_dir/AGENT.pt``, ``weights_dir/gazebo/AGENT.pt``);
@@ -27,6 +28,8 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import ClassVar
+
+import numpy as np
 
 from barn_eval.agents.api import EpisodeContext, Planner, PlannerConfig, PlannerError
 from barn_eval.agents.weights import (
@@ -188,6 +191,24 @@ class LearnedPlanner(Planner):
             self._load()
         # another beam count over the trained field of view reads the same angular sectors
         check_lidar(f"{self.name} ({self.weights_path})", self._trained_lidar, ctx.lidar, *self._lidar_sectors())
+
+    # -- acting --------------------------------------------------------------
+    def observation(self, fn, *args) -> np.ndarray:
+        """``fn(*args)``, this step's network input; a ValueError (a broken scan: NaN, too few beams) becomes
+        a PlannerError naming the planner."""
+        try:
+            return fn(*args)
+        except ValueError as e:
+            raise PlannerError(f"{self.name}: {e}") from None
+
+    def policy_action(self, head, x: np.ndarray) -> np.ndarray:
+        """The network's action on one observation ``x``: ``head`` (its action method) on the batch of one,
+        without gradients, as numpy; a non-finite action is a PlannerError."""
+        with self._torch.no_grad():
+            a = head(self._torch.from_numpy(x)[None])[0].numpy()
+        if not np.all(np.isfinite(a)):
+            raise PlannerError(f"{self.name}: the network produced a non-finite action {a}")
+        return a
 
     def info(self) -> dict:
         """Provenance of the loaded weights (after the first reset)."""

@@ -18,9 +18,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import ClassVar
 
-import numpy as np
-
-from barn_eval.agents.api import EpisodeContext, Observation, PlannerConfig, PlannerError
+from barn_eval.agents.api import EpisodeContext, Observation, PlannerConfig
 from barn_eval.agents.learned import LearnedConfig, LearnedPlanner
 from barn_eval.agents.weights import WeightsError
 
@@ -87,17 +85,10 @@ class DRLNSUOPlanner(LearnedPlanner):
         self._wmax_obs = float(self._blob["wmax"])
 
     def act(self, obs: Observation) -> tuple[float, float]:
-        try:
-            x = build_observation(self._obs_spec, obs.ranges, obs.goal_robot, obs.velocity,
-                                  self.ctx.max_speed, self._wmax_obs)
-        except ValueError as e:
-            raise PlannerError(f"{self.name}: {e}") from None
-        with self._torch.no_grad():
-            a = self._actor.mean_action(self._torch.from_numpy(x)[None])[0].numpy()
-        if not np.all(np.isfinite(a)):
-            raise PlannerError(f"{self.name}: the network produced a non-finite action {a}")
-        v, w = action_to_command(a, self.ctx.max_speed, self._wmax)
-        return v, w
+        x = self.observation(build_observation, self._obs_spec, obs.ranges, obs.goal_robot, obs.velocity,
+                             self.ctx.max_speed, self._wmax_obs)
+        a = self.policy_action(self._actor.mean_action, x)
+        return action_to_command(a, self.ctx.max_speed, self._wmax)
 
     def info(self) -> dict:
         """Provenance of the loaded weights (after the first reset), with the speeds they were trained for."""

@@ -18,7 +18,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from barn_eval.agents.api import EpisodeContext, Observation, PlannerConfig, PlannerError
+from barn_eval.agents.api import EpisodeContext, Observation, PlannerConfig
 from barn_eval.agents.learned import LearnedConfig, LearnedPlanner
 from barn_eval.agents.weights import WeightsError
 
@@ -70,15 +70,9 @@ class DRLVOPlanner(LearnedPlanner):
         self.last = None
 
     def act(self, obs: Observation) -> tuple[float, float]:
-        try:
-            st = self.perception.step(obs)
-        except ValueError as e:
-            raise PlannerError(f"{self.name}: {e}") from None
+        st = self.observation(self.perception.step, obs)
         self.last = st
-        with self._torch.no_grad():
-            a = self._model.mean(self._torch.from_numpy(st.obs)[None])[0].numpy().astype(np.float64)
-        if not np.all(np.isfinite(a)):
-            raise PlannerError(f"{self.name}: the network produced a non-finite action {a}")
+        a = self.policy_action(self._model.mean, st.obs).astype(np.float64)
         v, w = action_to_command(a, self.ctx.max_speed, self._spec.w_max)
         return v, float(np.clip(w, -self.ctx.robot.max_w, self.ctx.robot.max_w))
 

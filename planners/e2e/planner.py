@@ -18,7 +18,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from barn_eval.agents.api import EpisodeContext, Observation, PlannerConfig, PlannerError
+from barn_eval.agents.api import EpisodeContext, Observation, PlannerConfig
 from barn_eval.agents.learned import LearnedConfig, LearnedPlanner
 from barn_eval.agents.weights import WeightsError
 
@@ -74,10 +74,7 @@ class E2EPlanner(LearnedPlanner):
 
     def observe(self, obs: Observation) -> np.ndarray:
         """The stacked observation of this step (also advances the frame stack)."""
-        try:
-            f = frame(self._spec, obs.ranges, obs.goal_robot, self._prev)
-        except ValueError as e:
-            raise PlannerError(f"{self.name}: {e}") from None
+        f = self.observation(frame, self._spec, obs.ranges, obs.goal_robot, self._prev)
         if not self._started:
             self._started = True
             return self._stack.reset(f)
@@ -85,10 +82,7 @@ class E2EPlanner(LearnedPlanner):
 
     def act(self, obs: Observation) -> tuple[float, float]:
         x = self.observe(obs)
-        with self._torch.no_grad():
-            a = self._actor(self._torch.from_numpy(x)[None])[0].numpy().astype(np.float64)
-        if not np.all(np.isfinite(a)):
-            raise PlannerError(f"{self.name}: the network produced a non-finite action {a}")
+        a = self.policy_action(self._actor, x).astype(np.float64)
         self._prev = a
         return action_to_command(a, self.ctx.max_speed, self._spec.w_scale, self._wlim)
 
