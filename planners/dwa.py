@@ -57,7 +57,7 @@ from planners._dwa_kernels import (
     sample_grid,
     score_rollouts,
 )
-from planners._movebase import MoveBasePlanner
+from planners._movebase_planner import MoveBasePlanner
 
 
 @dataclass(frozen=True)

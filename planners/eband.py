@@ -48,7 +48,7 @@ import numpy as np
 from barn_eval.agents.api import EpisodeContext, Observation
 from barn_eval.nav.movebase import F, MoveBaseConfig
 from planners._eband_kernels import _fill, _norm, bubble_radius, force_sweep
-from planners._movebase import MoveBasePlanner
+from planners._movebase_planner import MoveBasePlanner
 
 CTRL_SCALE = 0.7  # getTwistDifferentialDrive's fixed bubble scaling (eband_trajectory_controller.cpp:284, 312)
 
