@@ -169,7 +169,7 @@ def test_a_bug_still_shows_its_traceback(monkeypatch):
 # --------------------------------------------------------------------------- layout
 def _modules() -> dict[str, Path]:
     mods = {}
-    for p in (ROOT / "barn_eval").rglob("*.py"):
+    for p in [*(ROOT / "barn_eval").rglob("*.py"), *(ROOT / "planners").rglob("*.py")]:
         parts = list(p.relative_to(ROOT).with_suffix("").parts)
         if parts[-1] == "__init__":
             parts = parts[:-1]
@@ -177,20 +177,12 @@ def _modules() -> dict[str, Path]:
     return mods
 
 
-def test_no_module_of_barn_eval_is_over_400_lines():
+def test_no_module_of_barn_eval_or_planners_is_over_400_lines():
     long = {m: n for m, p in _modules().items() if (n := len(p.read_text().splitlines())) > 400}
     assert not long, long
 
 
-def test_no_trainer_module_is_over_400_lines():
-    """The trainers' modules too (planners/*/train.py and the drl_nsuo split: config, sac)."""
-    files = [*(ROOT / "planners").glob("*/train.py"), *(ROOT / "planners" / "drl_nsuo").glob("[cs][oa]*.py"),
-             ROOT / "planners" / "drl_nsuo" / "bench_trainer.py"]
-    long = {str(p.relative_to(ROOT)): n for p in files if (n := len(p.read_text().splitlines())) > 400}
-    assert len(files) >= 6 and not long, long
-
-
-def test_no_import_circle_in_barn_eval():
+def test_no_import_circle_in_barn_eval_or_planners():
     """Every import counts, also those inside functions; a module also imports its packages."""
     mods = _modules()
 

@@ -20,6 +20,7 @@ from barn_eval.nav.movebase import MoveBase, MoveBaseConfig
 from .obs import (
     DRLVOObsSpec,
     ScanHistory,
+    action_to_command,
     assemble,
     best_free_heading,
     pure_pursuit,
@@ -70,3 +71,42 @@ class Perception:
         d_theta = math.pi if math.isnan(best) else abs(best)
         r = np.asarray(obs.ranges, dtype=np.float64)
         return Step(x, subgoal, d_theta, float(np.min(r)) if len(r) else math.inf)
+
+
+# ---------------------------------------------------------------------------
+# The training env's hooks (barn_eval.training.vec_env.VecTrainEnv)
+# ---------------------------------------------------------------------------
+class VOCommand:
+    """The action as the training robot's command: :func:`action_to_command`, v clipped to +-vmax."""
+
+    def __init__(self, spec: DRLVOObsSpec):
+        self.spec = spec
+
+    def __call__(self, rb, action: np.ndarray) -> tuple[float, float]:
+        v, w = action_to_command(action, rb.vmax, self.spec.w_max)
+        return float(np.clip(v, -rb.vmax, rb.vmax)), float(w)
+
+
+class PerceptionObserver:
+    """A training robot's observation: the planner's own Perception (features.py: costmaps, navfn plan,
+    sub-goal, scan history, velocity maps), a fresh one per episode, fed what the robot believes.
+    ``cur``: the latest Perception step (its ``d_theta`` and ``min_range`` feed the reward)."""
+
+    def __init__(self, spec: DRLVOObsSpec, control_rate: float):
+        self.spec, self.control_rate = spec, control_rate
+
+    def _observe(self, rb) -> np.ndarray:
+        sim = rb.sim
+        o = Observation(ranges=rb.scan, angles=sim.lidar.angles, pose=rb.seen_pose.copy(),
+                        velocity=rb.seen_vel.copy(), goal=rb.goal, goal_robot=rb.goal_robot(), time=sim.time,
+                        tracks=sim.tracks(rb.lidar.range_max))
+        self.cur = self.perc.step(o)
+        return self.cur.obs
+
+    def reset(self, rb) -> np.ndarray:
+        ctx = EpisodeContext(seed=0, max_speed=rb.vmax, robot=rb.robot, lidar=rb.lidar, goal=rb.goal)
+        self.perc = Perception(self.spec, ctx, self.control_rate)
+        return self._observe(rb)
+
+    def step(self, rb, action: np.ndarray) -> np.ndarray:
+        return self._observe(rb)

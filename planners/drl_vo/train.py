@@ -44,8 +44,8 @@ from barn_eval.training.progress import TrainProgress
 from barn_eval.training.vec_env import VecTrainEnv
 from barn_eval.training.worlds import WorldsConfig, barn_episodes, load_train_worlds
 
-from .features import PLANNER_RATE
-from .obs import DRLVOObsSpec, PerceptionObserver, VOCommand
+from .features import PLANNER_RATE, PerceptionObserver, VOCommand
+from .obs import DRLVOObsSpec
 from .rewards import RewardConfig, WindowReward
 
 WEIGHTS_FORMAT = "barn-eval-drl-vo-weights-v1"
