@@ -162,19 +162,22 @@ endif
 	$(MAKE) dynabarn-full
 	$(MAKE) dynabarn-report
 
-# The protocol's full 10 runs per world for the planners cheap enough to run them here (DYNABARN_FULL: the
-# learned ones) under DYNABARN_FULL_PROFILES, into <profile>_10runs (runs/ and its own table).
+# The protocol's full 10 runs per world for every built-in planner under DYNABARN_FULL_PROFILES: the learned
+# ones (DYNABARN_FULL) into <profile>_10runs, the move_base ones (DYNABARN_FULL_MB, about 30 min per profile
+# on 2 cores) into <profile>_10runs_movebase; one table of both in results/dynabarn/<profile>_10runs.
 DYNABARN_FULL          ?= e2e,drl_vo,drl_nsuo,ipaprec
+DYNABARN_FULL_MB       ?= dwa,fast_dwa,eband
 DYNABARN_FULL_PROFILES ?= ideal gazebo
 dynabarn-full: $(STAMP)
-	for p in $(DYNABARN_FULL_PROFILES); do \
-	  $(BIN)/barn-eval benchmark --protocol dynabarn --planners $(DYNABARN_FULL) --profile $$p \
-	    --out $(DYNABARN_OUT)/$${p}_10runs --resume --retry-errors --no-timing || exit 1; \
-	  mkdir -p $(DYNABARN_RESULTS)/runs && rm -rf $(DYNABARN_RESULTS)/runs/$${p}_10runs.new && \
-	  cp -r $(DYNABARN_OUT)/$${p}_10runs $(DYNABARN_RESULTS)/runs/$${p}_10runs.new && \
-	  rm -f $(DYNABARN_RESULTS)/runs/$${p}_10runs.new/.lock && rm -rf $(DYNABARN_RESULTS)/runs/$${p}_10runs && \
-	  mv $(DYNABARN_RESULTS)/runs/$${p}_10runs.new $(DYNABARN_RESULTS)/runs/$${p}_10runs || exit 1; \
-	done
+	for p in $(DYNABARN_FULL_PROFILES); do for part in 10runs:$(DYNABARN_FULL) 10runs_movebase:$(DYNABARN_FULL_MB); do \
+	  d=$${p}_$${part%%:*}; \
+	  $(BIN)/barn-eval benchmark --protocol dynabarn --planners $${part#*:} --profile $$p \
+	    --out $(DYNABARN_OUT)/$$d --resume --retry-errors --no-timing || exit 1; \
+	  mkdir -p $(DYNABARN_RESULTS)/runs && rm -rf $(DYNABARN_RESULTS)/runs/$$d.new && \
+	  cp -r $(DYNABARN_OUT)/$$d $(DYNABARN_RESULTS)/runs/$$d.new && \
+	  rm -f $(DYNABARN_RESULTS)/runs/$$d.new/.lock && rm -rf $(DYNABARN_RESULTS)/runs/$$d && \
+	  mv $(DYNABARN_RESULTS)/runs/$$d.new $(DYNABARN_RESULTS)/runs/$$d || exit 1; \
+	done; done
 
 # under gazebo, the gazebo-trained planners (RETRAINED, their own folder) in the same table
 dynabarn-report: $(STAMP)
@@ -183,8 +186,9 @@ dynabarn-report: $(STAMP)
 	    $$(test $$p = gazebo && test -d $(DYNABARN_RESULTS)/runs/gazebo_retrained && \
 	       echo $(DYNABARN_RESULTS)/runs/gazebo_retrained) --out $(DYNABARN_RESULTS)/$$p --force || exit 1; done
 	for p in $(DYNABARN_FULL_PROFILES); do test ! -d $(DYNABARN_RESULTS)/runs/$${p}_10runs || \
-	  $(BIN)/barn-eval report $(DYNABARN_RESULTS)/runs/$${p}_10runs --out $(DYNABARN_RESULTS)/$${p}_10runs --force \
-	  || exit 1; done
+	  $(BIN)/barn-eval report $(DYNABARN_RESULTS)/runs/$${p}_10runs \
+	    $$(test -d $(DYNABARN_RESULTS)/runs/$${p}_10runs_movebase && echo $(DYNABARN_RESULTS)/runs/$${p}_10runs_movebase) \
+	    --out $(DYNABARN_RESULTS)/$${p}_10runs --force || exit 1; done
 
 # The gazebo profile's fitted values (lag, slip, latency) against the challenge's Gazebo DWA log
 # (../shared/gazebo_dwa_calibration); about 45 min on 2 cores. Writes results/calibration/. The lag
