@@ -139,6 +139,25 @@ def score_rollouts(cost, ox, oy, res, pdist, gdist, corners, x, y, th, vx, vth, 
     scores footprint cost 0 without rasterising the footprint, and a pose whose corner cells are the last
     costed pose's reuses its cost (footprintCost is a function of the corner cells): the same values,
     found faster."""
+    score_rollouts_pruned(cost, ox, oy, res, pdist, gdist, corners, x, y, th, vx, vth, samp_v, samp_w, acc_x,
+                          acc_th, sim_time, sim_gran, ang_gran, pscale, gscale, oscale, out_cost, out_end, -1)
+
+
+@njit(cache=True)
+def score_rollouts_pruned(cost, ox, oy, res, pdist, gdist, corners, x, y, th, vx, vth, samp_v, samp_w,
+                          acc_x, acc_th, sim_time, sim_gran, ang_gran, pscale, gscale, oscale, out_cost, out_end,
+                          n_fwd):
+    """score_rollouts, leaving unfinished the rollouts that cannot be chosen (``n_fwd`` >= 0: the samples
+    are ``n_fwd`` forward ones, then in-place rotations, then the backup, as sample_grid orders them).
+
+    A cost is pdist + gdist + oscale * occ with every term >= 0 and occ a running maximum, so
+    ``oscale * occ`` bounds it from below as soon as it is known (float addition of non-negative terms
+    is monotone). findBestPath takes a forward sample only if it costs strictly less than every earlier
+    one, and a rotation only if it costs no more than the best so far, which is at most the best
+    forward cost. So a forward rollout stops, scoring +inf, once its bound reaches the lowest valid
+    forward cost before it; a rotation once its bound exceeds the lowest valid forward cost; the
+    backup (the last sample, whose -1 / -2 decides the escape) is always finished. Every finished cost
+    equals score_rollouts'; the chosen sample is the same (``n_fwd`` = -1: nothing is pruned)."""
     nx, ny = cost.shape
     impossible = float(nx * ny)
     sat = nonzero_table(cost)
@@ -152,6 +171,8 @@ def score_rollouts(cost, ox, oy, res, pdist, gdist, corners, x, y, th, vx, vth, 
     pmx = np.full(nc, -1, dtype=np.int64)  # the corner cells of the last footprint costed, and its cost
     pmy = np.full(nc, -1, dtype=np.int64)
     pfc = 0
+    best = math.inf  # the lowest valid forward cost so far
+    last = samp_v.shape[0] - 1
     for s in range(samp_v.shape[0]):
         vs = samp_v[s]
         ws = samp_w[s]
@@ -165,6 +186,8 @@ def score_rollouts(cost, ox, oy, res, pdist, gdist, corners, x, y, th, vx, vth, 
         pd = 0.0
         gd = 0.0
         result = 0.0
+        prune = n_fwd >= 0 and s != last and best < math.inf
+        forward = s < n_fwd
         for _ in range(steps):
             ci = int(math.floor((xi - ox) / res))
             cj = int(math.floor((yi - oy) / res))
@@ -191,6 +214,11 @@ def score_rollouts(cost, ox, oy, res, pdist, gdist, corners, x, y, th, vx, vth, 
                 result = -1.0
                 break
             occ = max(occ, float(fc), float(cost[ci, cj]))
+            if prune:
+                bound = oscale * occ
+                if bound > best or (forward and bound == best):
+                    result = math.inf
+                    break
             pd = pdist[ci, cj]
             gd = gdist[ci, cj]
             if pd >= impossible or gd >= impossible:  # a point with no clear path to the goal
@@ -204,10 +232,13 @@ def score_rollouts(cost, ox, oy, res, pdist, gdist, corners, x, y, th, vx, vth, 
             xi += vi * ct * dt
             yi += vi * st * dt
             ti += wi * dt
-        if result < 0:
+        if result != 0.0:  # -1, -2, or +inf (pruned)
             out_cost[s] = result
         else:
-            out_cost[s] = pscale * pd + gscale * gd + oscale * occ
+            c = pscale * pd + gscale * gd + oscale * occ
+            out_cost[s] = c
+            if forward and c < best:
+                best = c
 
 
 @njit(cache=True)
@@ -251,6 +282,9 @@ def _warm_up() -> None:
     corners = np.array([[0.1, 0.1], [-0.1, 0.1], [-0.1, -0.1], [0.1, -0.1]])
     score_rollouts(cost, 0.0, 0.0, 0.05, d, d, corners, 0.4, 0.4, 0.0, 0.0, 0.0, np.array([0.1]), np.array([0.0]),
                    10.0, 20.0, 0.1, 0.02, 0.02, 1.0, 1.0, 1.0, np.zeros(1), np.zeros((1, 3)))
+    score_rollouts_pruned(cost, 0.0, 0.0, 0.05, d, d, corners, 0.4, 0.4, 0.0, 0.0, 0.0, np.array([0.1, -0.1]),
+                          np.array([0.0, 0.0]), 10.0, 20.0, 0.1, 0.02, 0.02, 1.0, 1.0, 1.0, np.zeros(2),
+                          np.zeros((2, 3)), 1)
 
 
 _warm_up()

@@ -56,6 +56,7 @@ from planners._dwa_kernels import (
     mark_footprint_cells,
     sample_grid,
     score_rollouts,
+    score_rollouts_pruned,
 )
 from planners._movebase_planner import MoveBasePlanner
 
@@ -206,10 +207,11 @@ class DWAPlanner(MoveBasePlanner):
         lc = mb.local
         ox, oy = lc.origin
         scale = cfg.resolution if cfg.meter_scoring else 1.0
-        score_rollouts(lc.cost, ox, oy, lc.resolution, self._pdist, self._gdist, mb.corners, x, y, th, v, w,
-                       sv, sw, cfg.acc_lim_x, cfg.acc_lim_theta, cfg.sim_time, cfg.sim_granularity,
-                       cfg.angular_sim_granularity, cfg.pdist_scale * scale, cfg.gdist_scale * scale,
-                       cfg.occdist_scale * (scale if cfg.scale_occdist else 1.0), costs, ends)
+        # the rollouts that cannot be chosen stop early and cost +inf (score_rollouts_pruned: the same choice)
+        score_rollouts_pruned(lc.cost, ox, oy, lc.resolution, self._pdist, self._gdist, mb.corners, x, y, th, v, w,
+                              sv, sw, cfg.acc_lim_x, cfg.acc_lim_theta, cfg.sim_time, cfg.sim_granularity,
+                              cfg.angular_sim_granularity, cfg.pdist_scale * scale, cfg.gdist_scale * scale,
+                              cfg.occdist_scale * (scale if cfg.scale_occdist else 1.0), costs, ends, n_fwd)
         self.last_costs, self._last_vw = costs, (sv, sw)
         cl = costs.tolist()  # Python floats: the same comparisons, without numpy scalars
         rot = rot_raw.tolist()
@@ -295,4 +297,4 @@ class DWAPlanner(MoveBasePlanner):
 
 
 __all__ = ["DWAConfig", "DWAPlanner", "footprint_cost", "grid_distance", "mark_footprint_cells", "sample_grid",
-           "score_rollouts"]  # the kernels: planners._dwa_kernels; footprint_cost: nav.footprint
+           "score_rollouts", "score_rollouts_pruned"]  # the kernels: planners._dwa_kernels; footprint_cost: nav.footprint

@@ -65,28 +65,103 @@ def _check(args):
 
 
 def test_rollouts_equal_the_reference_on_a_real_barn_episode(monkeypatch):
+    calls = _real_calls(monkeypatch)
+    kinds = set()
+    for args, _n_fwd in calls[::3]:
+        c = _check(args)
+        kinds |= {"valid" if v >= 0 else str(v) for v in c}
+    assert "valid" in kinds and "-1.0" in kinds  # rollouts near walls as well as free ones
+
+
+def _real_calls(monkeypatch, n: int = 60) -> list:
+    """The first ``n`` rollout calls (with more than 10 samples) of DWA on real BARN world 251 at 1 m/s:
+    (the arguments before the outputs, n_fwd)."""
     from barn_eval import registry
     from barn_eval.episode.loop import EpisodeOptions, run_episode
     from barn_eval.worlds.world import resolve_world_set
 
     calls = []
-    real = D.score_rollouts
+    real = D.score_rollouts_pruned
 
     def capture(*a):
-        if len(a[12]) > 10 and len(calls) < 60:
-            calls.append(tuple(np.copy(v) if isinstance(v, np.ndarray) else v for v in a[:-2]))
+        if len(a[12]) > 10 and len(calls) < n:
+            calls.append((tuple(np.copy(v) if isinstance(v, np.ndarray) else v for v in a[:-3]), a[-1]))
         return real(*a)
 
-    monkeypatch.setattr(D, "score_rollouts", capture)
+    monkeypatch.setattr(D, "score_rollouts_pruned", capture)
     ws = resolve_world_set("barn_real_sample")
     run_episode(ws.load(251), registry.make("dwa"), max_speed=1.0, seed=0,
                 options=EpisodeOptions(timeout_s=20.0, record_trajectory=False))
-    assert len(calls) == 60
-    kinds = set()
-    for args in calls[::3]:
-        c = _check(args)
-        kinds |= {"valid" if v >= 0 else str(v) for v in c}
-    assert "valid" in kinds and "-1.0" in kinds  # rollouts near walls as well as free ones
+    assert len(calls) == n
+    return calls
+
+
+def _choice(costs, n_fwd):
+    """findBestPath's cost tests (planners/dwa.py): the best forward sample (first strict minimum), the
+    rotations that may replace it (cost no more than the best forward one), the backup's cost."""
+    best = -1
+    for k in range(n_fwd):
+        if costs[k] >= 0 and (best < 0 or costs[k] < costs[best]):
+            best = k
+    bound = costs[best] if best >= 0 else math.inf
+    rot = [k for k in range(n_fwd, len(costs) - 1) if costs[k] >= 0 and costs[k] <= bound]
+    return best, rot, costs[-1]
+
+
+def _check_pruned(args, n_fwd):
+    """The pruned kernel: every finished cost equal to the full one, the same choice, and a pruned
+    sample (+inf) one that could not have been chosen."""
+    n = len(args[12])
+    full_c, full_e = np.empty(n), np.zeros((n, 3))
+    D.score_rollouts(*args, full_c, full_e)
+    got_c, got_e = np.empty(n), np.zeros((n, 3))
+    D.score_rollouts_pruned(*args, got_c, got_e, n_fwd)
+    done = got_c != math.inf
+    assert np.array_equal(got_c[done], full_c[done]) and np.array_equal(got_e[done], full_e[done])
+    assert done[-1]  # the backup is always finished
+    assert _choice(got_c, n_fwd) == _choice(full_c, n_fwd)
+    best, _, _ = _choice(full_c, n_fwd)
+    for k in np.nonzero(~done)[0]:
+        assert best >= 0 and (full_c[k] < 0 or full_c[k] > full_c[best] or (k < n_fwd and k > best))
+    return int(np.sum(~done))
+
+
+def test_pruned_rollouts_choose_as_the_full_kernel_on_a_real_barn_episode(monkeypatch):
+    calls = _real_calls(monkeypatch)
+    pruned = sum(_check_pruned(args, n_fwd) for args, n_fwd in calls)
+    assert pruned > 0  # the bound does stop rollouts on real maps
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_pruned_rollouts_choose_as_the_full_kernel_on_random_maps(seed):
+    rng = np.random.default_rng(100 + seed)
+    nx = ny = 60
+    pruned = 0
+    for trial in range(20):
+        cost = np.zeros((nx, ny), dtype=np.uint8)
+        for _ in range(25):
+            i, j = rng.integers(0, nx, size=2)
+            cost[i:i + rng.integers(1, 5), j:j + rng.integers(1, 5)] = rng.choice([254, 253, 180, 60, 1])
+        pdist = rng.integers(0, 40, size=(nx, ny)).astype(np.float64)
+        gdist = rng.integers(0, 40, size=(nx, ny)).astype(np.float64)
+        pdist[rng.random((nx, ny)) < 0.02] = nx * ny  # impossible cells
+        n_fwd = 5 * 8
+        sv = np.concatenate([np.repeat(np.linspace(0.05, 1.0, 5), 8), np.zeros(8), [-0.5]])
+        sw = np.concatenate([np.tile(np.linspace(-1.5, 1.5, 8), 5), np.linspace(-1.5, 1.5, 8), [0.0]])
+        if trial % 5 == 0:  # ties: every cost made of the obstacle term alone
+            pdist[:] = 0.0
+            gdist[:] = 0.0
+        x, y = rng.uniform(0.8, 2.2, size=2)
+        th = rng.uniform(-math.pi, math.pi)
+        oscale = rng.choice([0.01, 0.1, 1.0])
+        pruned += _check_pruned((cost, 0.0, 0.0, 0.05, pdist, gdist, CORNERS, x, y, th, rng.uniform(0, 0.5),
+                                 rng.uniform(-1, 1), sv, sw, 2.5, 3.2, 1.7, 0.025, 0.1, 0.75, 1.0, oscale), n_fwd)
+        # n_fwd = -1 prunes nothing: the full kernel's costs
+        c = np.empty(len(sv))
+        D.score_rollouts_pruned(cost, 0.0, 0.0, 0.05, pdist, gdist, CORNERS, x, y, th, 0.2, 0.0, sv, sw, 2.5, 3.2,
+                                1.7, 0.025, 0.1, 0.75, 1.0, oscale, c, np.zeros((len(sv), 3)), -1)
+        assert np.all(c != math.inf)
+    assert pruned > 0
 
 
 @pytest.mark.parametrize("seed", range(4))
