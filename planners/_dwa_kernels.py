@@ -17,6 +17,19 @@ def grid_distance(cost, seeds_x, seeds_y, out, queue, within):
     """MapGrid: 4-connected BFS distance (cells) from the seed cells; inscribed/lethal/unknown cells get
     nx*ny (obstacle) and are not expanded, unless marked in ``within`` (the cells under the robot, which
     findBestPath exempts in the path map); unreached cells keep nx*ny + 1. (Flat indexing.)"""
+    grid_distance_box(cost, seeds_x, seeds_y, out, queue, within, 0, -1, 0, -1)
+
+
+@njit(cache=True)
+def grid_distance_box(cost, seeds_x, seeds_y, out, queue, within, i0, i1, j0, j1):
+    """grid_distance, stopped once every expandable cell (cost < 253 or ``within``) of the box
+    [i0, i1] x [j0, j1] has its distance (an empty box: never stopped early).
+
+    The BFS is first-in first-out over unit steps, so a cell's distance is final when it is first
+    reached: on the box's expandable cells the values equal the full search's, and every other box cell
+    is >= nx*ny in both (obstacle, or not reached yet: both read as impossible). If an expandable box
+    cell cannot be reached at all, the search runs to its end, as grid_distance. Cells outside the box
+    may be left unreached: for a reader of the box only (the path map's rollouts)."""
     nx, ny = cost.shape
     n = nx * ny
     c = cost.ravel()
@@ -26,6 +39,15 @@ def grid_distance(cost, seeds_x, seeds_y, out, queue, within):
     unreached = obstacle + 1.0
     for k in range(n):
         o[k] = unreached
+    i0, i1, j0, j1 = max(i0, 0), min(i1, nx - 1), max(j0, 0), min(j1, ny - 1)
+    boxed = i0 <= i1 and j0 <= j1
+    need = 0  # expandable box cells without a distance yet
+    if boxed:
+        for i in range(i0, i1 + 1):
+            for j in range(j0, j1 + 1):
+                idx = i * ny + j
+                if c[idx] < 253 or wr[idx] != 0:
+                    need += 1
     head = 0
     tail = 0
     for k in range(seeds_x.shape[0]):
@@ -37,6 +59,10 @@ def grid_distance(cost, seeds_x, seeds_y, out, queue, within):
                 o[idx] = 0.0
                 queue[tail] = idx
                 tail += 1
+                if boxed and i0 <= i <= i1 and j0 <= j <= j1 and (c[idx] < 253 or wr[idx] != 0):
+                    need -= 1
+    if boxed and need == 0:
+        return
     while head < tail:
         idx = queue[head]
         head += 1
@@ -67,6 +93,13 @@ def grid_distance(cost, seeds_x, seeds_y, out, queue, within):
                     o[a] = d
                     queue[tail] = a
                     tail += 1
+                    if boxed:
+                        ai = a // ny
+                        aj = a - ai * ny
+                        if i0 <= ai <= i1 and j0 <= aj <= j1:
+                            need -= 1
+                            if need == 0:
+                                return
 
 
 @njit(cache=True)
@@ -276,6 +309,8 @@ def _warm_up() -> None:
     cost = np.zeros((16, 16), dtype=np.uint8)
     d = np.zeros((16, 16))
     grid_distance(cost, np.array([3]), np.array([3]), d, np.empty(256, dtype=np.int64), np.zeros((16, 16), np.uint8))
+    grid_distance_box(cost, np.array([3]), np.array([3]), d, np.empty(256, dtype=np.int64), np.zeros((16, 16), np.uint8),
+                      2, 5, 2, 5)
     mark_footprint_cells(np.zeros((16, 16), np.uint8), 0.0, 0.0, 0.05, np.array([[0.1, 0.1], [-0.1, 0.1],
                          [-0.1, -0.1], [0.1, -0.1]]), 0.4, 0.4, 0.3)
     sample_grid(0.0, 0.1, 2, -1.0, 0.5, 3, 0.3, -0.5, True)

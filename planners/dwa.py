@@ -53,6 +53,7 @@ from barn_eval.nav.footprint import footprint_cost
 from barn_eval.nav.movebase import F, MoveBaseConfig, padded_corners
 from planners._dwa_kernels import (
     grid_distance,
+    grid_distance_box,
     mark_footprint_cells,
     sample_grid,
     score_rollouts,
@@ -145,7 +146,7 @@ class DWAPlanner(MoveBasePlanner):
         self._last_vw = (np.zeros(0), np.zeros(0))
 
     # -- grids ---------------------------------------------------------------
-    def _grids(self, pose):
+    def _grids(self, pose, v: float):
         lc = self.mb.local
         if self._pdist is None or self._pdist.shape != lc.cost.shape:
             self._pdist = np.empty(lc.cost.shape, dtype=np.float64)
@@ -168,7 +169,13 @@ class DWAPlanner(MoveBasePlanner):
             ix, iy = ix[first:last], iy[first:last]
         else:
             ix, iy = ix[:0], iy[:0]
-        grid_distance(lc.cost, ix, iy, self._pdist, self._queue, self._within)  # path map: robot cells exempt
+        # path map (robot cells exempt), exact on the cells a rollout can reach: sim_time at the fastest speed
+        # a sample or the current velocity gives (grid_distance_box; only the rollouts read it)
+        cfg: DWAConfig = self.config
+        reach = cfg.sim_time * max(abs(v), self.vmax, abs(cfg.escape_vel)) + 2 * lc.resolution
+        i0, j0 = lc.cell_of(float(pose[0]) - reach, float(pose[1]) - reach)
+        i1, j1 = lc.cell_of(float(pose[0]) + reach, float(pose[1]) + reach)
+        grid_distance_box(lc.cost, ix, iy, self._pdist, self._queue, self._within, i0, i1, j0, j1)
         grid_distance(lc.cost, ix[-1:], iy[-1:], self._gdist, self._queue, self._nowhere)
         return plan[-1]
 
@@ -199,7 +206,7 @@ class DWAPlanner(MoveBasePlanner):
         pose = np.asarray(obs.pose, dtype=np.float64)
         x, y, th = float(pose[0]), float(pose[1]), float(pose[2])
         v, w = float(obs.velocity[0]), float(obs.velocity[1])
-        end = self._grids(pose)
+        end = self._grids(pose, v)
         goal_dist = float(np.hypot(*(end - pose[:2])))  # to the end of the transformed plan (updatePlan)
         sv, sw, n_fwd, rot_raw = self._samples(v, w, goal_dist)
         costs = np.empty(len(sv))
@@ -296,5 +303,5 @@ class DWAPlanner(MoveBasePlanner):
             self.escaping = False
 
 
-__all__ = ["DWAConfig", "DWAPlanner", "footprint_cost", "grid_distance", "mark_footprint_cells", "sample_grid",
-           "score_rollouts", "score_rollouts_pruned"]  # the kernels: planners._dwa_kernels; footprint_cost: nav.footprint
+__all__ = ["DWAConfig", "DWAPlanner", "footprint_cost", "grid_distance", "grid_distance_box", "mark_footprint_cells",
+           "sample_grid", "score_rollouts", "score_rollouts_pruned"]  # the kernels: planners._dwa_kernels; footprint_cost: nav.footprint

@@ -61,6 +61,40 @@ def test_grid_distance_matches_slow_bfs(seed):
     assert np.array_equal(out, _slow_bfs(cost, seeds, within.astype(bool)))
 
 
+@pytest.mark.parametrize("seed", range(4))
+def test_grid_distance_box_equals_the_slow_bfs_on_its_box(seed):
+    """The path map stopped early: every expandable cell of the box has the full search's distance, every
+    other box cell reads as impossible (>= nx*ny) in both; an unreachable free box cell runs it to the end."""
+    from planners.dwa import grid_distance_box
+
+    rng = np.random.default_rng(np.random.SeedSequence([seed, 9]))
+    stopped = 0
+    for trial in range(30):
+        cost = np.where(rng.random((60, 50)) < rng.choice([0.1, 0.25, 0.4]), 253, 0).astype(np.uint8)
+        cost[rng.random(cost.shape) < 0.05] = 254
+        seeds = [tuple(rng.integers(0, 40, size=2)) for _ in range(rng.integers(1, 30))]
+        within = np.zeros(cost.shape, np.uint8)
+        wi, wj = rng.integers(5, 45, size=2)
+        within[wi:wi + 6, wj:wj + 6] = 1
+        ref = _slow_bfs(cost, [s for s in dict.fromkeys(seeds) if cost[s] != 255], within.astype(bool))
+        i0, j0 = rng.integers(-3, 50, size=2)
+        i1, j1 = i0 + rng.integers(0, 25), j0 + rng.integers(0, 25)
+        out = np.empty(cost.shape)
+        q = np.empty(cost.size, dtype=np.int64)
+        sx, sy = np.array([s[0] for s in seeds]), np.array([s[1] for s in seeds])
+        grid_distance_box(cost, sx, sy, out, q, within, i0, i1, j0, j1)
+        box = (slice(max(i0, 0), i1 + 1), slice(max(j0, 0), j1 + 1))
+        n = cost.size
+        free = (cost[box] < 253) | (within[box] != 0) | (ref[box] == 0)
+        assert np.array_equal(out[box][free], ref[box][free]), trial
+        assert np.all((out[box][~free] >= n) == (ref[box][~free] >= n)), trial
+        stopped += int(np.sum(out == n + 1) > np.sum(ref == n + 1))  # left cells unreached: stopped early
+    assert stopped > 0
+    # an empty box is the full search
+    grid_distance_box(cost, sx, sy, out, q, within, 0, -1, 0, -1)
+    assert np.array_equal(out, ref)
+
+
 def test_footprint_cells_cover_the_rectangle():
     from planners.dwa import mark_footprint_cells
 
