@@ -19,7 +19,7 @@ GAZEBO = profile_preset("gazebo")
 # every effect of `gazebo` turned off
 ALL_OFF = dict(body=None, lidar=None, lag_v_s=None, lag_w_s=None, turn_slip=0.0, odometry=False, wheel_slip=0.0,
                gyro_noise=0.0, gyro_drift=0.0, scan_rate_hz=None, plan_latency_s=0.0, period_jitter_s=0.0,
-               icr_offset_m=0.0, drive_noise=0.0, heading_noise=0.0, heading_drift=0.0, traction_mu=0.0)
+               icr_offset_m=0.0, drive_noise=0.0, heading_noise=0.0, heading_drift=0.0)
 FAST = RobotSpec(max_acc=1e6, max_alpha=1e6)  # the limiter passes any command at once
 
 
@@ -180,36 +180,6 @@ def test_icr_offset_swings_the_centre_round_the_centre_of_rotation():
     assert y == pytest.approx(-d * math.sin(yaw), abs=2e-3)
     assert math.hypot(x - d, y) == pytest.approx(d, abs=1e-3)  # on the circle round P
     assert (sim._odom.x, sim._odom.y) == (0.0, 0.0)
-
-
-def test_traction_bounds_the_body_acceleration_and_odometry_counts_the_slip():
-    """mu = 0.5 on wheels told 1 m/s at once: the body gains at most mu g dt a step (0.049 m/s), so it
-    reaches 1 m/s after ceil(1 / 0.04905) = 21 steps and has covered a hand-summed distance; wheel
-    odometry (moving at 1 m/s from the first step) overstates it by the slip."""
-    mu = 0.5
-    prof = SimProfile("t", traction_mu=mu, odometry=True, gyro_weight=0.0)
-    sim = Simulator(_empty_world(), FAST, lidar_preset("paper"), profile=prof)
-    sim.reset()
-    dv = mu * 9.81 * P.PHYSICS_DT
-    speeds = []
-    for _ in range(40):
-        sim.command(1.0, 0.0)
-        sim.step()
-        speeds.append(sim.velocity[0])
-    expect = [min(1.0, dv * (k + 1)) for k in range(40)]
-    assert np.allclose(speeds, expect, atol=1e-12)
-    assert sim.pose[0] == pytest.approx(sum(expect) * P.PHYSICS_DT, abs=1e-9)
-    assert sim._odom.x == pytest.approx(40 * P.PHYSICS_DT, abs=1e-9)  # the wheels' 1 m/s throughout
-    # braking from 1 m/s is bounded the same way: 21 steps to rest, the wheels stopped at once
-    for _ in range(21):
-        sim.command(0.0, 0.0)
-        sim.step()
-    assert sim.velocity[0] == pytest.approx(0.0, abs=1e-12)
-    # off (0) is the unbounded skid-steer body, and an exact drive stays the ideal unicycle
-    assert SimProfile("t", lag_v_s=0.1).replace(traction_mu=0.0).exact_drive is False
-    assert SimProfile("t").exact_drive and not SimProfile("t", traction_mu=0.5).exact_drive
-    with pytest.raises(ValueError, match=r"traction_mu must be in \[0, 2\]"):
-        SimProfile("t", traction_mu=-0.1)
 
 
 def test_drive_noise_is_seeded_zero_mean_and_off_by_default():

@@ -15,7 +15,6 @@ import math
 from barn_eval.sim.specs import RobotSpec
 
 _TWO_PI = 2.0 * math.pi
-GRAVITY = 9.81  # m/s^2 (Gazebo's default world gravity)
 
 
 def check_command(v, w) -> tuple[float, float]:
@@ -118,8 +117,8 @@ class SkidSteerBase(UnicycleBase):
     centre of rotation lies ``icr_offset_m`` ahead of the base centre).
     """
 
-    __slots__ = ("wheel_v", "wheel_w", "body_v", "body_w", "_kv", "_kw", "_sv", "_sw", "_icr", "_dv_traction",
-                 "_bv", "_noise", "_na", "_nb", "_ev", "_ew", "_rng", "_buf", "_bi")
+    __slots__ = ("wheel_v", "wheel_w", "body_v", "body_w", "_kv", "_kw", "_sv", "_sw", "_icr",
+                 "_noise", "_na", "_nb", "_ev", "_ew", "_rng", "_buf", "_bi")
 
     def __init__(self, spec: RobotSpec, dt: float, profile):
         super().__init__(spec, dt)
@@ -128,9 +127,6 @@ class SkidSteerBase(UnicycleBase):
         self._sv = 1.0 - profile.wheel_slip
         self._sw = 1.0 - profile.turn_slip
         self._icr = float(profile.icr_offset_m)
-        mu = float(getattr(profile, "traction_mu", 0.0))
-        self._dv_traction = mu * GRAVITY * dt if mu > 0.0 else 0.0  # the most the body's speed changes a step
-        self._bv = 0.0  # the body's forward speed before the disturbance (the traction-limited state)
         self._noise = float(profile.drive_noise) > 0.0
         self._na = math.exp(-dt / profile.drive_noise_tau_s)  # Gauss-Markov: e <- a e + b N(0, 1)
         self._nb = float(profile.drive_noise) * math.sqrt(1.0 - self._na ** 2)
@@ -141,7 +137,6 @@ class SkidSteerBase(UnicycleBase):
     def reset(self, x: float, y: float, yaw: float) -> None:
         super().reset(x, y, yaw)
         self.wheel_v = self.wheel_w = self.body_v = self.body_w = 0.0
-        self._bv = 0.0
         self._ev = self._ew = 0.0
 
     def seed_noise(self, rng) -> None:
@@ -163,12 +158,7 @@ class SkidSteerBase(UnicycleBase):
         self._limit()
         self.wheel_v = self.v if self._kv == 1.0 else self.wheel_v + self._kv * (self.v - self.wheel_v)
         self.wheel_w = self.w if self._kw == 1.0 else self.wheel_w + self._kw * (self.w - self.wheel_w)
-        if self._dv_traction > 0.0:  # friction bounds the body's acceleration; the wheels slip beyond it
-            dv = self._sv * self.wheel_v - self._bv
-            self._bv += min(max(dv, -self._dv_traction), self._dv_traction)
-            self.body_v = self._bv
-        else:
-            self.body_v = self._sv * self.wheel_v
+        self.body_v = self._sv * self.wheel_v
         self.body_w = self._sw * self.wheel_w
         if self._noise:
             if self._rng is None:

@@ -182,10 +182,6 @@ class SimProfile:
     # then slides sideways at -icr_offset_m x yaw rate (ICR kinematics of skid-steer robots, Martinez et
     # al. 2005), which wheel odometry never sees; in [-0.2, 0.2]
     icr_offset_m: float = 0.0
-    # wheel-ground friction coefficient bounding the body's forward acceleration to traction_mu x g (all four
-    # wheels driven): beyond it the wheels slip, and wheel odometry counts the slip as motion; 0 = unbounded
-    # (jackal.gazebo: mu 0.5 on the wheels, ODE takes the smaller of the two surfaces'), in [0, 2]
-    traction_mu: float = 0.0
     drive_noise: float = 0.0  # relative std of a slowly varying disturbance of body speed and yaw rate, in [0, 0.5]
     drive_noise_tau_s: float = 0.5  # s, its correlation time (Gauss-Markov)
     # odometry: what the planner is told of its own pose and velocity
@@ -223,7 +219,6 @@ class SimProfile:
         for f in ("turn_slip", "wheel_slip"):
             _check_range(o, f, getattr(self, f), 0.0, 1.0, False, True)
         _check_range(o, "icr_offset_m", self.icr_offset_m, -0.2, 0.2, False, False)
-        _check_range(o, "traction_mu", self.traction_mu, 0.0, 2.0, False, False)
         _check_range(o, "drive_noise", self.drive_noise, 0.0, 0.5, False, False)
         _check_range(o, "drive_noise_tau_s", self.drive_noise_tau_s, 0.0, 100.0, True, False)
         for f in ("gyro_noise", "gyro_drift"):
@@ -241,7 +236,7 @@ class SimProfile:
     @property
     def exact_drive(self) -> bool:
         return (self.lag_v_s is None and self.lag_w_s is None and self.turn_slip == 0.0 and self.wheel_slip == 0.0
-                and self.icr_offset_m == 0.0 and self.drive_noise == 0.0 and self.traction_mu == 0.0)
+                and self.icr_offset_m == 0.0 and self.drive_noise == 0.0)
 
     def replace(self, **fields) -> SimProfile:
         """This profile with some fields changed (validated); unknown field names are an error."""
