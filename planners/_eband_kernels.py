@@ -29,6 +29,15 @@ def bubble_radius(cost, ox, oy, res, x, y, weight):
 
 
 @njit(cache=True)
+def bubble_radii(cost, ox, oy, res, xs, ys, weight):
+    """bubble_radius of every point (xs[k], ys[k]): one call for a whole band or plan window."""
+    out = np.empty(xs.shape[0])
+    for k in range(xs.shape[0]):
+        out[k] = bubble_radius(cost, ox, oy, res, xs[k], ys[k], weight)
+    return out
+
+
+@njit(cache=True)
 def _overlap(x1, y1, r1, x2, y2, r2, k):
     return math.hypot(x2 - x1, y2 - y1) < k * (r1 + r2)
 
@@ -162,6 +171,7 @@ def _warm_up() -> None:
     force_sweep(b[:, 0].copy(), b[:, 1].copy(), b[:, 2].copy(), b[:, 3].copy(), 3, cost, 0.0, 0.0, 0.05, 10.0,
                 1.0, 2.0, 0.01, 0.01, 0.4, 0.7, 0.15, 0.75, 4)
     _fill(0.1, 0.4, 0.0, 0.1, 0.7, 0.4, 0.0, 0.1, cost, 0.0, 0.0, 0.05, 10.0, 0.7, 0.01, 16)
+    bubble_radii(cost, 0.0, 0.0, 0.05, b[:, 0].copy(), b[:, 1].copy(), 10.0)
 
 
 _warm_up()

@@ -47,7 +47,7 @@ import numpy as np
 
 from barn_eval.agents.api import EpisodeContext, Observation
 from barn_eval.nav.movebase import F, MoveBaseConfig
-from planners._eband_kernels import _fill, _norm, bubble_radius, force_sweep
+from planners._eband_kernels import _fill, _norm, bubble_radii, bubble_radius, force_sweep
 from planners._movebase_planner import MoveBasePlanner
 
 CTRL_SCALE = 0.7  # getTwistDifferentialDrive's fixed bubble scaling (eband_trajectory_controller.cpp:284, 312)
@@ -128,6 +128,13 @@ class EBandPlanner(MoveBasePlanner):
         ox, oy = lc.origin
         return bubble_radius(lc.cost, ox, oy, lc.resolution, float(x), float(y), self.config.costmap_weight)
 
+    def _radii(self, xs, ys) -> np.ndarray:
+        """_r of every point (one kernel call)."""
+        lc = self.mb.local
+        ox, oy = lc.origin
+        return bubble_radii(lc.cost, ox, oy, lc.resolution, np.ascontiguousarray(xs, dtype=np.float64),
+                            np.ascontiguousarray(ys, dtype=np.float64), self.config.costmap_weight)
+
     def _ov(self, a, b):
         return math.hypot(b[0] - a[0], b[1] - a[1]) < self.config.min_relative_overlap * (a[3] + b[3])
 
@@ -161,12 +168,12 @@ class EBandPlanner(MoveBasePlanner):
         """refineBand: (band, ok); a broken band comes back unchanged."""
         if len(band) < 2:
             return band, False
-        out = self._remove_and_fill([tuple(p) for p in band])
+        out = self._remove_and_fill(band.tolist())  # bubbles as lists of Python floats (the same values)
         return (band, False) if out is None else (np.array(out, dtype=np.float64), True)
 
     def _to_band(self, pts):
         """convertPlanToBand of (k, 3) poses: None when a pose is in collision."""
-        r = np.array([self._r(x, y) for x, y in pts[:, :2]])
+        r = self._radii(pts[:, 0], pts[:, 1])
         return None if len(r) == 0 or np.any(r <= 0.0) else np.column_stack([pts, r])
 
     def optimize(self, band: np.ndarray):
@@ -175,7 +182,7 @@ class EBandPlanner(MoveBasePlanner):
         if len(band) == 0:
             return band, False
         band = band.copy()
-        band[:, 3] = [self._r(x, y) for x, y in band[:, :2]]
+        band[:, 3] = self._radii(band[:, 0], band[:, 1])
         if np.any(band[:, 3] == 0.0):
             return band, False
         band, ok = self.refine(band)
@@ -246,7 +253,7 @@ class EBandPlanner(MoveBasePlanner):
         if r <= 0.0 or len(self.band) == 0:
             return False
         rb = (float(pose[0]), float(pose[1]), _norm(float(pose[2])), r)
-        band = [tuple(p) for p in self.band]
+        band = self.band.tolist()
         for i in range(len(band) - 1, -1, -1):
             if self._ov(rb, band[i]):
                 self.band = np.array([rb, *band[i:]])

@@ -56,3 +56,14 @@ def test_config_bad_values():
         EBandConfig(max_vel_lin=-0.75)
     with pytest.raises(ValueError, match="num_iterations"):
         EBandConfig(num_iterations=-1)
+
+
+def test_bubble_radii_equal_bubble_radius_point_by_point():
+    from planners._eband_kernels import bubble_radii, bubble_radius
+
+    rng = np.random.default_rng(7)
+    cost = rng.choice(np.array([0, 1, 17, 128, 252, 253, 254, 255], dtype=np.uint8), size=(40, 30))
+    xs, ys = rng.uniform(-0.5, 2.5, 500), rng.uniform(-0.5, 2.0, 500)  # some off the map
+    got = bubble_radii(cost, 0.0, 0.0, 0.05, xs, ys, 10.0)
+    ref = [bubble_radius(cost, 0.0, 0.0, 0.05, float(x), float(y), 10.0) for x, y in zip(xs, ys)]
+    assert got.tolist() == ref and 0.0 in ref and any(r > 0 for r in ref)
