@@ -277,7 +277,7 @@ class EBandPlanner(MoveBasePlanner):
         new = self._to_band(self._poses(lo, e))
         if new is None:
             return False
-        band = [tuple(p) for p in self.band]
+        band = self.band.tolist()
         first = tuple(new[0])
         for i in range(len(band) - 1):
             if self._ov(first, band[i]):

@@ -8,7 +8,7 @@ profile, while the functions that do the work are wrapped by timers that count *
 - ``sim lidar``: Simulator.scan;
 - ``costmap scan update`` (ray tracing and marking), ``costmap inflation``, ``costmap footprint clearing``;
 - ``navfn``: NavFn.plan (the wavefront and the descent);
-- ``dwa rollouts`` (score_rollouts, score_rollouts_pruned), ``dwa distance grids`` (grid_distance);
+- ``dwa rollouts`` (score_rollouts, score_rollouts_pruned), ``dwa distance grids`` (grid_distance, grid_distance_box);
 - ``eband band`` (the force sweep and the gap filling kernels);
 - ``network``: the top-level torch module call of a learned planner;
 - ``planner other``: the rest of act() (the planner's own Python: state machine, samples, observation);
@@ -43,6 +43,7 @@ COMPONENTS = (
     ("dwa rollouts", "planners.dwa", "score_rollouts"),  # the blind backup's short check
     ("dwa rollouts", "planners.dwa", "score_rollouts_pruned"),
     ("dwa distance grids", "planners.dwa", "grid_distance"),
+    ("dwa distance grids", "planners.dwa", "grid_distance_box"),
     ("eband band", "planners.eband", "force_sweep"),
     ("eband band", "planners.eband", "_fill"),
 )
