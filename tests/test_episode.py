@@ -93,6 +93,30 @@ def test_wall_ahead_collision():
     assert res.time_s < 3.0
 
 
+class Reverse(Planner):
+    name = "test_reverse"
+
+    def act(self, obs):
+        return (-0.5, 0.0)
+
+
+def test_contact_velocity_tells_forward_from_reversing():
+    """A collision records the body's true (v, w) at contact: +1 m/s into the wall ahead (the run's speed
+    reached under the default limits), -0.5 m/s backing into the wall 0.5 m behind the start."""
+    ahead = run_episode(wall_world(3.0), Straight(), max_speed=1.0, seed=0)
+    assert ahead.status == Status.COLLISION
+    assert ahead.info["contact_velocity"] == pytest.approx((1.0, 0.0), abs=1e-12)
+    behind = World(name="test/wall_behind", cylinders=np.zeros((0, 3)),
+                   boxes=[(P.START_POSE[0], P.START_POSE[1] - 0.5, 2.0, 0.1, 0.0)])
+    back = run_episode(behind, Reverse(), max_speed=1.0, seed=0)
+    assert back.status == Status.COLLISION
+    assert back.info["contact_velocity"] == pytest.approx((-0.5, 0.0), abs=1e-12)
+    # the robot's rear (0.21 m behind the centre) is at the wall's face (0.05 m thick each side), within a step
+    assert P.START_POSE[1] - 0.5 + 0.05 - 0.006 <= back.trajectory.pose[-1, 1] - 0.21 <= P.START_POSE[1] - 0.45
+    free = run_episode(corridor_world(), Straight(), max_speed=1.0, seed=0)
+    assert "contact_velocity" not in free.info
+
+
 def test_sealed_world_timeout():
     res = run_episode(sealed_world(), GoalSeeker(stop_distance=0.5), max_speed=1.0, seed=0)
     assert res.status == Status.TIMEOUT

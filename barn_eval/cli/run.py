@@ -176,6 +176,9 @@ def cmd_run(args) -> int:
         "planner_overrides": _applied(planner, overrides),
         "error": result.error,
     }
+    cv = result.info.get("contact_velocity")
+    if cv is not None:  # a collision: the body's (v, w) when it touched (v < 0: while reversing)
+        out["contact_velocity"] = [_finite(cv[0], 4), _finite(cv[1], 4)]
     if args.json:
         print(json.dumps(out, allow_nan=False))
     else:
@@ -184,6 +187,9 @@ def cmd_run(args) -> int:
                 f"min clearance {result.min_clearance_m:.3f} m, act {result.planner_ms_mean:.2f} ms mean, "
                 f"score {out['score']:.3f} (challenge {out['score_challenge']:.3f})")
         print(line)
+        if cv is not None:
+            how = "reversing" if cv[0] < 0 else ("turning in place" if cv[0] == 0 else "driving forward")
+            print(f"  contact {how}: body v {cv[0]:+.3f} m/s, w {cv[1]:+.3f} rad/s")
         if result.error:
             print(f"  error: {result.error}")
     if args.png:

@@ -150,6 +150,8 @@ def run_episode(world: World, planner: Planner, *, max_speed: float, seed: int,
             info["moving_trajectory"] = np.stack(rec_moving)  # (rows, n_moving, 5), rows as trajectory.t
         if status == Status.COLLISION:
             info["contact"] = sim.contact or "static"
+            # the body's true (v, w) at the physics step of contact: v < 0 is a collision while reversing
+            info["contact_velocity"] = tuple(float(x) for x in sim.velocity)
         if has_moving:
             info["min_moving_distance_m"] = float(judge.min_moving_m)
             info["speed_at_nearest_mps"] = float(judge.speed_at_nearest_mps)
