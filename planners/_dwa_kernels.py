@@ -130,27 +130,33 @@ def mark_footprint_cells(mask, ox, oy, res, corners, x, y, th):
 
 
 @njit(cache=True)
-def nonzero_table(cost):
-    """Summed-area table of (cost != 0): sat[i, j] = number of non-zero cells in cost[:i, :j]."""
+def nonzero_table_box(cost, bi0, bi1, bj0, bj1):
+    """Summed-area table of (cost != 0) on the window cost[bi0:bi1 + 1, bj0:bj1 + 1] (clipped to the map):
+    sat[i, j] = number of non-zero cells in cost[bi0:bi0 + i, bj0:bj0 + j]; returns (sat, bi0, bj0) clipped."""
     nx, ny = cost.shape
-    sat = np.zeros((nx + 1, ny + 1), dtype=np.int32)
-    for i in range(nx):
+    bi0, bj0 = max(bi0, 0), max(bj0, 0)
+    bi1, bj1 = min(bi1, nx - 1), min(bj1, ny - 1)
+    mi, mj = max(bi1 - bi0 + 1, 0), max(bj1 - bj0 + 1, 0)
+    sat = np.zeros((mi + 1, mj + 1), dtype=np.int32)
+    for i in range(mi):
         row = 0
-        for j in range(ny):
-            if cost[i, j] != 0:
+        for j in range(mj):
+            if cost[bi0 + i, bj0 + j] != 0:
                 row += 1
             sat[i + 1, j + 1] = sat[i, j + 1] + row
-    return sat
+    return sat, bi0, bj0
 
 
 @njit(cache=True)
-def _all_free(sat, ox, oy, res, nx, ny, x, y, r):
-    """True if every cell within the square of half-side r around (x, y) is on the map and costs 0."""
-    i0 = int(math.floor((x - r - ox) / res))
-    i1 = int(math.floor((x + r - ox) / res))
-    j0 = int(math.floor((y - r - oy) / res))
-    j1 = int(math.floor((y + r - oy) / res))
-    if i0 < 0 or j0 < 0 or i1 >= nx or j1 >= ny:
+def _all_free(sat, bi0, bj0, ox, oy, res, x, y, r):
+    """True if every cell within the square of half-side r around (x, y) lies in the window of ``sat``
+    (nonzero_table_box's, from cell (bi0, bj0): on the map) and costs 0. False otherwise, also when the
+    square leaves the window: the caller then rasterises the footprint (the exact answer either way)."""
+    i0 = int(math.floor((x - r - ox) / res)) - bi0
+    i1 = int(math.floor((x + r - ox) / res)) - bi0
+    j0 = int(math.floor((y - r - oy) / res)) - bj0
+    j1 = int(math.floor((y + r - oy) / res)) - bj0
+    if i0 < 0 or j0 < 0 or i1 + 1 >= sat.shape[0] or j1 + 1 >= sat.shape[1]:
         return False
     return sat[i1 + 1, j1 + 1] - sat[i0, j1 + 1] - sat[i1 + 1, j0] + sat[i0, j0] == 0
 
@@ -193,11 +199,20 @@ def score_rollouts_pruned(cost, ox, oy, res, pdist, gdist, corners, x, y, th, vx
     equals score_rollouts'; the chosen sample is the same (``n_fwd`` = -1: nothing is pruned)."""
     nx, ny = cost.shape
     impossible = float(nx * ny)
-    sat = nonzero_table(cost)
     rc = 0.0
     for k in range(corners.shape[0]):
         rc = max(rc, math.hypot(corners[k, 0], corners[k, 1]))
     rc += res
+    # the zero-cost shortcut's table only where a rollout can go: no pose is farther from (x, y) than
+    # sim_time x the fastest speed of its ramp (between vx and the sample's), plus the square's half-side
+    vfast = abs(vx)
+    for s in range(samp_v.shape[0]):
+        vfast = max(vfast, abs(samp_v[s]))
+    reach = sim_time * vfast + rc + 2.0 * res
+    sat, bi0, bj0 = nonzero_table_box(cost, int(math.floor((x - reach - ox) / res)),
+                                      int(math.floor((x + reach - ox) / res)),
+                                      int(math.floor((y - reach - oy) / res)),
+                                      int(math.floor((y + reach - oy) / res)))
     nc = corners.shape[0]
     mx = np.empty(nc, dtype=np.int64)
     my = np.empty(nc, dtype=np.int64)
@@ -229,7 +244,7 @@ def score_rollouts_pruned(cost, ox, oy, res, pdist, gdist, corners, x, y, th, vx
                 break
             ct = math.cos(ti)  # one cosine and sine a pose, for the footprint and the motion alike
             st = math.sin(ti)
-            if _all_free(sat, ox, oy, res, nx, ny, xi, yi, rc):
+            if _all_free(sat, bi0, bj0, ox, oy, res, xi, yi, rc):
                 fc = 0
             elif not corner_cells_cs(nx, ny, ox, oy, res, corners, xi, yi, ct, st, mx, my):
                 fc = -1

@@ -221,3 +221,36 @@ def test_sample_grid_equals_the_python_loops():
         ev += [0.0] * 20 + [-0.5]
         ew += [max(t, 0.314) if t > 0 else min(t, -0.314) for t in raw] + [0.0]
         assert sv.tolist() == ev and sw.tolist() == ew and rot.tolist() == raw and n_fwd == (120 if forward else 0)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_zero_cost_shortcut_on_a_window_answers_as_a_brute_force_check(seed):
+    """nonzero_table_box + _all_free (the rollouts' shortcut, its table only around the robot): True only
+    when the whole square is on the map, inside the window and zero-cost, and then exactly as a
+    cell-by-cell check says; a square leaving the window is False (the caller rasterises instead)."""
+    from planners._dwa_kernels import _all_free, nonzero_table_box
+
+    rng = np.random.default_rng(seed)
+    nx, ny, res, ox, oy = 60, 50, 0.05, -1.0, 2.0
+    cost = np.where(rng.random((nx, ny)) < 0.02, rng.integers(1, 255, (nx, ny)), 0).astype(np.uint8)
+    cost[20:40, 10:30] = 0  # a clear patch, so that True answers occur
+    n_true = 0
+    for _ in range(40):
+        bi0, bj0 = int(rng.integers(-5, nx)), int(rng.integers(-5, ny))
+        bi1, bj1 = bi0 + int(rng.integers(0, 40)), bj0 + int(rng.integers(0, 40))
+        sat, ci0, cj0 = nonzero_table_box(cost, bi0, bi1, bj0, bj1)
+        wi0, wj0 = max(bi0, 0), max(bj0, 0)
+        wi1, wj1 = min(bi1, nx - 1), min(bj1, ny - 1)
+        assert (ci0, cj0) == (wi0, wj0)
+        for _ in range(30):
+            x = ox + rng.uniform(-0.2, nx * res + 0.2)
+            y = oy + rng.uniform(-0.2, ny * res + 0.2)
+            r = rng.uniform(0.0, 0.4)
+            i0, i1 = math.floor((x - r - ox) / res), math.floor((x + r - ox) / res)
+            j0, j1 = math.floor((y - r - oy) / res), math.floor((y + r - oy) / res)
+            inside = wi0 <= i0 and i1 <= wi1 and wj0 <= j0 and j1 <= wj1
+            want = inside and not cost[i0:i1 + 1, j0:j1 + 1].any()
+            got = _all_free(sat, ci0, cj0, ox, oy, res, x, y, r)
+            assert got == want, (bi0, bi1, bj0, bj1, x, y, r)
+            n_true += want
+    assert n_true > 0

@@ -183,40 +183,71 @@ def _load_planner(st: _WorkerState, key: EpisodeKey, world):
     return planner
 
 
-def run_one(payload: dict, key_tuple: tuple) -> tuple[tuple, dict[str, str], dict | None]:
-    """Run one episode in this worker: (key, row, trace arrays or None). Never raises for a
-    planner's fault: those become status ``error`` with the reason."""
+@dataclass
+class _Episode:
+    """One episode of a run, ready to run or run: what run_one and replay need of it."""
+
+    key: EpisodeKey
+    seed: int
+    ref: float  # m, the reference path's length
+    world: object = None
+    planner: object = None
+    inst: object = None  # the scenario instance of a scenario protocol's episode
+    options: object = None
+    result: object = None  # its EpisodeResult once run
+    error: str = ""  # why it has no result (then its row is an error row)
+
+
+def _episode(payload: dict, key_tuple: tuple, record: bool | None = None) -> _Episode:
+    """Build and run one episode of ``payload`` as the benchmark does; a planner's or a scenario's fault
+    becomes ``error``, never an exception. ``record``: keep its trajectory (default: a traced world)."""
     st = _worker_state(payload)
     key = EpisodeKey(*key_tuple)
     c = payload["config"]
     seed = episode_seed(c["seed"], key.world_set, key.world, key.run, key.speed)
     world = _load_world(st, key.world)
-    ref = float(world.path_length)
+    ep = _Episode(key, seed, float(world.path_length), world)
     planner = _load_planner(st, key, world)
     if isinstance(planner, str):
-        return key_tuple, error_row(key, seed, ref, planner), None
-
-    inst = None
-    record = key.world in payload["trace_worlds"]
+        ep.error = planner
+        return ep
+    ep.planner = planner
+    record = key.world in payload["trace_worlds"] if record is None else record
     options = _episode_options(payload, record)
     if protocol_of(c).moving:
         from barn_eval.bench.protocols import scenario_instance
 
         try:
-            inst = scenario_instance(c["protocol"], _scenario_set(st), key.world, world, key.speed, seed,
-                                     c.get("phase_s"))
+            ep.inst = scenario_instance(c["protocol"], _scenario_set(st), key.world, world, key.speed, seed,
+                                        c.get("phase_s"))
         except Exception as e:
-            return key_tuple, error_row(key, seed, ref, f"scenario failed: {type(e).__name__}: {e}"), None
+            ep.error = f"scenario failed: {type(e).__name__}: {e}"
+            return ep
         # the trajectory is needed for the marked region's change rate
-        options = dataclasses.replace(options, moving=inst.moving, record_trajectory=True)
+        options = dataclasses.replace(options, moving=ep.inst.moving, record_trajectory=True)
+    ep.options = options
     try:
         if st.episode_fn is None:
             st.episode_fn = _resolve(payload["episode_fn"])
-        res = st.episode_fn(world, planner, max_speed=key.speed, seed=seed, options=options)
-        status = P.Status(res.status).value
+        ep.result = st.episode_fn(world, planner, max_speed=key.speed, seed=seed, options=options)
+        P.Status(ep.result.status)
     except Exception as e:
-        return key_tuple, error_row(key, seed, ref, f"episode failed: {type(e).__name__}: {e}",
-                                    None if inst is None else {"scenario": inst.name}), None
+        ep.result = None
+        ep.error = f"episode failed: {type(e).__name__}: {e}"
+    return ep
+
+
+def run_one(payload: dict, key_tuple: tuple) -> tuple[tuple, dict[str, str], dict | None]:
+    """Run one episode in this worker: (key, row, trace arrays or None). Never raises for a
+    planner's fault: those become status ``error`` with the reason."""
+    ep = _episode(payload, key_tuple)
+    key, seed, ref, inst = ep.key, ep.seed, ep.ref, ep.inst
+    if ep.result is None:
+        return key_tuple, error_row(key, seed, ref, ep.error,
+                                    {"scenario": inst.name} if inst is not None else None), None
+    c = payload["config"]
+    res = ep.result
+    status = P.Status(res.status).value
     cr = np.asarray(res.change_rate, dtype=float)
     finite_cr = cr[np.isfinite(cr)]
     mean_cr = float(np.mean(finite_cr)) if len(finite_cr) else float("nan")

@@ -26,6 +26,7 @@ _COMMAND_MODULES = [
     "barn_eval.cli.bench",  # bench sim|planners
     "barn_eval.cli.benchmark",  # benchmark
     "barn_eval.cli.report",  # report
+    "barn_eval.cli.replay",  # replay
     "barn_eval.cli.train",  # train
     "barn_eval.cli.seeds",  # seeds
     "barn_eval.cli.calibrate",  # calibrate
