@@ -179,3 +179,88 @@ def test_matches_reference_on_a_real_barn_world():
         ref, hit = ref_scan(sim.lidar_spec, pose, world.cylinders, world.boxes)
         assert np.array_equal(fast < sim.lidar_spec.range_max, hit)
         assert np.max(np.abs(fast - ref)) <= 1e-9
+
+
+def test_fast_bearing_is_within_its_error_bound():
+    """_atan2_fast, which only picks candidate beams, is within half the margin the window adds."""
+    from barn_eval.sim.lidar import _ATAN_ERR, _atan2_fast
+
+    rng = np.random.default_rng(0)
+    ang = np.concatenate([rng.uniform(-math.pi, math.pi, 200_000),
+                          np.linspace(-math.pi, math.pi, 20_001)])
+    rad = np.concatenate([rng.uniform(1e-3, 40.0, 200_000), np.full(20_001, 3.0)])
+    worst = 0.0
+    for a, r in zip(ang.tolist(), rad.tolist()):
+        y, x = r * math.sin(a), r * math.cos(a)
+        err = abs(math.remainder(_atan2_fast(y, x) - math.atan2(y, x), 2 * math.pi))
+        worst = max(worst, err)
+    for y, x in ((0.0, 1.0), (1.0, 0.0), (0.0, -1.0), (-1.0, 0.0), (1.0, 1.0), (-1.0, -1.0), (0.0, 0.0)):
+        worst = max(worst, abs(math.remainder(_atan2_fast(y, x) - math.atan2(y, x), 2 * math.pi)))
+    assert worst < 1.5e-5 and 2 * worst <= _ATAN_ERR
+
+
+@pytest.mark.parametrize("preset", ["paper", "ust10"])
+def test_scan_kernel_equals_the_frozen_reference_bit_for_bit(preset):
+    """The kernel (fast bearings, wider candidate windows) against the kernel it replaced
+    (tests/legacy_lidar.py): the same ranges to the last bit on BARN worlds, near and inside obstacles,
+    with boxes, on random poses."""
+    from legacy_lidar import scan_kernel_reference
+
+    from barn_eval.sim.lidar import scan_kernel
+    from barn_eval.worlds.world import resolve_world_set
+
+    lid = Lidar(lidar_preset(preset))
+    rng = np.random.default_rng(3)
+    ws = resolve_world_set("barn_real_sample")
+    boxes = np.array([[-2.0, 7.0, 1.0, 0.2, 0.5], [-3.5, 5.5, 0.3, 0.6, -1.0]])
+    n_near = 0
+    for wid in ws.ids:
+        cyl = np.ascontiguousarray(ws.load(wid).cylinders, dtype=np.float64)
+        for k in range(150):
+            if k % 3 == 0:  # a sensor within 0-3 cm of a cylinder's surface (or just inside it)
+                c = cyl[rng.integers(len(cyl))]
+                a = rng.uniform(-math.pi, math.pi)
+                rr = c[2] + rng.uniform(-0.005, 0.03)
+                x, y = c[0] + rr * math.cos(a), c[1] + rr * math.sin(a)
+                n_near += 1
+            else:
+                x, y = rng.uniform(-5.0, 0.5), rng.uniform(-1.0, 14.0)
+            yaw = rng.uniform(-math.pi, math.pi)
+            bx = boxes if k % 2 else boxes[:0]
+            rmax = lid.spec.range_max if k % 5 else 2.5
+            a = np.full(lid.spec.n_beams, rmax)
+            b = a.copy()
+            scan_kernel(x, y, yaw, cyl, bx, lid._ca, lid._sa, lid._a0, lid._da, rmax, a)
+            scan_kernel_reference(x, y, yaw, cyl, bx, lid._ca, lid._sa, lid._a0, lid._da, rmax, b)
+            assert np.array_equal(a, b), (wid, x, y, yaw)
+    assert n_near >= 100
+
+
+def test_noise_drawn_in_blocks_equals_one_draw_a_scan():
+    """The simulator's LiDAR noise (NoiseBlocks: 64 scans' normals a draw, added and clipped in one
+    kernel; a first draw of one scan, then twice the last, up to 64) equals, scan after scan, Lidar.scan with rng.normal(0, std, n) from the same generator,
+    across a block boundary (150 scans), through scan() and observe() alike."""
+    from barn_eval.sim.specs import profile_preset
+
+    w = World(name="noisy", cylinders=[(1.0, 0.0, 0.3), (-0.5, 0.8, 0.2), (0.6, -0.4, 0.075)],
+              start=(0, 0, 0.3), goal=(5, 0))
+    sim = Simulator(w, lidar=lidar_preset("ust10"), seed=11)
+    sim.reset()
+    ref_rng = np.random.default_rng(np.random.SeedSequence([11, 0x11DA4]))  # the simulator's LiDAR stream
+    lid = Lidar(lidar_preset("ust10"))
+    for k in range(150):
+        pose = sim.pose
+        want = lid.scan(pose[0], pose[1], pose[2], w.cylinders, w.boxes, ref_rng)
+        got = sim.scan() if k % 2 else sim.observe()[0]
+        assert np.array_equal(got, want), k
+        sim.command(0.2, 0.3)
+        sim.step()
+    gz = Simulator(w, seed=11, profile=profile_preset("gazebo"))  # its delayed scans take the same stream
+    gz.reset()
+    ref_rng = np.random.default_rng(np.random.SeedSequence([11, 0x11DA4]))
+    for k in range(70):
+        st = gz._scan_state
+        want = lid.scan(st[0], st[1], st[2], w.cylinders, w.boxes, ref_rng)
+        assert np.array_equal(gz.observe()[0], want), k
+        gz.command(0.2, 0.3)
+        gz.step()

@@ -77,6 +77,46 @@ def test_contact_flag_agrees_with_exact_clearance():
     assert 50 < n_contact < 550  # both cases exercised
 
 
+@pytest.mark.parametrize("profile", ["ideal", "gazebo"])
+def test_step_asks_fcl_only_near_obstacles_and_judges_as_fcl(profile):
+    """Simulator.step measures the exact clearance first and skips fcl beyond CONTACT_MARGIN: on poses
+    drawn near obstacles (many within a few mm, many touching) its verdict is fcl's every time, fcl never
+    reports a contact beyond the margin, and clearance() after the step is the kernel's value."""
+    from barn_eval.sim.simulator import CONTACT_MARGIN
+
+    w = cylinder_field(150, seed=5)
+    w = World(name="mix", cylinders=w.cylinders, boxes=[(-2.0, 7.0, 1.0, 0.2, 0.5), (-3.5, 5.5, 0.3, 0.6, -1.0)],
+              start=(-2.25, 3.0, 0.0), goal=(-2.25, 13.0))
+    sim = Simulator(w, profile=profile)
+    rng = np.random.default_rng(7)
+    near = n_contact = 0
+    for _ in range(1500):
+        pose = (rng.uniform(-4.5, 0.0), rng.uniform(4.0, 9.5), rng.uniform(-math.pi, math.pi))
+        sim._base.reset(*pose)
+        d = sim.clearance()
+        if 0 < d < 0.05:  # slide towards the nearest obstacle's edge: 0-5 mm, or touching
+            c, s = math.cos(pose[2]), math.sin(pose[2])
+            for t in np.linspace(0, 0.06, 61):
+                q = (pose[0] + t * c, pose[1] + t * s, pose[2])
+                sim._base.reset(*q)
+                if sim.clearance() < 0.005:
+                    pose = q
+                    break
+        sim._base.reset(*pose)
+        sim._col.set_pose(*pose)
+        want = sim._in_contact()
+        sim.collided, sim.contact = False, None
+        got = sim.step()  # zero velocity, zero command: the pose stays
+        assert tuple(sim.pose) == pose
+        assert got == want, (pose, sim.clearance())
+        d = sim.clearance()
+        if d > CONTACT_MARGIN:
+            assert not want
+        near += 0 < d < 0.005
+        n_contact += want
+    assert near > 30 and n_contact > 50
+
+
 def test_start_inside_an_obstacle_is_an_error():
     w = World(name="bad_start", cylinders=[(0.1, 0.0, 0.2)], start=(0, 0, 0), goal=(5, 0))
     sim = Simulator(w)  # construction is allowed; using it is not

@@ -1,6 +1,7 @@
 """``barn-eval bench sim [--json]``: the simulator's speed (a benchmark, not a timed test).
 
-The median wall time of one simulation step (kinematics + fcl contact + one LiDAR scan) and of each part
+The median wall time of one simulation step (kinematics + contact: the exact clearance, fcl only near an
+obstacle + one LiDAR scan) and of each part
 on BARN worlds of the default set, the same step with a straightforward dense numpy ray caster (every beam
 against every obstacle) in place of the LiDAR kernel, the cost per physics step of the whole episode loop
 with a zero-cost planner, each simulator profile against ``ideal``, and a DynaBARN world with its movers
@@ -106,7 +107,7 @@ def bench_sim(set_name: str = "barn300", n_worlds: int = 10, poses_per_world: in
         world = ws.load(wid)
         sim = Simulator(world)
         spec = sim.lidar_spec
-        base, col = sim._base, sim._col
+        base = sim._base
         cyl, box = sim._obstacle_arrays()
         n_obst.append(len(cyl) + len(box))
         sim.scan()  # compile / warm up
@@ -118,8 +119,7 @@ def bench_sim(set_name: str = "barn300", n_worlds: int = 10, poses_per_world: in
                 t0 = perf()
                 base.step()
                 t1 = perf()
-                col.set_pose(base.x, base.y, base.yaw)
-                sim._in_contact()
+                sim._contact_now()  # the step's contact check: exact clearance, fcl only when near
                 t2 = perf()
                 sim.scan()
                 t3 = perf()

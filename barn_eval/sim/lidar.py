@@ -1,10 +1,13 @@
 """Exact 2D LiDAR ranges against cylinders (circles) and oriented rectangles.
 
-One implementation (numba). For each obstacle the kernel finds the angular
-interval it subtends from the sensor, tests only the beams in that interval
-(plus one beam of margin each side) with the exact ray intersection, and keeps
-the per-beam minimum. Everything is computed in the sensor frame, so the beam
-directions (cos, sin of ``LidarSpec.angles``) are computed once per sensor.
+One implementation (numba). For each obstacle the kernel bounds the angular
+interval it subtends from the sensor (for a cylinder: a fast bearing, within
+1.5e-5 rad, and tan >= the half-angle, widened by twice the bearing's error;
+for a rectangle: its corners' bearings, plus one beam each side), tests only the
+beams in that interval with the exact ray intersection, and keeps the per-beam
+minimum: the interval only chooses candidates, so the ranges are exact.
+Everything is computed in the sensor frame, so the beam directions (cos, sin of
+``LidarSpec.angles``) are computed once per sensor.
 
 Range semantics: the distance along the beam to the first point of the closed
 obstacle set, so a beam that starts inside an obstacle reads 0; a beam with no
@@ -34,6 +37,34 @@ def _window(lo_ang, hi_ang, k, da, n):
     return max(lo, 0), min(hi, n - 1)
 
 
+# rad: over twice the largest error of _atan2_fast against math.atan2 (1.15e-5; tests/test_lidar.py measures it)
+_ATAN_ERR = 4e-5
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _atan2_fast(y, x):
+    """atan2(y, x) within 1.5e-5 rad: the octant's ratio in [0, 1] into the degree-9 odd polynomial of
+    Abramowitz & Stegun 4.4.49 (|error| about 1e-5), then the octant's symmetry. For choosing candidate
+    beams only, never for a range."""
+    ax = abs(x)
+    ay = abs(y)
+    if ax >= ay:
+        if ax == 0.0:
+            return 0.0
+        a = ay / ax
+    else:
+        a = ax / ay
+    q = a * a
+    t = a * (0.9998660 + q * (-0.3302995 + q * (0.1801410 + q * (-0.0851330 + q * 0.0208351))))
+    if ay > ax:
+        t = 0.5 * math.pi - t
+    if x < 0.0:
+        t = math.pi - t
+    if y < 0.0:
+        t = -t
+    return t
+
+
 @njit(cache=True, error_model="numpy")
 def scan_kernel(sx, sy, syaw, cyl, boxes, ca, sa, a0, da, rmax, out):
     """Min-update ``out`` (n,) with exact ranges from sensor (sx, sy, syaw).
@@ -46,6 +77,7 @@ def scan_kernel(sx, sy, syaw, cyl, boxes, ca, sa, a0, da, rmax, out):
     n = out.shape[0]
     c0 = math.cos(syaw)
     s0 = math.sin(syaw)
+    inv_da = 1.0 / da
     for j in range(cyl.shape[0]):
         dxw = cyl[j, 0] - sx
         dyw = cyl[j, 1] - sy
@@ -58,24 +90,25 @@ def scan_kernel(sx, sy, syaw, cyl, boxes, ca, sa, a0, da, rmax, out):
             for i in range(n):
                 out[i] = 0.0
             continue
-        d = math.sqrt(d2)
-        if d - r > rmax:
+        if math.sqrt(d2) - r > rmax:
             continue
-        phi = math.atan2(my, mx) - a0
-        alpha = math.asin(r / d)
+        # the candidate beams: those whose angle lies within alpha of the centre's bearing, alpha an upper
+        # bound of the half-angle asin(r / d) it subtends (tan >= the angle) plus the fast bearing's error
+        # bound (which also covers the beam angles' rounding), so the exact intersections below find
+        # every beam that can hit (a superset of the old windows' hits: tests/legacy_lidar.py)
+        phi = _atan2_fast(my, mx) - a0
+        alpha = min(r / math.sqrt(d2 - r2) + _ATAN_ERR, math.pi)
         for k in range(3):
-            lo, hi = _window(phi - alpha, phi + alpha, k, da, n)
-            for i in range(lo, hi + 1):
+            sh = (k - 1) * _TWO_PI
+            lo = max(int(math.ceil((phi - alpha + sh) * inv_da)), 0)
+            hi = min(int(math.floor((phi + alpha + sh) * inv_da)), n - 1)
+            for i in range(lo, hi + 1):  # branch-free, so that it vectorises
                 b = mx * ca[i] + my * sa[i]
-                if b <= 0.0:
-                    continue
                 h = mx * sa[i] - my * ca[i]
                 disc = r2 - h * h
-                if disc < 0.0:
-                    continue
-                t = b - math.sqrt(disc)
-                if t <= rmax and t < out[i]:
-                    out[i] = t
+                t = b - math.sqrt(max(disc, 0.0))
+                ok = (b > 0.0) & (disc >= 0.0) & (t <= rmax) & (t < out[i])
+                out[i] = t if ok else out[i]
     for j in range(boxes.shape[0]):
         dxw = boxes[j, 0] - sx
         dyw = boxes[j, 1] - sy
@@ -139,6 +172,36 @@ def scan_kernel(sx, sy, syaw, cyl, boxes, ca, sa, a0, da, rmax, out):
                     out[i] = tmin
 
 
+@njit(cache=True)
+def _add_clip(out, noise, lo, hi):
+    """out = clip(out + noise, lo, hi), in place: numpy's ``out += noise; np.clip(out, lo, hi, out=out)``."""
+    for i in range(out.shape[0]):
+        out[i] = min(max(out[i] + noise[i], lo), hi)
+
+
+class NoiseBlocks:
+    """The LiDAR's range noise drawn ahead in blocks: ``take()`` gives the next scan's n values, exactly
+    what ``rng.normal(0.0, std, n)`` would give scan after scan (numpy's normal is loc + scale x one
+    standard normal per value, drawn in order), for a generator nothing else draws from."""
+
+    BLOCK = 64  # scans per draw at most; the first draw is one scan's, each next one twice the last
+
+    def __init__(self, rng: np.random.Generator, std: float, n: int):
+        self._rng, self._std, self._n = rng, float(std), int(n)
+        self._buf = np.zeros(0)
+        self._i = 0
+        self._block = 1
+
+    def take(self) -> np.ndarray:
+        if self._i >= len(self._buf):
+            self._buf = 0.0 + self._std * self._rng.standard_normal(self._n * self._block)
+            self._block = min(2 * self._block, self.BLOCK)
+            self._i = 0
+        i = self._i
+        self._i = i + self._n
+        return self._buf[i:i + self._n]
+
+
 _EMPTY_CYL = np.zeros((0, 3))
 _EMPTY_BOX = np.zeros((0, 5))
 
@@ -181,3 +244,14 @@ class Lidar:
         if s.noise_std > 0 or s.range_min > 0:
             np.clip(out, s.range_min, s.range_max, out=out)
         return out
+
+    def scan_noised(self, x, y, yaw, cylinders, boxes, noise: NoiseBlocks | None) -> np.ndarray:
+        """:meth:`scan` with its noise from ``noise`` (the same values as ``scan`` given that generator)."""
+        s = self.spec
+        if s.noise_std > 0:
+            if noise is None:
+                raise ValueError("lidar noise_std > 0 needs its noise blocks")
+            out = self.exact(x, y, yaw, cylinders, boxes)
+            _add_clip(out, noise.take(), s.range_min, s.range_max)
+            return out
+        return self.scan(x, y, yaw, cylinders, boxes)

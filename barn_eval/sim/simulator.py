@@ -20,12 +20,17 @@ from barn_eval.sim.collision import (
     set_object_pose,
 )
 from barn_eval.sim.keyframes import KeyframedObstacle, KeyframePath
-from barn_eval.sim.lidar import Lidar
+from barn_eval.sim.lidar import Lidar, NoiseBlocks
 from barn_eval.sim.moving import MovingObstacle, MovingPath, TrackedObstacle
 from barn_eval.sim.odometry import OdomEstimate
 from barn_eval.sim.robot import SkidSteerBase, UnicycleBase, check_command
 from barn_eval.sim.specs import LidarSpec, RobotSpec, SimProfile, profile_preset, resolve_lidar
 from barn_eval.worlds.world import World
+
+# m: a body whose exact planar clearance (clearance_kernel) exceeds this touches nothing, so step() asks
+# fcl only nearer. fcl's answers are exact to ~1e-9 m on these shapes (boxes and cylinders of one height):
+# the margin only keeps fcl the judge of every near case (tests/test_sim_collision.py checks the two agree)
+CONTACT_MARGIN = 1e-3
 
 
 class SimError(RuntimeError):
@@ -136,6 +141,8 @@ class Simulator:
         self._moving = [_MovingState(m) for m in moving]
         self._cyl = np.ascontiguousarray(world.cylinders, dtype=np.float64)
         self._box = np.ascontiguousarray(world.boxes, dtype=np.float64)
+        self._clear_at = None  # (physics step, x, y, yaw) of the cached static clearance _clear
+        self._clear = math.inf
         self._ready = False
         try:
             self.reset()
@@ -156,6 +163,9 @@ class Simulator:
         if seed is not None:
             self.seed = _check_seed(seed)
         self._rng = np.random.default_rng(np.random.SeedSequence([self.seed, 0x11DA4]))
+        # the LiDAR's noise: the only draws from _rng, so drawn ahead in blocks (the same values)
+        self._noise = (NoiseBlocks(self._rng, self.lidar_spec.noise_std, self.lidar_spec.n_beams)
+                       if self.lidar_spec.noise_std > 0 else None)
         self._ready = False
         self._base.reset(p[0], p[1], p[2])
         if self._skid and self.profile.drive_noise > 0.0:  # its own stream, as the odometry's
@@ -174,6 +184,7 @@ class Simulator:
             m.reset()
         self.collided = False
         self.contact = None  # "moving" | "static" once in contact (see _in_contact)
+        self._clear_at = None
         self._col.set_pose(p[0], p[1], p[2])
         if self._in_contact():
             raise SimError(
@@ -216,7 +227,7 @@ class Simulator:
             return self.scan(), (st[3], st[4], st[5]), (st[6], st[7])
         st = self._scan_state
         cyl, box = self._obstacle_arrays()
-        ranges = self._lidar.scan(st[0], st[1], st[2], cyl, box, self._rng)
+        ranges = self._lidar.scan_noised(st[0], st[1], st[2], cyl, box, self._noise)
         return ranges, (st[3], st[4], st[5]), (st[6], st[7])
 
     def control_period(self, nominal: int) -> int:
@@ -290,13 +301,25 @@ class Simulator:
                     if r[0] <= b.x <= r[2] and r[1] <= b.y <= r[3]:
                         m.trigger_t = t
                 m.update(t)
-        self._col.set_pose(b.x, b.y, b.yaw)
         if self._delayed and (self._k - self._scan_phase) % self._scan_steps == 0:
             self._scan_state = self._state()
-        hit = self._in_contact()
+        hit = self._contact_now()
         if hit:
             self.collided = True
         return hit
+
+    def _contact_now(self) -> bool:
+        """Whether the body touches anything at the current pose (``contact`` says what)."""
+        b = self._base
+        if not self._moving:
+            # the exact planar clearance (numba) first: a body CONTACT_MARGIN clear of every obstacle
+            # touches none, and fcl is asked only nearer (the same verdicts; kept for clearance())
+            self._clear = self._static_clearance()
+            self._clear_at = (self._k, b.x, b.y, b.yaw)
+            if self._clear > CONTACT_MARGIN:
+                return False
+        self._col.set_pose(b.x, b.y, b.yaw)
+        return self._in_contact()
 
     def advance(self, duration: float) -> bool:
         """Step for ``duration`` s (rounded to whole steps) or until a collision; returns collided."""
@@ -326,11 +349,19 @@ class Simulator:
             self.reset()
         b = self._base
         cyl, box = self._obstacle_arrays()
-        return self._lidar.scan(b.x, b.y, b.yaw, cyl, box, self._rng)
+        return self._lidar.scan_noised(b.x, b.y, b.yaw, cyl, box, self._noise)
+
+    def _static_clearance(self) -> float:
+        b = self._base
+        if self._parts is not None:
+            return float(body_clearance_kernel(b.x, b.y, b.yaw, self._parts, self._bound, self._cyl, self._box))
+        return float(clearance_kernel(b.x, b.y, b.yaw, self._hl, self._hw, self._cyl, self._box))
 
     def clearance(self) -> float:
         """Min distance from the footprint to any obstacle (static and moving); 0 when touching."""
         b = self._base
+        if self._clear_at == (self._k, b.x, b.y, b.yaw) and not self._moving:  # step() measured it here
+            return self._clear
         cyl, box = self._obstacle_arrays()
         if self._parts is not None:
             return float(body_clearance_kernel(b.x, b.y, b.yaw, self._parts, self._bound, cyl, box))
