@@ -202,6 +202,18 @@ class NoiseBlocks:
         return self._buf[i:i + self._n]
 
 
+@njit(cache=True)
+def _scan_from_pose(x, y, yaw, mount, cyl, boxes, ca, sa, a0, da, rmax):
+    """scan_kernel from the robot pose: the sensor at ``mount`` (x, y in the robot frame), as
+    Lidar.sensor_pose places it (the same arithmetic), into a fresh array of range_max."""
+    c = math.cos(yaw)
+    s = math.sin(yaw)
+    out = np.full(ca.shape[0], rmax)
+    scan_kernel(x + c * mount[0] - s * mount[1], y + s * mount[0] + c * mount[1], yaw, cyl, boxes, ca, sa, a0, da,
+                rmax, out)
+    return out
+
+
 _EMPTY_CYL = np.zeros((0, 3))
 _EMPTY_BOX = np.zeros((0, 5))
 
@@ -219,6 +231,7 @@ class Lidar:
         self._sa = np.sin(self.angles)
         self._a0 = float(self.angles[0])
         self._da = float(spec.fov / (spec.n_beams - 1))
+        self._mount = np.array([spec.offset_x, spec.offset_y], dtype=np.float64)
 
     def sensor_pose(self, x: float, y: float, yaw: float) -> tuple[float, float, float]:
         s = self.spec
@@ -227,11 +240,8 @@ class Lidar:
 
     def exact(self, x, y, yaw, cylinders=_EMPTY_CYL, boxes=_EMPTY_BOX) -> np.ndarray:
         """Noise-free ranges from robot pose (x, y, yaw), before range_min clipping; misses = range_max."""
-        sx, sy, syaw = self.sensor_pose(x, y, yaw)
-        rmax = self.spec.range_max
-        out = np.full(self.spec.n_beams, rmax)
-        scan_kernel(sx, sy, syaw, cylinders, boxes, self._ca, self._sa, self._a0, self._da, rmax, out)
-        return out
+        return _scan_from_pose(float(x), float(y), float(yaw), self._mount, cylinders, boxes, self._ca, self._sa,
+                               self._a0, self._da, self.spec.range_max)
 
     def scan(self, x, y, yaw, cylinders=_EMPTY_CYL, boxes=_EMPTY_BOX, rng=None) -> np.ndarray:
         """Ranges as the sensor reports them: exact, plus noise (rng) if noise_std > 0, clipped."""
