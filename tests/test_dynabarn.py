@@ -337,17 +337,42 @@ def test_the_cull_never_skips_a_contact(profile):
                    for i in range(6))
     sim = Simulator(w, moving=movers, profile=profile)
     agree = hits = 0
+    ms = sim._movers
     for _ in range(400):
-        for m in sim._moving:  # teleport every mover near the robot (0.4 .. 1.2 m from its centre)
+        for i, m in enumerate(sim._moving):  # teleport every mover near the robot (0.4 .. 1.2 m from its centre)
             r, a = rng.uniform(0.4, 1.2), rng.uniform(-math.pi, math.pi)
-            m.x, m.y, m.stale = r * math.cos(a), r * math.sin(a), True
+            ms.xyv[i, :2] = r * math.cos(a), r * math.sin(a)
+            m.stale = True
+        ms._rows()
         culled = sim._in_contact()
-        for m in sim._moving:
-            m.sync()
+        sim._clear_at = None
+        quick = sim._contact_now()  # the step's check: the exact clearances first, fcl only when near
+        for i in range(len(ms)):
+            ms.sync(i)
         brute = any(sim._col.hits_object(m.obj) for m in sim._moving) or sim._col.hits_static()
-        agree += culled == brute
+        agree += culled == brute == quick
         hits += brute
     assert agree == 400 and 0 < hits < 400
+
+
+def test_the_movers_kernel_equals_keyframepath_bit_for_bit():
+    """MoverSet's one-call keyframe_states against KeyframePath.state, mover by mover, for all 600 DynaBARN
+    trajectories at random phases, over times before, across and long after the loop's wrap."""
+    from barn_eval.sim.movers import MoverSet
+
+    traj = _traj()
+    rng = np.random.default_rng(8)
+    entries = list(traj.values()) if isinstance(traj, dict) else traj
+    obs = [KeyframedObstacle(e["keyframes"], e["loop_s"], clock_offset_s=float(rng.uniform(0, e["loop_s"])),
+                             name=str(i)) for i, e in enumerate(entries)]
+    ms = MoverSet(obs, np.zeros((0, 3)), np.zeros((0, 5)))
+    paths = [KeyframePath(o) for o in obs]
+    times = np.concatenate([[0.0, 1e-9], rng.uniform(0, 100, 40), np.arange(0, 300, 7.3)])
+    for t in times.tolist():
+        ms.update(t, 0.0, 0.0)
+        want = np.array([p.state(t) for p in paths])
+        assert np.array_equal(ms.xyv, want), t
+        assert np.array_equal(ms.cyl[:, :2], want[:, :2])
 
 
 @pytest.mark.slow

@@ -16,12 +16,11 @@ from barn_eval.sim.collision import (
     RobotCollider,
     body_clearance_kernel,
     clearance_kernel,
-    moving_object,
-    set_object_pose,
 )
-from barn_eval.sim.keyframes import KeyframedObstacle, KeyframePath
+from barn_eval.sim.keyframes import KeyframedObstacle
 from barn_eval.sim.lidar import Lidar, NoiseBlocks
-from barn_eval.sim.moving import MovingObstacle, MovingPath, TrackedObstacle
+from barn_eval.sim.movers import MoverSet
+from barn_eval.sim.moving import MovingObstacle, TrackedObstacle
 from barn_eval.sim.odometry import OdomEstimate
 from barn_eval.sim.robot import SkidSteerBase, UnicycleBase, check_command
 from barn_eval.sim.specs import LidarSpec, RobotSpec, SimProfile, profile_preset, resolve_lidar
@@ -43,33 +42,6 @@ def _check_seed(seed) -> int:
     return int(seed)
 
 
-class _MovingState:
-    __slots__ = ("ob", "path", "obj", "trigger_t", "x", "y", "yaw", "vx", "vy", "stale")
-
-    def __init__(self, ob: MovingObstacle | KeyframedObstacle):
-        self.ob = ob
-        self.path = KeyframePath(ob) if isinstance(ob, KeyframedObstacle) else MovingPath(ob)
-        self.obj = moving_object(ob.shape, ob.size)
-        self.reset()
-
-    def reset(self):
-        self.trigger_t = None if self.ob.trigger_region is not None else 0.0
-        self.update(0.0)
-
-    def update(self, t: float):
-        if self.trigger_t is None:
-            tau = -1.0
-        else:
-            tau = t - self.trigger_t - self.ob.start_time
-        self.x, self.y, self.yaw, self.vx, self.vy = self.path.state(tau)
-        self.stale = True  # its fcl object moves (in place) only when a contact test needs it: sync()
-
-    def sync(self):
-        if self.stale:
-            set_object_pose(self.obj, self.x, self.y, self.yaw)
-            self.stale = False
-
-
 class Simulator:
     """Jackal-like unicycle in a World with a planar LiDAR and fcl contact.
 
@@ -80,8 +52,9 @@ class Simulator:
             if it imposes one (gazebo: the UST-10), else the paper's. A LiDAR other than the one the
             profile imposes is a ValueError (:func:`barn_eval.sim.specs.resolve_lidar`).
         moving: moving obstacles: scripted (MovingObstacle) or keyframed (KeyframedObstacle, Gazebo's
-            PoseAnimation); the fcl object of each is moved in place every step, and only those whose
-            bounding circle can reach the robot's are tested with fcl.
+            PoseAnimation), stepped together (barn_eval.sim.movers.MoverSet: their states as arrays);
+            fcl tests one only when the exact clearance is within CONTACT_MARGIN and its bounding circle
+            can reach the robot's (its fcl object is moved, in place, only then).
         seed: seed of every random stream (LiDAR noise, odometry, timing), restored by every reset.
         profile: a SimProfile or the name of one ("ideal", the default: an exact unicycle whose
             planner sees the true pose; "gazebo": the challenge's Gazebo Jackal). The simulator
@@ -138,9 +111,11 @@ class Simulator:
         self._latency_steps = int(round(profile.plan_latency_s / self.dt))
         self._jitter_steps = profile.period_jitter_s / self.dt
         self._delayed = self._scan_steps > 1 or self._latency_steps > 0 or self._jitter_steps > 0
-        self._moving = [_MovingState(m) for m in moving]
         self._cyl = np.ascontiguousarray(world.cylinders, dtype=np.float64)
         self._box = np.ascontiguousarray(world.boxes, dtype=np.float64)
+        self._movers = MoverSet(moving, self._cyl, self._box)
+        self._moving = self._movers.states  # (their .ob; empty: a static world)
+        self._mclear = math.inf  # the movers' clearance at _clear_at
         self._clear_at = None  # (physics step, x, y, yaw) of the cached static clearance _clear
         self._clear = math.inf
         self._ready = False
@@ -180,8 +155,7 @@ class Simulator:
             self._scan_phase = int(self._trng.integers(self._scan_steps))
             self._scan_state = self._state()  # the state at the last LiDAR update (steps k = phase mod n)
             self._pending: list[tuple[int, float, float]] = []  # (step at which it acts, v, w)
-        for m in self._moving:
-            m.reset()
+        self._movers.reset()
         self.collided = False
         self.contact = None  # "moving" | "static" once in contact (see _in_contact)
         self._clear_at = None
@@ -266,9 +240,10 @@ class Simulator:
         if self._moving:
             b = self._base
             col = self._col
-            for m in self._moving:
-                if math.hypot(m.x - b.x, m.y - b.y) <= col.bound + m.ob.bounding_radius + 1e-9:
-                    m.sync()
+            xyv = self._movers.xyv
+            for i, m in enumerate(self._moving):
+                if math.hypot(float(xyv[i, 0]) - b.x, float(xyv[i, 1]) - b.y) <= col.bound + m.ob.bounding_radius + 1e-9:
+                    self._movers.sync(i)
                     if col.hits_object(m.obj):
                         self.contact = "moving"
                         return True
@@ -294,13 +269,7 @@ class Simulator:
             else:
                 self._odom.step(b.v, b.w, b.w, b.yaw)
         if self._moving:
-            t = self._k * self.dt
-            for m in self._moving:
-                if m.trigger_t is None:
-                    r = m.ob.trigger_region
-                    if r[0] <= b.x <= r[2] and r[1] <= b.y <= r[3]:
-                        m.trigger_t = t
-                m.update(t)
+            self._movers.update(self._k * self.dt, b.x, b.y)
         if self._delayed and (self._k - self._scan_phase) % self._scan_steps == 0:
             self._scan_state = self._state()
         hit = self._contact_now()
@@ -311,13 +280,15 @@ class Simulator:
     def _contact_now(self) -> bool:
         """Whether the body touches anything at the current pose (``contact`` says what)."""
         b = self._base
-        if not self._moving:
-            # the exact planar clearance (numba) first: a body CONTACT_MARGIN clear of every obstacle
-            # touches none, and fcl is asked only nearer (the same verdicts; kept for clearance())
-            self._clear = self._static_clearance()
-            self._clear_at = (self._k, b.x, b.y, b.yaw)
-            if self._clear > CONTACT_MARGIN:
-                return False
+        # the exact planar clearances (numba) first: a body CONTACT_MARGIN clear of every obstacle touches
+        # none, and fcl is asked only nearer (the same verdicts; both kept for clearance() and
+        # moving_clearance() at this pose)
+        self._clear = self._body_clearance(self._cyl, self._box)
+        if self._moving:
+            self._mclear = self._body_clearance(self._movers.cyl, self._movers.box)
+        self._clear_at = (self._k, b.x, b.y, b.yaw)
+        if self._clear > CONTACT_MARGIN and (not self._moving or self._mclear > CONTACT_MARGIN):
+            return False
         self._col.set_pose(b.x, b.y, b.yaw)
         return self._in_contact()
 
@@ -332,16 +303,10 @@ class Simulator:
 
     # ---------------------------------------------------------------- sensing
     def _obstacle_arrays(self):
-        cyl, box = self._cyl, self._box
+        """(cylinders, boxes) now: the static ones, then the movers' (live arrays: read them at once)."""
         if self._moving:
-            mc = [(m.x, m.y, m.ob.radius) for m in self._moving if m.ob.shape == "circle"]
-            mb = [(m.x, m.y, m.ob.length, m.ob.width, m.yaw) for m in self._moving
-                  if m.ob.shape == "rectangle"]
-            if mc:
-                cyl = np.vstack([cyl, np.array(mc)])
-            if mb:
-                box = np.vstack([box, np.array(mb)])
-        return cyl, box
+            return self._movers.all_cyl, self._movers.all_box
+        return self._cyl, self._box
 
     def scan(self) -> np.ndarray:
         """(n_beams,) ranges of the current state; misses read range_max."""
@@ -351,46 +316,43 @@ class Simulator:
         cyl, box = self._obstacle_arrays()
         return self._lidar.scan_noised(b.x, b.y, b.yaw, cyl, box, self._noise)
 
-    def _static_clearance(self) -> float:
+    def _body_clearance(self, cyl, box) -> float:
+        """Min distance from the robot's body to these obstacles (0 touching; 1e300 without any)."""
         b = self._base
-        if self._parts is not None:
-            return float(body_clearance_kernel(b.x, b.y, b.yaw, self._parts, self._bound, self._cyl, self._box))
-        return float(clearance_kernel(b.x, b.y, b.yaw, self._hl, self._hw, self._cyl, self._box))
-
-    def clearance(self) -> float:
-        """Min distance from the footprint to any obstacle (static and moving); 0 when touching."""
-        b = self._base
-        if self._clear_at == (self._k, b.x, b.y, b.yaw) and not self._moving:  # step() measured it here
-            return self._clear
-        cyl, box = self._obstacle_arrays()
         if self._parts is not None:
             return float(body_clearance_kernel(b.x, b.y, b.yaw, self._parts, self._bound, cyl, box))
         return float(clearance_kernel(b.x, b.y, b.yaw, self._hl, self._hw, cyl, box))
+
+    def _measured_here(self) -> bool:
+        b = self._base
+        return self._clear_at == (self._k, b.x, b.y, b.yaw)
+
+    def clearance(self) -> float:
+        """Min distance from the footprint to any obstacle (static and moving); 0 when touching."""
+        if not self._measured_here():  # (step() measures it at every pose it reaches)
+            self._clear = self._body_clearance(self._cyl, self._box)
+            self._mclear = self._body_clearance(self._movers.cyl, self._movers.box) if self._moving else math.inf
+            b = self._base
+            self._clear_at = (self._k, b.x, b.y, b.yaw)
+        return min(self._clear, self._mclear) if self._moving else self._clear
 
     def moving_clearance(self) -> float:
         """Min distance from the robot's body to any moving obstacle (0 when touching; inf without any)."""
         if not self._moving:
             return math.inf
-        b = self._base
-        mc = [(m.x, m.y, m.ob.radius) for m in self._moving if m.ob.shape == "circle"]
-        mb = [(m.x, m.y, m.ob.length, m.ob.width, m.yaw) for m in self._moving if m.ob.shape == "rectangle"]
-        cyl = np.array(mc, dtype=np.float64).reshape(-1, 3)
-        box = np.array(mb, dtype=np.float64).reshape(-1, 5)
-        if self._parts is not None:
-            return float(body_clearance_kernel(b.x, b.y, b.yaw, self._parts, self._bound, cyl, box))
-        return float(clearance_kernel(b.x, b.y, b.yaw, self._hl, self._hw, cyl, box))
+        self.clearance()
+        return self._mclear
 
     def tracks(self, max_range: float) -> tuple[TrackedObstacle, ...]:
         """Ground truth of moving obstacles whose nearest point is within max_range of the robot centre."""
         b = self._base
         out = []
-        for m in self._moving:
-            if math.hypot(m.x - b.x, m.y - b.y) - m.ob.bounding_radius <= max_range:
-                out.append(TrackedObstacle(position=np.array([m.x, m.y]),
-                                           velocity=np.array([m.vx, m.vy]),
+        for m, (x, y, _yaw, vx, vy) in zip(self._moving, self._movers.xyv.tolist()):
+            if math.hypot(x - b.x, y - b.y) - m.ob.bounding_radius <= max_range:
+                out.append(TrackedObstacle(position=np.array([x, y]), velocity=np.array([vx, vy]),
                                            radius=m.ob.bounding_radius))
         return tuple(out)
 
     def moving_states(self) -> np.ndarray:
         """(k, 5) x, y, yaw, vx, vy of every moving obstacle (for records and plots)."""
-        return np.array([[m.x, m.y, m.yaw, m.vx, m.vy] for m in self._moving]).reshape(-1, 5)
+        return self._movers.xyv.copy()
