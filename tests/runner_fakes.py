@@ -11,6 +11,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+import pytest
 
 from barn_eval.agents.api import EpisodeContext, Observation, Planner, PlannerConfig
 from barn_eval.episode.records import EpisodeResult, Trajectory
@@ -128,6 +129,14 @@ def unregister_fakes() -> None:
 
     for name in FAKES:
         registry.unregister(name)
+
+
+@pytest.fixture(autouse=True)
+def registered_fakes():
+    """The fake planners registered around each test of a module that imports this fixture."""
+    register_fakes()
+    yield
+    unregister_fakes()
 
 
 def tiny_world_set(root, n: int = 4):

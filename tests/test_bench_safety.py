@@ -14,6 +14,7 @@ from pathlib import Path
 
 import pytest
 import runner_fakes as fakes
+from runner_fakes import registered_fakes  # noqa: F401 - autouse: the fakes registered per test
 
 from barn_eval.bench.config import BenchmarkConfig, BenchmarkError
 from barn_eval.bench.files import LOCK_NAME, FolderLock, read_episode_file
@@ -21,13 +22,6 @@ from barn_eval.bench.run import run_benchmark
 
 FAKE = "runner_fakes:fake_episode"
 TESTS = Path(__file__).resolve().parent
-
-
-@pytest.fixture(autouse=True)
-def _fakes():
-    fakes.register_fakes()
-    yield
-    fakes.unregister_fakes()
 
 
 @pytest.fixture(scope="module")

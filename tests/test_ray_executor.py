@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 import runner_fakes as fakes
+from runner_fakes import registered_fakes  # noqa: F401 - autouse: the fakes registered per test
 
 from barn_eval.bench.config import BenchmarkConfig, BenchmarkError
 from barn_eval.bench.files import (
@@ -24,13 +25,6 @@ FAKE = "runner_fakes:fake_episode"
 AUTH_VARS = ("RAY_AUTH_MODE", "RAY_AUTH_TOKEN", "RAY_AUTH_TOKEN_PATH")
 needs_ray = pytest.mark.skipif(importlib.util.find_spec("ray") is None, reason="ray is not installed in this "
                                "environment (pip install 'barn-eval[ray]' to run the Ray tests)")
-
-
-@pytest.fixture(autouse=True)
-def _fakes():
-    fakes.register_fakes()
-    yield
-    fakes.unregister_fakes()
 
 
 @pytest.fixture(scope="module")

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import runner_fakes as fakes
+from runner_fakes import registered_fakes  # noqa: F401 - autouse: the fakes registered per test
 
 from barn_eval import cli
 from barn_eval.bench.config import BenchmarkConfig
@@ -16,13 +17,6 @@ from barn_eval.bench.files import read_episode_file, write_episode_file
 from barn_eval.bench.replay import motion_of, replay
 from barn_eval.bench.run import run_benchmark
 from barn_eval.worlds.world import World, write_world_set
-
-
-@pytest.fixture(autouse=True)
-def _fakes():
-    fakes.register_fakes()
-    yield
-    fakes.unregister_fakes()
 
 
 @pytest.fixture(scope="module")

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pytest
 import runner_fakes as fakes
+from runner_fakes import registered_fakes  # noqa: F401 - autouse: the fakes registered per test
 
 from barn_eval import protocol as P
 from barn_eval.bench.config import BenchmarkConfig, BenchmarkError, episode_seed, paper_world_ids
@@ -19,13 +20,6 @@ from barn_eval.bench.run import run_benchmark
 
 FAKE = "runner_fakes:fake_episode"
 TESTS = Path(__file__).resolve().parent
-
-
-@pytest.fixture(autouse=True)
-def _fakes():
-    fakes.register_fakes()
-    yield
-    fakes.unregister_fakes()
 
 
 @pytest.fixture(scope="module")
