@@ -11,8 +11,6 @@ order (static first, then the movers, circles and rectangles apart, in their giv
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import njit
 
