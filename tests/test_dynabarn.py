@@ -339,11 +339,10 @@ def test_the_cull_never_skips_a_contact(profile):
     agree = hits = 0
     ms = sim._movers
     for _ in range(400):
-        for i, m in enumerate(sim._moving):  # teleport every mover near the robot (0.4 .. 1.2 m from its centre)
+        for i in range(len(ms)):  # teleport every mover near the robot (0.4 .. 1.2 m from its centre)
             r, a = rng.uniform(0.4, 1.2), rng.uniform(-math.pi, math.pi)
             ms.xyv[i, :2] = r * math.cos(a), r * math.sin(a)
-            m.stale = True
-        ms._rows()
+        ms.moved()
         culled = sim._in_contact()
         sim._clear_at = None
         quick = sim._contact_now()  # the step's check: the exact clearances first, fcl only when near

@@ -185,15 +185,12 @@ def _load_planner(st: _WorkerState, key: EpisodeKey, world):
 
 @dataclass
 class _Episode:
-    """One episode of a run, ready to run or run: what run_one and replay need of it."""
+    """One episode of a run once run: what run_one and replay need of it."""
 
     key: EpisodeKey
     seed: int
     ref: float  # m, the reference path's length
-    world: object = None
-    planner: object = None
     inst: object = None  # the scenario instance of a scenario protocol's episode
-    options: object = None
     result: object = None  # its EpisodeResult once run
     error: str = ""  # why it has no result (then its row is an error row)
 
@@ -206,12 +203,11 @@ def _episode(payload: dict, key_tuple: tuple, record: bool | None = None) -> _Ep
     c = payload["config"]
     seed = episode_seed(c["seed"], key.world_set, key.world, key.run, key.speed)
     world = _load_world(st, key.world)
-    ep = _Episode(key, seed, float(world.path_length), world)
+    ep = _Episode(key, seed, float(world.path_length))
     planner = _load_planner(st, key, world)
     if isinstance(planner, str):
         ep.error = planner
         return ep
-    ep.planner = planner
     record = key.world in payload["trace_worlds"] if record is None else record
     options = _episode_options(payload, record)
     if protocol_of(c).moving:
@@ -225,7 +221,6 @@ def _episode(payload: dict, key_tuple: tuple, record: bool | None = None) -> _Ep
             return ep
         # the trajectory is needed for the marked region's change rate
         options = dataclasses.replace(options, moving=ep.inst.moving, record_trajectory=True)
-    ep.options = options
     try:
         if st.episode_fn is None:
             st.episode_fn = _resolve(payload["episode_fn"])

@@ -188,8 +188,9 @@ def cmd_run(args) -> int:
                 f"score {out['score']:.3f} (challenge {out['score_challenge']:.3f})")
         print(line)
         if cv is not None:
-            how = "reversing" if cv[0] < 0 else ("turning in place" if cv[0] == 0 else "driving forward")
-            print(f"  contact {how}: body v {cv[0]:+.3f} m/s, w {cv[1]:+.3f} rad/s")
+            from barn_eval.bench.replay import motion_of
+
+            print(f"  contact {motion_of(cv)}: body v {cv[0]:+.3f} m/s, w {cv[1]:+.3f} rad/s")
         if result.error:
             print(f"  error: {result.error}")
     if args.png:

@@ -20,7 +20,10 @@ from barn_eval.sim.moving import MovingObstacle, MovingPath
 
 
 class _MovingState:
-    __slots__ = ("ob", "path", "obj", "trigger_t", "x", "y", "yaw", "vx", "vy", "stale")
+    """One mover's model, its fcl object and (scripted movers; every mover at reset) its state as Python
+    floats: MoverSet.xyv holds every mover's current state."""
+
+    __slots__ = ("ob", "path", "obj", "trigger_t", "x", "y", "yaw", "vx", "vy")
 
     def __init__(self, ob: MovingObstacle | KeyframedObstacle):
         self.ob = ob
@@ -38,21 +41,17 @@ class _MovingState:
         else:
             tau = t - self.trigger_t - self.ob.start_time
         self.x, self.y, self.yaw, self.vx, self.vy = self.path.state(tau)
-        self.stale = True  # its fcl object moves (in place) only when a contact test needs it: sync()
-
-    def sync(self):
-        if self.stale:
-            set_object_pose(self.obj, self.x, self.y, self.yaw)
-            self.stale = False
 
 
 @njit(cache=True)
-def keyframe_states(t, offset, loop, nkf, times, seg, first, last, out):
-    """out[j] = (x, y, vx, vy) of keyframed mover j at episode sim time ``t``: KeyframePath.state's
+def keyframe_states(t, rows, offset, loop, nkf, times, seg, first, last, out):
+    """out[rows[j]] = (x, y, 0, vx, vy) of keyframed mover j at episode sim time ``t``: KeyframePath.state's
     arithmetic in the same order (anim_time's fmod, bisect_right over the keyframe times, the Hermite
     basis and its derivative), for all movers in one call. ``times`` (k, n), ``seg`` (k, n - 1, 9) the
     segments as KeyframePath._seg holds them, ``first`` / ``last`` (k, 2); ``nkf`` the keyframes of each."""
     for j in range(offset.shape[0]):
+        r = rows[j]
+        out[r, 2] = 0.0  # the animation has no rotation
         a = np.fmod(t + offset[j], loop[j])  # C fmod (exact: any correct one gives the same bits)
         if a < 0:
             a = a + loop[j]
@@ -67,10 +66,10 @@ def keyframe_states(t, offset, loop, nkf, times, seg, first, last, out):
                 lo = mid + 1
         i = lo - 1
         if i < 0:
-            out[j, 0], out[j, 1], out[j, 2], out[j, 3] = first[j, 0], first[j, 1], 0.0, 0.0
+            out[r, 0], out[r, 1], out[r, 3], out[r, 4] = first[j, 0], first[j, 1], 0.0, 0.0
             continue
         if i >= n - 1:
-            out[j, 0], out[j, 1], out[j, 2], out[j, 3] = last[j, 0], last[j, 1], 0.0, 0.0
+            out[r, 0], out[r, 1], out[r, 3], out[r, 4] = last[j, 0], last[j, 1], 0.0, 0.0
             continue
         dt = seg[j, i, 0]
         p0x, p0y, p1x, p1y = seg[j, i, 1], seg[j, i, 2], seg[j, i, 3], seg[j, i, 4]
@@ -82,21 +81,21 @@ def keyframe_states(t, offset, loop, nkf, times, seg, first, last, out):
         h01 = -2 * u3 + 3 * u2
         h10 = u3 - 2 * u2 + u
         h11 = u3 - u2
-        out[j, 0] = h00 * p0x + h01 * p1x + h10 * m0x + h11 * m1x
-        out[j, 1] = h00 * p0y + h01 * p1y + h10 * m0y + h11 * m1y
+        out[r, 0] = h00 * p0x + h01 * p1x + h10 * m0x + h11 * m1x
+        out[r, 1] = h00 * p0y + h01 * p1y + h10 * m0y + h11 * m1y
         d00 = 6 * u2 - 6 * u
         d01 = -6 * u2 + 6 * u
         d10 = 3 * u2 - 4 * u + 1
         d11 = 3 * u2 - 2 * u
-        out[j, 2] = (d00 * p0x + d01 * p1x + d10 * m0x + d11 * m1x) / dt
-        out[j, 3] = (d00 * p0y + d01 * p1y + d10 * m0y + d11 * m1y) / dt
+        out[r, 3] = (d00 * p0x + d01 * p1x + d10 * m0x + d11 * m1x) / dt
+        out[r, 4] = (d00 * p0y + d01 * p1y + d10 * m0y + d11 * m1y) / dt
 
 
 class MoverSet:
     """Every moving obstacle of one simulator. ``states`` (their _MovingState, in the given order: ``.ob``
     and the fcl objects), ``xyv`` (n, 5) x, y, yaw, vx, vy now, ``cyl`` (circles: x, y, r) and ``box``
-    (rectangles: x, y, length, width, yaw): views of the rows after ``n_static_*`` static ones in the
-    arrays ``all_cyl`` / ``all_box`` that hold the static obstacles first."""
+    (rectangles: x, y, length, width, yaw): views of the movers' rows of ``all_cyl`` / ``all_box``, which
+    hold the static obstacles first."""
 
     def __init__(self, moving, static_cyl: np.ndarray, static_box: np.ndarray):
         self.states = [_MovingState(m) for m in moving]
@@ -131,20 +130,22 @@ class MoverSet:
             self._times[j, :len(p.times)] = p.times
             if p._seg:
                 self._seg[j, :len(p._seg)] = np.array(p._seg, dtype=np.float64)
-        self._kout = np.zeros((k, 4))
-        self._refresh(range(len(st)))
+        self._moves = 0  # updates so far; _synced[i]: the update whose pose mover i's fcl object has
+        self._synced = np.full(len(st), -1, dtype=np.int64)
+        self._refresh()
 
     def __len__(self) -> int:
         return len(self.states)
 
-    def _refresh(self, rows) -> None:
-        """Copy the states of movers ``rows`` (their Python attributes) into the arrays."""
-        for i in rows:
-            s = self.states[i]
+    def _refresh(self) -> None:
+        """Every mover's state from its Python attributes (after a reset) into the arrays."""
+        for i, s in enumerate(self.states):
             self.xyv[i] = (s.x, s.y, s.yaw, s.vx, s.vy)
-        self._rows()
+        self.moved()
 
-    def _rows(self) -> None:
+    def moved(self) -> None:
+        """``xyv`` changed: the LiDAR's and the kernels' rows follow, and every fcl object is due a sync."""
+        self._moves += 1
         xyv = self.xyv
         if self._circles:
             self.cyl[:, :2] = xyv[self._circles, :2]
@@ -155,7 +156,7 @@ class MoverSet:
     def reset(self) -> None:
         for s in self.states:
             s.reset()
-        self._refresh(range(len(self.states)))
+        self._refresh()
 
     def update(self, t: float, robot_x: float, robot_y: float) -> None:
         """Every mover's state at sim time ``t`` (a scripted one's trigger region tested against the
@@ -170,25 +171,15 @@ class MoverSet:
             m.update(t)
             self.xyv[i] = (m.x, m.y, m.yaw, m.vx, m.vy)
         if len(self._kf):
-            out = self._kout
-            keyframe_states(t, self._offset, self._loop, self._nkf, self._times, self._seg, self._first,
-                            self._last, out)
-            kf = self._kf
-            self.xyv[kf, 0] = out[:, 0]
-            self.xyv[kf, 1] = out[:, 1]
-            self.xyv[kf, 2] = 0.0
-            self.xyv[kf, 3] = out[:, 2]
-            self.xyv[kf, 4] = out[:, 3]
-            for i in kf.tolist():
-                st[i].stale = True
-        self._rows()
+            keyframe_states(t, self._kf, self._offset, self._loop, self._nkf, self._times, self._seg, self._first,
+                            self._last, self.xyv)
+        self.moved()
 
     def pose(self, i: int) -> tuple[float, float, float]:
         return float(self.xyv[i, 0]), float(self.xyv[i, 1]), float(self.xyv[i, 2])
 
     def sync(self, i: int) -> None:
         """Mover i's fcl object to its current pose (if it moved since the last sync)."""
-        s = self.states[i]
-        if s.stale:
-            set_object_pose(s.obj, *self.pose(i))
-            s.stale = False
+        if self._synced[i] != self._moves:
+            set_object_pose(self.states[i].obj, *self.pose(i))
+            self._synced[i] = self._moves

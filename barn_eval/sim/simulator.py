@@ -279,16 +279,13 @@ class Simulator:
 
     def _contact_now(self) -> bool:
         """Whether the body touches anything at the current pose (``contact`` says what)."""
-        b = self._base
         # the exact planar clearances (numba) first: a body CONTACT_MARGIN clear of every obstacle touches
         # none, and fcl is asked only nearer (the same verdicts; both kept for clearance() and
         # moving_clearance() at this pose)
-        self._clear = self._body_clearance(self._cyl, self._box)
-        if self._moving:
-            self._mclear = self._body_clearance(self._movers.cyl, self._movers.box)
-        self._clear_at = (self._k, b.x, b.y, b.yaw)
-        if self._clear > CONTACT_MARGIN and (not self._moving or self._mclear > CONTACT_MARGIN):
+        self._measure()
+        if self._clear > CONTACT_MARGIN and self._mclear > CONTACT_MARGIN:
             return False
+        b = self._base
         self._col.set_pose(b.x, b.y, b.yaw)
         return self._in_contact()
 
@@ -323,24 +320,26 @@ class Simulator:
             return float(body_clearance_kernel(b.x, b.y, b.yaw, self._parts, self._bound, cyl, box))
         return float(clearance_kernel(b.x, b.y, b.yaw, self._hl, self._hw, cyl, box))
 
-    def _measured_here(self) -> bool:
+    def _measure(self) -> None:
+        """The body's clearance to the static obstacles and to the movers (inf without any) now, unless
+        already measured at this step and pose (step() measures it at every pose it reaches)."""
         b = self._base
-        return self._clear_at == (self._k, b.x, b.y, b.yaw)
+        at = (self._k, b.x, b.y, b.yaw)
+        if self._clear_at != at:
+            self._clear = self._body_clearance(self._cyl, self._box)
+            self._mclear = self._body_clearance(self._movers.cyl, self._movers.box) if self._moving else math.inf
+            self._clear_at = at
 
     def clearance(self) -> float:
         """Min distance from the footprint to any obstacle (static and moving); 0 when touching."""
-        if not self._measured_here():  # (step() measures it at every pose it reaches)
-            self._clear = self._body_clearance(self._cyl, self._box)
-            self._mclear = self._body_clearance(self._movers.cyl, self._movers.box) if self._moving else math.inf
-            b = self._base
-            self._clear_at = (self._k, b.x, b.y, b.yaw)
-        return min(self._clear, self._mclear) if self._moving else self._clear
+        self._measure()
+        return min(self._clear, self._mclear)
 
     def moving_clearance(self) -> float:
         """Min distance from the robot's body to any moving obstacle (0 when touching; inf without any)."""
         if not self._moving:
             return math.inf
-        self.clearance()
+        self._measure()
         return self._mclear
 
     def tracks(self, max_range: float) -> tuple[TrackedObstacle, ...]:
