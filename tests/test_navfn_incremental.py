@@ -137,3 +137,34 @@ def test_a_real_barn_episode_plans_equal_the_plain_search(monkeypatch):
             assert got is not None, k
             assert np.array_equal(np.asarray(got[0]), ref[1:, 0] + win[0]), k
             assert np.array_equal(np.asarray(got[1]), ref[1:, 1] + win[2]), k
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_the_hole_sift_heap_equals_the_swapping_heap(seed):
+    """navfn's heap (wavefront._heap_push / _heap_pop) against its frozen swapping version
+    (tests/legacy_heap.py): the same pops and the same arrays after every operation, on random
+    interleavings with many equal keys (a tie's order decides which of two equal potentials settles
+    first)."""
+    from barn_eval.nav.wavefront import _heap_pop, _heap_push
+    from legacy_heap import heap_pop, heap_push
+
+    rng = np.random.default_rng(np.random.SeedSequence([seed, 17]))
+    cap = 4096
+    a_k, a_v = np.empty(cap), np.empty(cap, dtype=np.int64)
+    b_k, b_v = np.empty(cap), np.empty(cap, dtype=np.int64)
+    na = nb = 0
+    pops = 0
+    for step in range(20000):
+        if na == 0 or (na < cap and rng.random() < 0.55):
+            key = float(rng.integers(0, 40)) if rng.random() < 0.7 else float(rng.random() * 40)
+            val = int(rng.integers(0, 1 << 40))
+            na = _heap_push(a_k, a_v, na, key, val)
+            nb = heap_push(b_k, b_v, nb, key, val)
+        else:
+            ka, va, na = _heap_pop(a_k, a_v, na)
+            kb, vb, nb = heap_pop(b_k, b_v, nb)
+            assert (ka, va) == (kb, vb), step
+            pops += 1
+        assert na == nb
+        assert np.array_equal(a_k[:na], b_k[:nb]) and np.array_equal(a_v[:na], b_v[:nb]), step
+    assert pops > 5000

@@ -35,26 +35,30 @@ CHECKPOINT = 512  # settles between two heap copies
 
 @njit(cache=True)
 def _heap_push(hk, hv, n, key, val):
+    """Push (key, val) on the binary min-heap hk/hv of size n; the size after. The sift moves a hole up
+    instead of swapping: the same array as swapping parent and child while the parent is larger."""
     i = n
-    hk[i] = key
-    hv[i] = val
     while i > 0:
         p = (i - 1) >> 1
-        if hk[p] <= hk[i]:
+        if hk[p] <= key:
             break
-        hk[p], hk[i] = hk[i], hk[p]
-        hv[p], hv[i] = hv[i], hv[p]
+        hk[i] = hk[p]
+        hv[i] = hv[p]
         i = p
+    hk[i] = key
+    hv[i] = val
     return n + 1
 
 
 @njit(cache=True)
 def _heap_pop(hk, hv, n):
+    """(key, val, size after) of the heap's top. The last entry sifts down as a hole (the same array as
+    swapping it with its smaller child, the right one only when strictly smaller, while it is larger)."""
     key = hk[0]
     val = hv[0]
     n -= 1
-    hk[0] = hk[n]
-    hv[0] = hv[n]
+    lk = hk[n]
+    lv = hv[n]
     i = 0
     while True:
         lft = 2 * i + 1
@@ -63,11 +67,13 @@ def _heap_pop(hk, hv, n):
         m = lft
         if lft + 1 < n and hk[lft + 1] < hk[lft]:
             m = lft + 1
-        if hk[i] <= hk[m]:
+        if lk <= hk[m]:
             break
-        hk[m], hk[i] = hk[i], hk[m]
-        hv[m], hv[i] = hv[i], hv[m]
+        hk[i] = hk[m]
+        hv[i] = hv[m]
         i = m
+    hk[i] = lk
+    hv[i] = lv
     return key, val, n
 
 
