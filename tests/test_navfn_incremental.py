@@ -145,8 +145,9 @@ def test_the_hole_sift_heap_equals_the_swapping_heap(seed):
     (tests/legacy_heap.py): the same pops and the same arrays after every operation, on random
     interleavings with many equal keys (a tie's order decides which of two equal potentials settles
     first)."""
-    from barn_eval.nav.wavefront import _heap_pop, _heap_push
     from legacy_heap import heap_pop, heap_push
+
+    from barn_eval.nav.wavefront import _heap_pop, _heap_push
 
     rng = np.random.default_rng(np.random.SeedSequence([seed, 17]))
     cap = 4096
