@@ -173,16 +173,18 @@ def scan_kernel(sx, sy, syaw, cyl, boxes, ca, sa, a0, da, rmax, out):
 
 
 @njit(cache=True)
-def _add_clip(out, noise, lo, hi):
-    """out = clip(out + noise, lo, hi), in place: numpy's ``out += noise; np.clip(out, lo, hi, out=out)``."""
+def _add_clip(out, z, std, lo, hi):
+    """out = clip(out + (0 + std z), lo, hi), in place, z standard normals: numpy's ``out += rng.normal(0.0,
+    std, n); np.clip(out, lo, hi, out=out)`` (its normal is loc + scale x a standard normal)."""
     for i in range(out.shape[0]):
-        out[i] = min(max(out[i] + noise[i], lo), hi)
+        out[i] = min(max(out[i] + (0.0 + std * z[i]), lo), hi)
 
 
 class NoiseBlocks:
-    """The LiDAR's range noise drawn ahead in blocks: ``take()`` gives the next scan's n values, exactly
-    what ``rng.normal(0.0, std, n)`` would give scan after scan (numpy's normal is loc + scale x one
-    standard normal per value, drawn in order), for a generator nothing else draws from."""
+    """The LiDAR's range noise drawn ahead in blocks: ``take()`` gives the next scan's n standard normals,
+    which ``std`` scales into exactly what ``rng.normal(0.0, std, n)`` would give scan after scan (numpy's
+    normal is loc + scale x one standard normal per value, drawn in order), for a generator nothing else
+    draws from."""
 
     BLOCK = 64  # scans per draw at most; the first draw is one scan's, each next one twice the last
 
@@ -192,9 +194,13 @@ class NoiseBlocks:
         self._i = 0
         self._block = 1
 
+    @property
+    def std(self) -> float:
+        return self._std
+
     def take(self) -> np.ndarray:
         if self._i >= len(self._buf):
-            self._buf = 0.0 + self._std * self._rng.standard_normal(self._n * self._block)
+            self._buf = self._rng.standard_normal(self._n * self._block)
             self._block = min(2 * self._block, self.BLOCK)
             self._i = 0
         i = self._i
@@ -262,6 +268,6 @@ class Lidar:
             if noise is None:
                 raise ValueError("lidar noise_std > 0 needs its noise blocks")
             out = self.exact(x, y, yaw, cylinders, boxes)
-            _add_clip(out, noise.take(), s.range_min, s.range_max)
+            _add_clip(out, noise.take(), noise.std, s.range_min, s.range_max)
             return out
         return self.scan(x, y, yaw, cylinders, boxes)
