@@ -169,3 +169,18 @@ def test_the_hole_sift_heap_equals_the_swapping_heap(seed):
         assert na == nb
         assert np.array_equal(a_k[:na], b_k[:nb]) and np.array_equal(a_v[:na], b_v[:nb]), step
     assert pops > 5000
+
+
+def test_warm_up_nav_compiles_every_path_of_the_logged_search():
+    """A worker's first plans after warm_up_nav compile nothing: on a cold numba cache a kernel compiled
+    inside a timed act() costs seconds, over the 2 s budget (an error row). In a fresh process, so that
+    no other test has compiled them first."""
+    import subprocess
+    import sys
+
+    code = ("from barn_eval.nav import movebase as M, navfn as NF, wavefront as W\n"
+            "M.warm_up_nav()\n"
+            "fs = (W._run, W.first_divergence, W._rollback, W.descend, W._snapshot, W._clear, NF.window_costs)\n"
+            "print(' '.join(f.__name__ for f in fs if not f.signatures))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "", f"not compiled by warm_up_nav: {out.stdout.strip()}"

@@ -168,7 +168,19 @@ def warm_up_nav() -> None:
     cm.update_scan((0.0, 0.0), np.array([0.3, 5.0]), np.array([0.0, 1.0]), 0.0, 30.0)
     cm.update_origin((0.1, 0.0))
     cm.inflate()
-    NavFn(cm.nx, cm.ny).plan(cm, (-0.3, -0.3), (0.3, 0.3))
+    nf = NavFn(cm.nx, cm.ny)
+    nf.plan(cm, (-0.3, -0.3), (0.3, 0.3))
+    # the logged search and its other paths (a search from scratch, the costs compared, the log rolled
+    # back, a resumed run), on a free 2 x 2 m map: a cold cache would otherwise compile them inside a
+    # timed act(), over its CPU budget
+    cm = Costmap(2.0, 2.0, (0.0, 0.0), p)
+    nf = NavFn(cm.nx, cm.ny)
+    goal = (0.6, 0.6)
+    for start in ((-0.6, -0.6), (-0.6, -0.6), (-0.8, -0.7)):
+        if nf.plan(cm, start, goal) is None:
+            raise RuntimeError("warm_up_nav: no path on the free warm-up map")
+        cm.update_scan((0.0, 0.0), np.array([0.5]), np.array([0.9]), 0.0, 30.0)  # near the goal: an early divergence
+        cm.inflate_changed()
     _WARM = True
 
 
