@@ -46,10 +46,10 @@ def _payload(folder: Path, meta: dict) -> dict:
             "runtime_planners": {}, "registered": runtime_registrations(config)}
 
 
-def replay(folder: str | os.PathLike, *, status: str = "collision", planners: tuple[str, ...] = ()) -> list[dict]:
-    """Replay the rows of ``folder`` with ``status`` (of ``planners``, default all), in file order: one dict
-    per episode with its identity, status, time and (a collision) contact velocity and motion.
-    BenchmarkError when the folder is not a finished run or a replay does not reproduce its row."""
+def replayed(folder: str | os.PathLike, select, planners: tuple[str, ...] = ()):
+    """(row, episode) for the rows of ``folder`` that ``select(row)`` keeps (of ``planners``, default all),
+    in file order, each replayed as its worker ran it and checked against its row. BenchmarkError when the
+    folder is not a finished run or a replay does not reproduce its row."""
     from barn_eval.bench.worker import _episode
 
     folder = Path(folder)
@@ -63,23 +63,31 @@ def replay(folder: str | os.PathLike, *, status: str = "collision", planners: tu
     if unknown:
         raise BenchmarkError(f"--planners {','.join(unknown)}: no episode of theirs in {folder} "
                              f"(its planners: {','.join(sorted({r['planner'] for r in rows}))})")
-    chosen = [r for r in rows if r["status"] == status and (not planners or r["planner"] in planners)]
+    chosen = [r for r in rows if select(r) and (not planners or r["planner"] in planners)]
     payload = _payload(folder, meta) if chosen else None
-    out = []
     for r in chosen:
         key = EpisodeKey(r["planner"], float(r["speed"]), r["world_set"], int(r["world"]), int(r["run"]))
         ep = _episode(payload, key.as_tuple(), record=False)
         where = f"{folder}/{EPISODES_NAME}: {key.planner} at {r['speed']} m/s, world {key.world}, run {key.run}"
         if ep.result is None:
             raise BenchmarkError(f"{where}: the replay failed ({ep.error})")
-        res = ep.result
-        got = (res.status.value, fmt_value(float(res.time_s)))
+        got = (ep.result.status.value, fmt_value(float(ep.result.time_s)))
         if got != (r["status"], r["time_s"]) or str(ep.seed) != r["seed"]:
             raise BenchmarkError(f"{where}: the replay gives {got[0]} at {got[1]} s, the row {r['status']} at "
                                  f"{r['time_s']} s: the code or the planner's files changed since the run "
                                  f"(run it again, or replay at the commit in sessions.json)")
-        rec = {"planner": key.planner, "speed": key.speed, "world": key.world, "run": key.run, "seed": ep.seed,
-               "status": got[0], "time_s": float(res.time_s)}
+        yield r, ep
+
+
+def replay(folder: str | os.PathLike, *, status: str = "collision", planners: tuple[str, ...] = ()) -> list[dict]:
+    """Replay the rows of ``folder`` with ``status`` (of ``planners``, default all), in file order: one dict
+    per episode with its identity, status, time and (a collision) contact velocity and motion.
+    BenchmarkError when the folder is not a finished run or a replay does not reproduce its row."""
+    out = []
+    for r, ep in replayed(folder, lambda row: row["status"] == status, planners):
+        res = ep.result
+        rec = {"planner": r["planner"], "speed": float(r["speed"]), "world": int(r["world"]), "run": int(r["run"]),
+               "seed": ep.seed, "status": res.status.value, "time_s": float(res.time_s)}
         cv = (res.info or {}).get("contact_velocity")
         if cv is not None:
             rec["contact_velocity"] = [float(cv[0]), float(cv[1])]

@@ -30,6 +30,7 @@ import time
 from barn_eval import registry
 
 DEFAULT_WORLDS = "barn_real:0,3,101,207"  # world 0: DWA times out there (2000 steps of 20 Hz)
+DEFAULT_PLANNERS = "dwa,fast_dwa,eband,e2e,drl_vo,drl_nsuo"
 
 # (component, module, attribute path): wrapped for the duration of a measurement
 COMPONENTS = (
@@ -38,6 +39,7 @@ COMPONENTS = (
     ("sim lidar", "barn_eval.sim.simulator", "Simulator.scan"),
     ("costmap scan update", "barn_eval.nav.costmap", "Costmap.update_scan"),
     ("costmap inflation", "barn_eval.nav.costmap", "Costmap.inflate"),
+    ("costmap inflation", "barn_eval.nav.costmap", "Costmap.inflate_changed"),
     ("costmap footprint clearing", "barn_eval.nav.costmap", "Costmap.clear_footprint"),
     ("navfn", "barn_eval.nav.navfn", "NavFn.plan"),
     ("dwa rollouts", "planners.dwa", "score_rollouts"),  # the blind backup's short check
@@ -145,29 +147,132 @@ def profile_planner(name: str, worlds, speed: float, profile: str, timeout_s: fl
         planner.act = act
     cpu = time.process_time() - t0
     steps = max(calls[0], 1)
-    parts = {k: {"s": round(v, 4), "share": round(v / cpu, 4), "us_per_step": round(1e6 * v / steps, 1)}
-             for k, v in sorted(clock.total.items(), key=lambda kv: -kv[1])}
+    parts = _parts(clock.total, cpu, steps)
     return {"planner": name, "profile": profile, "speed": speed, "episodes": statuses, "control_steps": steps,
             "cpu_s": round(cpu, 3), "us_per_step": round(1e6 * cpu / steps, 1), "components": parts}
 
 
+def _parts(total: dict[str, float], cpu: float, steps: int | None = None) -> dict:
+    """Each component's seconds and share of ``cpu``, largest first (and per control step, given ``steps``)."""
+    out = {}
+    for k, v in sorted(total.items(), key=lambda kv: -kv[1]):
+        out[k] = {"s": round(v, 4), "share": round(v / cpu, 4) if cpu > 0 else 0.0}
+        if steps is not None:
+            out[k]["us_per_step"] = round(1e6 * v / max(steps, 1), 1)
+    return out
+
+
+def benchmark_split(folder, every: int, planners: tuple[str, ...] = ()) -> dict:
+    """Where a finished benchmark's own CPU time goes: the rows of every ``every``-th world of ``folder``
+    (all its planners, speeds and runs, or ``planners``), replayed in this process exactly as the worker
+    ran them (each checked against its row), with the components of :func:`profile_planner`; per planner
+    and over all of them, so each planner weighs as much as its episodes cost the benchmark."""
+    from pathlib import Path
+
+    from barn_eval.agents import budget
+    from barn_eval.bench.errors import BenchmarkError
+    from barn_eval.bench.files import EPISODES_NAME, read_episode_file
+    from barn_eval.bench.replay import replayed
+
+    try:
+        rows = read_episode_file(Path(folder) / EPISODES_NAME)
+    except FileNotFoundError:
+        raise BenchmarkError(f"--from {folder}: no {EPISODES_NAME} there; give a folder written by "
+                             f"'barn-eval benchmark --out'") from None
+    worlds = sorted({int(r["world"]) for r in rows})[::every]
+    chosen = set(worlds)
+    clock = _Clock()
+    undo = _patch(clock)
+    call = budget.CallGuard.call
+    budget.CallGuard.call = clock.wrap(ACT, call)  # every call into a planner: its own code beyond the components
+    per: dict[str, dict] = {}
+    try:
+        it = replayed(folder, lambda r: int(r["world"]) in chosen, planners)
+        while True:
+            before = dict(clock.total)
+            t0 = time.process_time()
+            clock.stack.append([LOOP, t0, 0.0])
+            try:
+                row, ep = next(it)
+            except StopIteration:
+                clock.stack.clear()
+                clock.total = before
+                break
+            nm, ts, inner = clock.stack.pop()
+            clock.total[LOOP] = clock.total.get(LOOP, 0.0) + time.process_time() - ts - inner
+            d = per.setdefault(row["planner"], {"episodes": 0, "cpu_s": 0.0, "sim_s": 0.0, "steps": 0, "total": {}})
+            d["episodes"] += 1
+            d["cpu_s"] += time.process_time() - t0
+            d["sim_s"] += float(row["time_s"])
+            d["steps"] += int((ep.result.info or {}).get("control_steps", 0))
+            for k, v in clock.total.items():
+                d["total"][k] = d["total"].get(k, 0.0) + v - before.get(k, 0.0)
+    finally:
+        budget.CallGuard.call = call
+        for obj, leaf, orig in reversed(undo):
+            setattr(obj, leaf, orig)
+    cpu = sum(d["cpu_s"] for d in per.values())
+    out = {"folder": str(folder), "every": every, "worlds": worlds, "cpu_s": round(cpu, 4),
+           "episodes": sum(d["episodes"] for d in per.values()),
+           "components": _parts(clock.total, cpu), "planners": {}}
+    for name, d in sorted(per.items(), key=lambda kv: -kv[1]["cpu_s"]):
+        out["planners"][name] = {"episodes": d["episodes"], "cpu_s": round(d["cpu_s"], 4),
+                                 "share_of_run": round(d["cpu_s"] / cpu, 4) if cpu > 0 else 0.0,
+                                 "simulated_s": round(d["sim_s"], 1), "control_steps": d["steps"],
+                                 "ms_per_control_step": round(1e3 * d["cpu_s"] / max(d["steps"], 1), 3),
+                                 "components": _parts(d["total"], d["cpu_s"])}
+    return out
+
+
 def add_arguments(parser) -> None:
     parser.add_argument("--worlds", default=DEFAULT_WORLDS, help="worlds as SET:ID,ID (default %(default)s)")
-    parser.add_argument("--planners", default="dwa,fast_dwa,eband,e2e,drl_vo,drl_nsuo",
-                        help="comma-separated planner names (default: %(default)s)")
+    parser.add_argument("--planners", default=None,
+                        help=f"comma-separated planner names (default: {DEFAULT_PLANNERS}; with --from: all of the run's)")
     parser.add_argument("--profiles", default="ideal,gazebo", help="simulator profiles (default: %(default)s)")
     parser.add_argument("--speed", type=float, default=0.5, help="maximal speed, m/s (default: 0.5)")
     parser.add_argument("--max-time", type=float, default=100.0, help="episode timeout, s (default: 100)")
+    parser.add_argument("--from", dest="from_run", metavar="DIR", default=None,
+                        help="instead: a finished benchmark folder, whose own episodes (of every --every-th world; "
+                             "--planners to choose among its planners) are replayed and split")
+    parser.add_argument("--every", type=int, default=10, help="with --from: every N-th world (default: %(default)s)")
+
+
+def _print_parts(parts: dict) -> None:
+    for k, c in parts.items():
+        print(f"    {k:<28s} {100 * c['share']:5.1f} %  ({c['s']:.2f} s)")
+
+
+def split_main(args) -> int:
+    """``bench episode --from DIR``: :func:`benchmark_split`."""
+    from barn_eval.worlds.world import WorldError
+
+    if args.every < 1:
+        raise WorldError(f"--every must be >= 1, got {args.every}")
+    chosen = tuple(p for p in args.planners.split(",") if p) if args.planners else ()
+    out = benchmark_split(args.from_run, args.every, chosen)
+    if args.json:
+        print(json.dumps({"bench": "episode", "machine": platform.machine(), "python": platform.python_version(),
+                          **out}, indent=1))
+        return 0
+    print(f"{out['folder']}: {out['episodes']} episodes of worlds {out['worlds']} in {out['cpu_s']} s of CPU")
+    _print_parts(out["components"])
+    for name, p in out["planners"].items():
+        print(f"{name:<12s} {100 * p['share_of_run']:5.1f} % of the CPU  ({p['episodes']} episodes, "
+              f"{p['simulated_s']} simulated s, {p['cpu_s']} s, {p['ms_per_control_step']} ms a control step)")
+        _print_parts(p["components"])
+    return 0
 
 
 def main(args) -> int:
     from barn_eval.worlds.world import parse_world_ref, resolve_world_set
 
+    if args.from_run is not None:
+        return split_main(args)
     set_name, ids = parse_world_ref(args.worlds)
     ws = resolve_world_set(set_name)
     worlds = [ws.load(i) for i in (ids if ids is not None else ws.ids[:3])]
     rows = [profile_planner(n, worlds, float(args.speed), p, float(args.max_time))
-            for p in args.profiles.split(",") for n in args.planners.split(",")]
+            for p in args.profiles.split(",") for n in (args.planners or DEFAULT_PLANNERS).split(",")]
     if args.json:
         print(json.dumps({"bench": "episode", "worlds": args.worlds, "speed": args.speed,
                           "machine": platform.machine(), "python": platform.python_version(), "results": rows},
