@@ -38,6 +38,25 @@ def test_scores_by_hand():
     assert C.split_worlds([24, 0, 12, 36]) == ([0, 24], [12, 36])
 
 
+def test_a_perfect_simulators_mad_by_hand():
+    """Gazebo 1 of 2 in world 1, 2 of 2 in world 2. A simulator with Gazebo's probabilities, 2 runs a world:
+    world 1 gives k = 0, 1, 2 with 1/4, 1/2, 1/4, |k/2 - 1/2| = 1/2, 0, 1/2: 1/4 against the log; against a
+    fresh sample j of the same law, |k - j| / 2 averages (2 x 1/4 x 1/2 + ... ) = 3/8 (hand: sum over the nine
+    (k, j) of P(k) P(j) |k - j| / 2). World 2 (p = 1) scores 0 either way; a one-outcome simulator at best 1/2
+    and 0."""
+    ref = _runs({1: "ST", 2: "SS"})
+    pm = C.perfect_simulator_mad(ref, [1, 2])
+    pk = [0.25, 0.5, 0.25]
+    fresh = sum(pk[k] * pk[j] * abs(k - j) / 2 for k in range(3) for j in range(3))
+    assert fresh == pytest.approx(3 / 8)
+    assert pm == pytest.approx({"worlds": 2, "against_log": 0.25 / 2, "against_new_log": fresh / 2,
+                                "deterministic": 0.5 / 2})
+    # ten simulated runs a world against the same two-run log
+    ten = C.perfect_simulator_mad(ref, [1], runs=10)
+    from math import comb
+    assert ten["against_log"] == pytest.approx(sum(comb(10, k) / 2 ** 10 * abs(k / 10 - 0.5) for k in range(11)))
+
+
 def _data(tmp_path, log_lines):
     d = tmp_path / "calib"
     shutil.copytree(SAMPLE, d)

@@ -134,6 +134,36 @@ def compare(sim: Sequence[Run], ref: Sequence[Run], worlds: Sequence[int]) -> di
     }
 
 
+def perfect_simulator_mad(ref: Sequence[Run], worlds: Sequence[int], runs: int | None = None) -> dict[str, float]:
+    """The MAD a simulator would score if each world's success probability were exactly Gazebo's
+    observed fraction p, run ``runs`` times a world (default: as many as the log has): the expectation of
+    |k / n - p| over k ~ Binomial(n, p) (``against_log``), and of |k / n - j / m| with j ~ Binomial(m, p)
+    a fresh Gazebo sample of the log's m runs (``against_new_log``). What chance alone leaves of the MAD;
+    beside it, ``deterministic``: the least MAD of a simulator giving each world one outcome in all runs."""
+    from math import comb
+
+    ws = set(int(w) for w in worlds)
+    by: dict[int, list[bool]] = {}
+    for r in ref:
+        if r.world in ws:
+            by.setdefault(r.world, []).append(r.success)
+
+    def pmf(n, p):
+        return [comb(n, k) * p ** k * (1 - p) ** (n - k) for k in range(n + 1)]
+
+    log, new, det = [], [], []
+    for w in sorted(by):
+        m = len(by[w])
+        p = sum(by[w]) / m
+        n = runs or m
+        a, b = pmf(n, p), pmf(m, p)
+        log.append(sum(a[k] * abs(k / n - p) for k in range(n + 1)))
+        new.append(sum(a[k] * b[j] * abs(k / n - j / m) for k in range(n + 1) for j in range(m + 1)))
+        det.append(min(p, 1 - p))
+    return {"worlds": len(log), "against_log": float(np.mean(log)), "against_new_log": float(np.mean(new)),
+            "deterministic": float(np.mean(det))}
+
+
 def loss(c: dict[str, float]) -> float:
     """What the search minimises: per-world disagreement plus the pooled rates' and time's misfit
     (each term on the scale of the issue's tolerances: 0.08 MAD, 5 SR points, 4 CR points, 10 % time)."""
