@@ -206,7 +206,8 @@ def benchmark_split(folder, every: int, planners: tuple[str, ...] = ()) -> dict:
             d["sim_s"] += float(row["time_s"])
             d["steps"] += int((ep.result.info or {}).get("control_steps", 0))
             for k, v in clock.total.items():
-                d["total"][k] = d["total"].get(k, 0.0) + v - before.get(k, 0.0)
+                if v != before.get(k, 0.0):  # only what this episode ran (a component of another planner stays out)
+                    d["total"][k] = d["total"].get(k, 0.0) + v - before.get(k, 0.0)
     finally:
         budget.CallGuard.call = call
         for obj, leaf, orig in reversed(undo):
