@@ -164,13 +164,11 @@ def warm_up_nav() -> None:
     if _WARM:
         return
     p = CostmapParams()
-    cm = Costmap(1.0, 1.0, (0.0, 0.0), p, rolling=True)
+    cm = Costmap(1.0, 1.0, (0.0, 0.0), p, rolling=True)  # the rolling map's scan, shift and inflation
     cm.update_scan((0.0, 0.0), np.array([0.3, 5.0]), np.array([0.0, 1.0]), 0.0, 30.0)
     cm.update_origin((0.1, 0.0))
     cm.inflate()
-    nf = NavFn(cm.nx, cm.ny)
-    nf.plan(cm, (-0.3, -0.3), (0.3, 0.3))
-    # the logged search and its other paths (a search from scratch, the costs compared, the log rolled
+    # navfn's logged search and its other paths (a search from scratch, the costs compared, the log rolled
     # back, a resumed run), on a free 2 x 2 m map: a cold cache would otherwise compile them inside a
     # timed act(), over its CPU budget
     cm = Costmap(2.0, 2.0, (0.0, 0.0), p)

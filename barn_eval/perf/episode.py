@@ -187,27 +187,22 @@ def benchmark_split(folder, every: int, planners: tuple[str, ...] = ()) -> dict:
     budget.CallGuard.call = clock.wrap(ACT, call)  # every call into a planner: its own code beyond the components
     per: dict[str, dict] = {}
     try:
-        it = replayed(folder, lambda r: int(r["world"]) in chosen, planners)
-        while True:
-            before = dict(clock.total)
-            t0 = time.process_time()
-            clock.stack.append([LOOP, t0, 0.0])
-            try:
-                row, ep = next(it)
-            except StopIteration:
-                clock.stack.clear()
-                clock.total = before
-                break
-            nm, ts, inner = clock.stack.pop()
-            clock.total[LOOP] = clock.total.get(LOOP, 0.0) + time.process_time() - ts - inner
+        # an episode's time is from the end of the one before (the replay's own work, e.g. loading its world,
+        # included); what no component took of it is the episode loop's
+        before, t0 = dict(clock.total), time.process_time()
+        for row, ep in replayed(folder, lambda r: int(r["world"]) in chosen, planners):
+            dt = time.process_time() - t0
+            spent = {k: v - before.get(k, 0.0) for k, v in clock.total.items() if v != before.get(k, 0.0)}
+            spent[LOOP] = dt - sum(spent.values())
+            clock.total[LOOP] = clock.total.get(LOOP, 0.0) + spent[LOOP]
             d = per.setdefault(row["planner"], {"episodes": 0, "cpu_s": 0.0, "sim_s": 0.0, "steps": 0, "total": {}})
             d["episodes"] += 1
-            d["cpu_s"] += time.process_time() - t0
+            d["cpu_s"] += dt
             d["sim_s"] += float(row["time_s"])
             d["steps"] += int((ep.result.info or {}).get("control_steps", 0))
-            for k, v in clock.total.items():
-                if v != before.get(k, 0.0):  # only what this episode ran (a component of another planner stays out)
-                    d["total"][k] = d["total"].get(k, 0.0) + v - before.get(k, 0.0)
+            for k, v in spent.items():
+                d["total"][k] = d["total"].get(k, 0.0) + v
+            before, t0 = dict(clock.total), time.process_time()
     finally:
         budget.CallGuard.call = call
         for obj, leaf, orig in reversed(undo):
