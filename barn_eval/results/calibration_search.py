@@ -51,11 +51,19 @@ def parse_param(text: str) -> tuple[str, list[float]]:
         raise C.CalibrationDataError(f"--param {text!r}: values must be numbers") from None
 
 
+# the gazebo profile's kinematic drive response, switched off when the rigid drive (wheel_mu) replaces it
+_KINEMATIC_OFF = {"lag_v_s": None, "lag_w_s": None, "turn_slip": 0.0, "icr_offset_m": 0.0}
+
+
 def expand(values: dict[str, float]) -> dict[str, float]:
+    """Profile fields of searched names: ``lag_s`` sets both lags; ``wheel_mu`` (the rigid drive) switches
+    the kinematic response off, unless a kinematic field is named too (the profile then refuses the mix)."""
     out = dict(values)
     if "lag_s" in out:
         lag = out.pop("lag_s")
         out["lag_v_s"] = out["lag_w_s"] = lag
+    if out.get("wheel_mu") is not None:
+        out = {**_KINEMATIC_OFF, **out}
     return out
 
 

@@ -91,7 +91,12 @@ class Simulator:
         self.dt = PHYSICS_DT
         self.seed = _check_seed(seed)
         self._skid = not profile.exact_drive
-        self._base = SkidSteerBase(robot, self.dt, profile) if self._skid else UnicycleBase(robot, self.dt)
+        if profile.wheel_mu is not None:
+            from barn_eval.sim.skid import RigidSkidBase  # numba-compiled: only for a profile that drives it
+
+            self._base = RigidSkidBase(robot, self.dt, profile.wheel_mu)
+        else:
+            self._base = SkidSteerBase(robot, self.dt, profile) if self._skid else UnicycleBase(robot, self.dt)
         self._lidar = Lidar(lidar)
         self._col = RobotCollider(world, robot.footprint, profile.body)
         self._hl = 0.5 * robot.footprint.length

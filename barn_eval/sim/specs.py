@@ -145,6 +145,17 @@ GAZEBO_WHEELBASE = 0.262  # m, front-rear wheel axle distance (wheels at x = +-0
 GAZEBO_TRACK = 0.37559  # m, left-right wheel distance (wheels at y = +-0.1878)
 GAZEBO_WHEEL_RADIUS = 0.098  # m
 GAZEBO_WHEEL_WIDTH = 0.040  # m
+# the rigid-body drive (barn_eval.sim.skid): jackal.urdf.xacro's inertials, jackal.gazebo's wheel friction,
+# control.yaml's wheel_separation_multiplier, the BARN worlds' physics block and Gazebo's gravity
+GAZEBO_BASE_MASS = 16.523  # kg, chassis_link (base_link carries no mass)
+GAZEBO_BASE_COM = (0.012, 0.002)  # m, chassis_link's centre of mass in the base frame (x, y)
+GAZEBO_BASE_IZZ = 0.4485  # kg m^2, chassis_link's yaw inertia about its centre of mass
+GAZEBO_WHEEL_MASS = 0.477  # kg, each wheel link
+GAZEBO_WHEEL_IZZ = 0.0013  # kg m^2, a wheel's inertia about the vertical axis
+GAZEBO_WHEEL_MU = 0.5  # mu1 = mu2 of the wheel links (jackal.gazebo), smaller than the ground's 100 / 50
+GAZEBO_WHEEL_SEPARATION_MULTIPLIER = 1.5  # jackal_velocity_controller (control.yaml)
+GRAVITY = 9.8  # m/s^2, the worlds' <gravity>0 0 -9.8</gravity>
+ODE_STEP_S = 0.001  # s, the worlds' <max_step_size> (ODE, real_time_update_rate 1000)
 
 
 def _gazebo_body() -> tuple[tuple[float, float, float, float], ...]:
@@ -184,6 +195,10 @@ class SimProfile:
     icr_offset_m: float = 0.0
     drive_noise: float = 0.0  # relative std of a slowly varying disturbance of body speed and yaw rate, in [0, 0.5]
     drive_noise_tau_s: float = 0.5  # s, its correlation time (Gauss-Markov)
+    # the rigid-body drive (barn_eval.sim.skid): the wheels' friction coefficient (ODE's pyramid, mu1 = mu2);
+    # None: the kinematic response above. Its response comes from the physics, so the kinematic fields
+    # (lags, slips, ICR offset, drive noise) must then be off
+    wheel_mu: float | None = None
     # odometry: what the planner is told of its own pose and velocity
     odometry: bool = False  # planners see the odom-frame estimate (else the true pose)
     wheel_slip: float = 0.0  # fraction of the wheels' forward speed the body loses, in [0, 1)
@@ -221,6 +236,13 @@ class SimProfile:
         _check_range(o, "icr_offset_m", self.icr_offset_m, -0.2, 0.2, False, False)
         _check_range(o, "drive_noise", self.drive_noise, 0.0, 0.5, False, False)
         _check_range(o, "drive_noise_tau_s", self.drive_noise_tau_s, 0.0, 100.0, True, False)
+        if self.wheel_mu is not None:
+            _check_range(o, "wheel_mu", self.wheel_mu, 0.0, 5.0, True, False)
+            on = [f for f in ("lag_v_s", "lag_w_s") if getattr(self, f) is not None]
+            on += [f for f in ("turn_slip", "icr_offset_m", "wheel_slip", "drive_noise") if getattr(self, f) != 0.0]
+            if on:
+                raise ValueError(f"{o}: the rigid drive (wheel_mu) takes its response from its physics; switch off "
+                                 f"{', '.join(on)} (None for a lag, 0 for the others)")
         for f in ("gyro_noise", "gyro_drift"):
             _check_range(o, f, getattr(self, f), 0.0, 1.0, False, False)
         _check_range(o, "gyro_drift_tau_s", self.gyro_drift_tau_s, 0.0, 1e7, True, False)
@@ -236,7 +258,7 @@ class SimProfile:
     @property
     def exact_drive(self) -> bool:
         return (self.lag_v_s is None and self.lag_w_s is None and self.turn_slip == 0.0 and self.wheel_slip == 0.0
-                and self.icr_offset_m == 0.0 and self.drive_noise == 0.0)
+                and self.icr_offset_m == 0.0 and self.drive_noise == 0.0 and self.wheel_mu is None)
 
     def replace(self, **fields) -> SimProfile:
         """This profile with some fields changed (validated); unknown field names are an error."""
