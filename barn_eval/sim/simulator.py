@@ -92,7 +92,9 @@ class Simulator:
         self.seed = _check_seed(seed)
         self._skid = not profile.exact_drive
         if profile.wheel_mu is not None:
-            from barn_eval.sim.skid import RigidSkidBase  # numba-compiled: only for a profile that drives it
+            from barn_eval.sim.skid import (
+                RigidSkidBase,  # numba-compiled: only for a profile that drives it
+            )
 
             self._base = RigidSkidBase(robot, self.dt, profile.wheel_mu)
         else:
