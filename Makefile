@@ -190,14 +190,15 @@ dynabarn-report: $(STAMP)
 	    $$(test -d $(DYNABARN_RESULTS)/runs/$${p}_10runs_movebase && echo $(DYNABARN_RESULTS)/runs/$${p}_10runs_movebase) \
 	    --out $(DYNABARN_RESULTS)/$${p}_10runs --force || exit 1; done
 
-# The gazebo profile's fitted values (lag, slip, latency) against the challenge's Gazebo DWA log
-# (../shared/gazebo_dwa_calibration); about 45 min on 2 cores. Writes results/calibration/. The lag
-# (0.15 s) was chosen by a first pass over lag_s=0.05,0.15,0.3 (results/calibration/first_pass.log).
+# The gazebo profile's one fitted value (the planning latency) against the challenge's Gazebo DWA log
+# (../shared/gazebo_dwa_calibration), with the rigid-body drive (wheel_mu 0.5, from jackal.urdf.xacro)
+# in place of issue 9's kinematic lag/slip; about 15 min on 2 cores. Writes results/calibration/
+# (the kinematic fit it replaced: results/calibration/issue18_kinematic).
 CALIB_DATA ?= ../shared/gazebo_dwa_calibration
 calibrate: $(STAMP)
 	$(BIN)/barn-eval calibrate --data $(CALIB_DATA) --out results/calibration --force \
-	  --param icr_offset_m=0.15,0,0.05,0.1 --fixed lag_s=0.15 --fixed turn_slip=0.2 --fixed plan_latency_s=0 \
-	  --search-runs 2 --runs 10 | tee results/calibration/search.log
+	  --fixed wheel_mu=0.5 --param plan_latency_s=0.05,0,0.1 \
+	  --search-runs 4 --runs 10 | tee results/calibration/search.log
 
 train: $(STAMP)
 	$(BIN)/barn-eval train drl_nsuo --force

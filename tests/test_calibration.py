@@ -122,5 +122,23 @@ def test_make_calibrate_arguments_parse_as_the_script_did():
     assert argv[:3] == ["$(STAMP)", "$(BIN)/barn-eval", "calibrate"]
     a = build_parser().parse_args(argv[2:])
     assert (a.data, a.out, a.force, a.planner, a.speed, a.passes) == ("DATA", "results/calibration", True, "dwa", 0.5, 1)
-    assert a.param == ["icr_offset_m=0.15,0,0.05,0.1"] and a.search_runs == 2 and a.runs == 10
-    assert a.fixed == ["lag_s=0.15", "turn_slip=0.2", "plan_latency_s=0"] and a.set_name == "barn_real"
+    assert a.param == ["plan_latency_s=0.05,0,0.1"] and a.search_runs == 4 and a.runs == 10
+    assert a.fixed == ["wheel_mu=0.5"] and a.set_name == "barn_real"
+
+
+def test_searched_names_choose_the_drive():
+    """A searched wheel_mu switches the kinematic response off; a kinematic field searched on the rigid
+    preset switches the rigid drive off; either way the result is a valid gazebo profile."""
+    from barn_eval.results.calibration_search import expand
+    from barn_eval.sim.specs import profile_preset
+
+    rigid = expand({"wheel_mu": 0.5, "plan_latency_s": 0.05})
+    assert rigid["lag_v_s"] is None and rigid["turn_slip"] == 0.0 and rigid["wheel_mu"] == 0.5
+    kin = expand({"lag_s": 0.15, "turn_slip": 0.2})
+    assert kin == {"lag_v_s": 0.15, "lag_w_s": 0.15, "turn_slip": 0.2, "wheel_mu": None}
+    assert expand({"plan_latency_s": 0.1}) == {"plan_latency_s": 0.1}
+    for fields in (rigid, kin):
+        p = profile_preset("gazebo").replace(**fields)
+        assert (p.wheel_mu is None) == (fields is kin) and p.exact_drive is False
+    with pytest.raises(ValueError, match="wheel_mu=none"):
+        profile_preset("gazebo").replace(lag_v_s=0.15)

@@ -19,7 +19,7 @@ GAZEBO = profile_preset("gazebo")
 # every effect of `gazebo` turned off
 ALL_OFF = dict(body=None, lidar=None, lag_v_s=None, lag_w_s=None, turn_slip=0.0, odometry=False, wheel_slip=0.0,
                gyro_noise=0.0, gyro_drift=0.0, scan_rate_hz=None, plan_latency_s=0.0, period_jitter_s=0.0,
-               icr_offset_m=0.0, drive_noise=0.0, heading_noise=0.0, heading_drift=0.0)
+               icr_offset_m=0.0, drive_noise=0.0, heading_noise=0.0, heading_drift=0.0, wheel_mu=None)
 FAST = RobotSpec(max_acc=1e6, max_alpha=1e6)  # the limiter passes any command at once
 
 

@@ -19,8 +19,10 @@ from barn_eval.sim.specs import (
 
 
 def rigid_profile(**extra):
-    return profile_preset("gazebo").replace(wheel_mu=GAZEBO_WHEEL_MU, lag_v_s=None, lag_w_s=None, turn_slip=0.0,
-                                            icr_offset_m=0.0, **extra)
+    """The gazebo preset, which drives with the rigid body (checked here, so the tests test the shipped drive)."""
+    p = profile_preset("gazebo").replace(**extra)
+    assert p.wheel_mu == GAZEBO_WHEEL_MU and p.lag_v_s is None and p.turn_slip == 0.0 and p.icr_offset_m == 0.0
+    return p
 
 
 def rows(body, yaw):
@@ -145,23 +147,28 @@ def test_the_rigid_profile_drives_the_simulator():
     from barn_eval.sim.simulator import Simulator
     from barn_eval.sim.testworlds import corridor_world
 
-    sim = Simulator(corridor_world(), profile=rigid_profile(), seed=1)
+    prof = rigid_profile()
+    sim = Simulator(corridor_world(), profile=prof, seed=1)
     start = sim.pose.copy()
     for _ in range(200):
         sim.command(0.5, 0.0)
         sim.step()
     assert not sim.collided
     moved = sim.pose[:2] - start[:2]
-    assert float(np.hypot(*moved)) == pytest.approx(0.5 * 2.0 - 0.5 * 0.5 / (2 * GAZEBO_WHEEL_MU * GRAVITY), abs=0.01)
+    # 2 s of commands, the first acting after the planning latency; the wheels reach 0.5 m/s at mu g
+    expected = 0.5 * (2.0 - prof.plan_latency_s) - 0.5 * 0.5 / (2 * GAZEBO_WHEEL_MU * GRAVITY)
+    assert float(np.hypot(*moved)) == pytest.approx(expected, abs=0.01)
 
 
 def test_bad_rigid_profiles_name_the_field():
     with pytest.raises(ValueError, match="wheel_mu"):
         rigid_profile().replace(wheel_mu=0.0)
     with pytest.raises(ValueError, match="turn_slip"):
-        profile_preset("gazebo").replace(wheel_mu=0.5, lag_v_s=None, lag_w_s=None, icr_offset_m=0.0)
+        profile_preset("gazebo").replace(turn_slip=0.2)
     with pytest.raises(ValueError, match="lag_v_s, lag_w_s"):
-        profile_preset("gazebo").replace(wheel_mu=0.5, turn_slip=0.0, icr_offset_m=0.0)
+        profile_preset("gazebo").replace(lag_v_s=0.15, lag_w_s=0.15)
+    kinematic = profile_preset("gazebo").replace(wheel_mu=None, lag_v_s=0.15, lag_w_s=0.15, turn_slip=0.2)
+    assert kinematic.exact_drive is False
 
 
 def test_the_track_is_the_sources():

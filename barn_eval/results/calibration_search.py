@@ -57,13 +57,16 @@ _KINEMATIC_OFF = {"lag_v_s": None, "lag_w_s": None, "turn_slip": 0.0, "icr_offse
 
 def expand(values: dict[str, float]) -> dict[str, float]:
     """Profile fields of searched names: ``lag_s`` sets both lags; ``wheel_mu`` (the rigid drive) switches
-    the kinematic response off, unless a kinematic field is named too (the profile then refuses the mix)."""
+    the kinematic response off, and a kinematic field named without ``wheel_mu`` switches the rigid drive off
+    (the preset's), so either drive can be searched; naming both is left to the profile, which refuses it."""
     out = dict(values)
     if "lag_s" in out:
         lag = out.pop("lag_s")
         out["lag_v_s"] = out["lag_w_s"] = lag
     if out.get("wheel_mu") is not None:
         out = {**_KINEMATIC_OFF, **out}
+    elif "wheel_mu" not in out and any(k in _KINEMATIC_OFF or k in ("wheel_slip", "drive_noise") for k in out):
+        out["wheel_mu"] = None
     return out
 
 

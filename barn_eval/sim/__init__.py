@@ -7,7 +7,9 @@ One physics step (protocol.PHYSICS_DT = 0.01 s), in this order:
   1. the base moves (v, w) towards the last command by at most max_acc * dt and
      max_alpha * dt (command clipped to max_v / max_w; a command older than
      cmd_timeout = 0.25 s is replaced by (0, 0)), then integrates the pose
-     exactly along the arc of the new (v, w) (robot.py);
+     exactly along the arc of the new (v, w) (robot.py); under a profile with
+     ``wheel_mu`` (gazebo) the wheels take that (v, w) and a rigid body on four
+     wheels follows them through ODE's box friction at 1 ms steps (skid.py);
   2. moving obstacles advance (their state is a pure function of time since
      they started; a trigger region is tested against the new robot centre)
      (moving.py);

@@ -242,7 +242,7 @@ class SimProfile:
             on += [f for f in ("turn_slip", "icr_offset_m", "wheel_slip", "drive_noise") if getattr(self, f) != 0.0]
             if on:
                 raise ValueError(f"{o}: the rigid drive (wheel_mu) takes its response from its physics; switch off "
-                                 f"{', '.join(on)} (None for a lag, 0 for the others)")
+                                 f"{', '.join(on)} (None for a lag, 0 for the others), or set wheel_mu=none for the kinematic drive")
         for f in ("gyro_noise", "gyro_drift"):
             _check_range(o, f, getattr(self, f), 0.0, 1.0, False, False)
         _check_range(o, "gyro_drift_tau_s", self.gyro_drift_tau_s, 0.0, 1e7, True, False)
@@ -271,7 +271,7 @@ class SimProfile:
         return dataclasses.replace(self, **fields)
 
 
-# The fitted values of ``gazebo`` (lag, slips, latency) come from `make calibrate` (barn-eval calibrate)
+# The one fitted value of ``gazebo`` (the planning latency) comes from `make calibrate` (barn-eval calibrate)
 # on the challenge's Gazebo DWA log (results/calibration/); every other value from the sources above.
 PROFILES = {
     "ideal": SimProfile("ideal"),
@@ -279,12 +279,12 @@ PROFILES = {
         "gazebo",
         body=_gazebo_body(),  # chassis box + 4 wheels (jackal.urdf.xacro)
         lidar="ust10",  # Hokuyo UST-10 on the front mount (hokuyo_ust10.urdf.xacro)
-        lag_v_s=0.15,  # fitted (issue 9: results/calibration/issue9; kept in issue 18)
-        lag_w_s=0.15,  # fitted, tied to lag_v_s
-        turn_slip=0.2,  # fitted (issue 9's search; kept in issue 18's)
-        icr_offset_m=0.15,  # fitted (issue 18: 0, 0.05, 0.1, 0.15 searched under challenge2022)
+        # drive: the rigid body on four wheels at the controller's speeds, moved by their ODE friction
+        # (barn_eval.sim.skid); the kinematic lag/slip/ICR fit of issues 9 and 18 it replaced:
+        # results/calibration/issue18_kinematic
+        wheel_mu=GAZEBO_WHEEL_MU,
         odometry=True,  # robot_localization EKF in the odom frame
-        wheel_slip=0.0,  # fitted (0.04 and 0.1 made the drift time DWA out: worse fit)
+        wheel_slip=0.0,  # off: the rigid drive's wheels do not slip along their rolling direction below mu g
         gyro_noise=0.005,  # hector IMU rateGaussianNoise (jackal.gazebo)
         gyro_drift=0.005,  # hector IMU rateDrift (jackal.gazebo)
         gyro_drift_tau_s=3600.0,  # hector's default drift frequency, 1/3600 Hz
@@ -297,7 +297,7 @@ PROFILES = {
         heading_noise=0.005,  # hector IMU headingGaussianNoise (jackal.gazebo)
         heading_drift=0.005,  # hector IMU headingDrift (jackal.gazebo)
         scan_rate_hz=50.0,  # UST-10 update_rate (hokuyo_ust10.urdf.xacro)
-        plan_latency_s=0.0,  # no source gives one: off (issue 9 fitted 0.08 to the old planners)
+        plan_latency_s=0.05,  # fitted, the one fitted value (issue 18: 0, 0.05, 0.1 searched; results/calibration)
         period_jitter_s=0.0,  # not fitted (no source; left off within the calibration budget)
     ),
 }
