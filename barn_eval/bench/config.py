@@ -127,7 +127,7 @@ def default_world_set(name: str) -> str:
 
 
 def profile_text(config: dict) -> str:
-    """The simulator profile of a run.json config with its overrides, e.g. ``gazebo, turn_slip=0``
+    """The simulator profile of a run.json config with its overrides, e.g. ``gazebo, plan_latency_s=0``
     (``ideal`` for a run from before profiles)."""
     over = config.get("profile_overrides") or {}
     return config.get("profile", "ideal") + "".join(f", {k}={v}" for k, v in sorted(over.items()))

@@ -58,6 +58,6 @@ def profile_sets(items) -> tuple[tuple[str, str], ...]:
     for item in items:
         key, eq, value = item.partition("=")
         if not (eq and key.strip()):
-            raise ValueError(f"bad --profile-set {item!r}; write FIELD=VALUE, e.g. turn_slip=0.1")
+            raise ValueError(f"bad --profile-set {item!r}; write FIELD=VALUE, e.g. plan_latency_s=0.1")
         out[key.strip()] = value.strip()
     return tuple(sorted(out.items()))

@@ -20,9 +20,9 @@ from pathlib import Path
 import numpy as np
 
 LOG_NAME = "dwa_gazebo_log.txt"
-# the coordinate search's candidates when --param is not given (barn-eval calibrate)
-DEFAULT_PARAMS = ("lag_s=0.05,0.1,0.2", "turn_slip=0,0.1,0.2", "plan_latency_s=0,0.05,0.1",
-                  "period_jitter_s=0,0.01")
+# the coordinate search's candidates when --param is not given (barn-eval calibrate): the timing values no
+# source gives, on the gazebo preset's rigid drive (the kinematic drive's: --param lag_s=... turn_slip=...)
+DEFAULT_PARAMS = ("plan_latency_s=0,0.05,0.1", "period_jitter_s=0,0.01")
 
 
 class CalibrationDataError(ValueError):
