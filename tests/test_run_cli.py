@@ -52,16 +52,16 @@ def test_run_json_with_config_file_and_overrides(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_run_reports_how_the_robot_touched(capsys):
-    """A committed gazebo collision (results/gazebo/paper: DWA at 0.5 m/s in world 14, its episode seed)
+    """A committed gazebo collision (results/gazebo/paper: DWA at 0.5 m/s in world 207, its episode seed)
     replayed by `run`: the escape rollout's blind backup, v < 0 at contact, in the JSON and the text."""
-    argv = ["run", "--planner", "dwa", "--world", "barn_real:14", "--speed", "0.5", "--profile", "gazebo",
-            "--seed", "2699812361"]
+    argv = ["run", "--planner", "dwa", "--world", "barn_real:207", "--speed", "0.5", "--profile", "gazebo",
+            "--seed", "812178507"]
     assert cli.main(argv + ["--json"]) == 0
     rec = json.loads(capsys.readouterr().out)
-    assert rec["status"] == "collision" and rec["time_s"] == 29.08
+    assert rec["status"] == "collision" and rec["time_s"] == 17.46
     assert rec["contact_velocity"][0] < -0.4
     assert cli.main(argv) == 0
-    assert "  contact reversing: body v -0.4" in capsys.readouterr().out
+    assert "  contact reversing: body v -0.500 m/s" in capsys.readouterr().out
 
 
 @pytest.mark.parametrize("argv, message", [

@@ -103,11 +103,11 @@ def test_step_asks_fcl_only_near_obstacles_and_judges_as_fcl(profile):
                     pose = q
                     break
         sim._base.reset(*pose)
-        sim._col.set_pose(*pose)
-        want = sim._in_contact()
         sim.collided, sim.contact = False, None
-        got = sim.step()  # zero velocity, zero command: the pose stays
-        assert tuple(sim.pose) == pose
+        got = sim.step()  # zero velocity, zero command: the pose stays (the rigid drive: to its rounding)
+        assert np.allclose(sim.pose, pose, rtol=0.0, atol=1e-12)
+        sim._col.set_pose(*sim.pose)
+        want = sim._in_contact()  # fcl's verdict at the pose the step judged
         assert got == want, (pose, sim.clearance())
         d = sim.clearance()
         if d > CONTACT_MARGIN:
