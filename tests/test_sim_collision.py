@@ -105,6 +105,8 @@ def test_step_asks_fcl_only_near_obstacles_and_judges_as_fcl(profile):
         sim._base.reset(*pose)
         sim.collided, sim.contact = False, None
         got = sim.step()  # zero velocity, zero command: the pose stays (the rigid drive: to its rounding)
+        if sim.profile.exact_drive:
+            assert tuple(sim.pose) == pose  # the exact unicycle: bit for bit
         assert np.allclose(sim.pose, pose, rtol=0.0, atol=1e-12)
         sim._col.set_pose(*sim.pose)
         want = sim._in_contact()  # fcl's verdict at the pose the step judged

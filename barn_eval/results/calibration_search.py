@@ -32,7 +32,7 @@ from barn_eval.episode.loop import EpisodeOptions, run_episode
 from barn_eval.protocol import Status
 from barn_eval.results import calibration as C
 from barn_eval.rules import rule_set
-from barn_eval.sim.specs import profile_preset
+from barn_eval.sim.specs import KINEMATIC_DRIVE_OFF, profile_preset
 from barn_eval.worlds import barn_io
 from barn_eval.worlds.world import write_world_set
 
@@ -51,8 +51,9 @@ def parse_param(text: str) -> tuple[str, list[float]]:
         raise C.CalibrationDataError(f"--param {text!r}: values must be numbers") from None
 
 
-# the gazebo profile's kinematic drive response, switched off when the rigid drive (wheel_mu) replaces it
-_KINEMATIC_OFF = {"lag_v_s": None, "lag_w_s": None, "turn_slip": 0.0, "icr_offset_m": 0.0}
+# what a searched wheel_mu switches off and records in chosen.json: the kinematic fits' searched fields (the
+# preset's other kinematic fields, wheel_slip and drive_noise, are off already)
+_RESPONSE_OFF = {k: KINEMATIC_DRIVE_OFF[k] for k in ("lag_v_s", "lag_w_s", "turn_slip", "icr_offset_m")}
 
 
 def expand(values: dict[str, float]) -> dict[str, float]:
@@ -64,8 +65,8 @@ def expand(values: dict[str, float]) -> dict[str, float]:
         lag = out.pop("lag_s")
         out["lag_v_s"] = out["lag_w_s"] = lag
     if out.get("wheel_mu") is not None:
-        out = {**_KINEMATIC_OFF, **out}
-    elif "wheel_mu" not in out and any(k in _KINEMATIC_OFF or k in ("wheel_slip", "drive_noise") for k in out):
+        out = {**_RESPONSE_OFF, **out}
+    elif "wheel_mu" not in out and any(k in KINEMATIC_DRIVE_OFF for k in out):
         out["wheel_mu"] = None
     return out
 

@@ -92,13 +92,14 @@ class Simulator:
         self.seed = _check_seed(seed)
         self._skid = not profile.exact_drive
         if profile.wheel_mu is not None:
-            from barn_eval.sim.skid import (
-                RigidSkidBase,  # numba-compiled: only for a profile that drives it
-            )
+            # numba-compiled: imported only for a profile that drives it
+            from barn_eval.sim.skid import RigidSkidBase
 
             self._base = RigidSkidBase(robot, self.dt, profile.wheel_mu)
+        elif self._skid:
+            self._base = SkidSteerBase(robot, self.dt, profile)
         else:
-            self._base = SkidSteerBase(robot, self.dt, profile) if self._skid else UnicycleBase(robot, self.dt)
+            self._base = UnicycleBase(robot, self.dt)
         self._lidar = Lidar(lidar)
         self._col = RobotCollider(world, robot.footprint, profile.body)
         self._hl = 0.5 * robot.footprint.length

@@ -71,7 +71,6 @@ class RigidBody:
         self.rho = np.ascontiguousarray(wheels - self.com)  # contact points about the centre of mass
         self.bound = mu * self.loads * ODE_STEP_S  # N s: the friction impulse bound of one contact, one step
         self.separation = GAZEBO_WHEEL_SEPARATION_MULTIPLIER * GAZEBO_TRACK
-        self.mu = float(mu)
 
 
 @njit(cache=True)
@@ -141,7 +140,7 @@ class RigidSkidBase(UnicycleBase):
     """
 
     __slots__ = ("wheel_v", "wheel_w", "body_v", "body_w", "body", "_st", "_lam", "_n", "_inv_m", "_inv_i",
-                 "_cx", "_cy", "iterations")
+                 "_cx", "_cy")
 
     def __init__(self, spec: RobotSpec, dt: float, mu: float):
         super().__init__(spec, dt)
@@ -156,7 +155,6 @@ class RigidSkidBase(UnicycleBase):
         self._cx, self._cy = float(self.body.com[0]), float(self.body.com[1])
         self._st = np.zeros(6)
         self._lam = np.zeros((4, 2))
-        self.iterations = 0
         self.reset(0.0, 0.0, 0.0)
 
     def reset(self, x: float, y: float, yaw: float) -> None:
@@ -173,8 +171,8 @@ class RigidSkidBase(UnicycleBase):
         self._limit()
         half = 0.5 * self.body.separation * self.w
         st = self._st
-        self.iterations = skid_steps(st, self._lam, self.body.rho, self.body.bound, self._inv_m, self._inv_i,
-                                     self.v - half, self.v + half, ODE_STEP_S, self._n, PGS_ITERATIONS, PGS_TOL)
+        skid_steps(st, self._lam, self.body.rho, self.body.bound, self._inv_m, self._inv_i,
+                   self.v - half, self.v + half, ODE_STEP_S, self._n, PGS_ITERATIONS, PGS_TOL)
         yaw = float(st[2])
         c, s = math.cos(yaw), math.sin(yaw)
         self.x = float(st[0]) - (c * self._cx - s * self._cy)

@@ -158,6 +158,12 @@ GRAVITY = 9.8  # m/s^2, the worlds' <gravity>0 0 -9.8</gravity>
 ODE_STEP_S = 0.001  # s, the worlds' <max_step_size> (ODE, real_time_update_rate 1000)
 
 
+# the kinematic drive's effects (SimProfile fields) and the values that switch each off: the rigid drive
+# (wheel_mu) requires them all off, and an exact drive has them off and no wheel_mu
+KINEMATIC_DRIVE_OFF = {"lag_v_s": None, "lag_w_s": None, "turn_slip": 0.0, "icr_offset_m": 0.0, "wheel_slip": 0.0,
+                       "drive_noise": 0.0}
+
+
 def _gazebo_body() -> tuple[tuple[float, float, float, float], ...]:
     wheels = tuple((sx * GAZEBO_WHEELBASE / 2, sy * GAZEBO_TRACK / 2, 2 * GAZEBO_WHEEL_RADIUS, GAZEBO_WHEEL_WIDTH)
                    for sx in (1.0, -1.0) for sy in (1.0, -1.0))
@@ -238,8 +244,7 @@ class SimProfile:
         _check_range(o, "drive_noise_tau_s", self.drive_noise_tau_s, 0.0, 100.0, True, False)
         if self.wheel_mu is not None:
             _check_range(o, "wheel_mu", self.wheel_mu, 0.0, 5.0, True, False)
-            on = [f for f in ("lag_v_s", "lag_w_s") if getattr(self, f) is not None]
-            on += [f for f in ("turn_slip", "icr_offset_m", "wheel_slip", "drive_noise") if getattr(self, f) != 0.0]
+            on = self.kinematic_fields_on()
             if on:
                 raise ValueError(f"{o}: the rigid drive (wheel_mu) takes its response from its physics; switch off "
                                  f"{', '.join(on)} (None for a lag, 0 for the others), or set wheel_mu=none for the kinematic drive")
@@ -255,10 +260,13 @@ class SimProfile:
         _check_range(o, "plan_latency_s", self.plan_latency_s, 0.0, 1.0, False, False)
         _check_range(o, "period_jitter_s", self.period_jitter_s, 0.0, 1.0, False, False)
 
+    def kinematic_fields_on(self) -> list[str]:
+        """The kinematic drive's effects that are on (not at their KINEMATIC_DRIVE_OFF value), in field order."""
+        return [f for f, off in KINEMATIC_DRIVE_OFF.items() if getattr(self, f) != off]
+
     @property
     def exact_drive(self) -> bool:
-        return (self.lag_v_s is None and self.lag_w_s is None and self.turn_slip == 0.0 and self.wheel_slip == 0.0
-                and self.icr_offset_m == 0.0 and self.drive_noise == 0.0 and self.wheel_mu is None)
+        return not self.kinematic_fields_on() and self.wheel_mu is None
 
     def replace(self, **fields) -> SimProfile:
         """This profile with some fields changed (validated); unknown field names are an error."""
